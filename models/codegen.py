@@ -1,0 +1,116 @@
+"""Numeric forms generated from the sympy model: numpy callables and CasADi Functions.
+
+No formula is written here: every function translates a sympy expression tree. The
+interval form lives with the interval arithmetic in :mod:`verify.interval` and walks the
+same trees.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+from numpy.typing import NDArray
+
+from models import symbols as s
+
+FloatArray = NDArray[np.float64]
+
+
+def numpy_wrap(a: FloatArray) -> FloatArray:
+    """wrap(a) into (-pi, pi]."""
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+NUMPY_MODULES: list[object] = [{"wrap": numpy_wrap, "sign": np.sign}, "numpy"]
+
+
+def to_numpy(
+    exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]
+) -> Callable[..., tuple[FloatArray, ...]]:
+    """A numpy callable f(*args) -> tuple of arrays, broadcasting over its inputs."""
+    fn = sp.lambdify(list(args), list(exprs), modules=NUMPY_MODULES, cse=True)
+
+    def evaluate(*values: FloatArray | float) -> tuple[FloatArray, ...]:
+        arrays = [np.asarray(v, dtype=np.float64) for v in values]
+        shape = np.broadcast_shapes(*(a.shape for a in arrays)) if arrays else ()
+        return tuple(np.broadcast_to(np.asarray(r, dtype=np.float64), shape) for r in fn(*arrays))
+
+    return evaluate
+
+
+def _casadi_wrap(a: ca.SX) -> ca.SX:
+    return math.pi - ca.fmod(ca.fmod(math.pi - a, 2 * math.pi) + 2 * math.pi, 2 * math.pi)
+
+
+class _CasadiTranslator:
+    """Walk a sympy tree and build the CasADi SX graph, sharing repeated subtrees."""
+
+    def __init__(self, env: dict[sp.Symbol, ca.SX]) -> None:
+        self.env = env
+        self.memo: dict[sp.Expr, ca.SX] = {}
+
+    def __call__(self, expr: sp.Expr) -> ca.SX:
+        if expr in self.memo:
+            return self.memo[expr]
+        value = self._build(expr)
+        self.memo[expr] = value
+        return value
+
+    def _build(self, e: sp.Expr) -> ca.SX:
+        if isinstance(e, sp.Symbol):
+            return self.env[e]
+        if e is sp.pi:
+            return ca.SX(math.pi)
+        if e.is_Number:
+            return ca.SX(float(e))
+        args = [self(a) for a in e.args]
+        if isinstance(e, sp.Add):
+            return _fold(args, lambda a, b: a + b)
+        if isinstance(e, sp.Mul):
+            return _fold(args, lambda a, b: a * b)
+        if isinstance(e, sp.Pow):
+            base, exponent = args
+            if e.exp == sp.Rational(1, 2):
+                return ca.sqrt(base)
+            if e.exp.is_Integer:
+                n = int(e.exp)
+                return base**n if n > 0 else 1 / base ** (-n)
+            return base**exponent
+        unary = {
+            sp.sin: ca.sin,
+            sp.cos: ca.cos,
+            sp.tan: ca.tan,
+            sp.Abs: ca.fabs,
+            sp.sign: ca.sign,
+            s.wrap: _casadi_wrap,
+        }
+        for func, impl in unary.items():
+            if isinstance(e, func):
+                return impl(args[0])
+        if isinstance(e, sp.atan2):
+            return ca.atan2(args[0], args[1])
+        raise NotImplementedError(f"expression: got {e.func.__name__}, expected a supported node")
+
+
+def _fold(args: list[ca.SX], op: Callable[[ca.SX, ca.SX], ca.SX]) -> ca.SX:
+    out = args[0]
+    for a in args[1:]:
+        out = op(out, a)
+    return out
+
+
+def to_casadi(name: str, exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> ca.Function:
+    """A CasADi Function of scalar inputs ``args`` returning one scalar per expression.
+
+    Vectorise with ``fn.map(n)`` (inputs become 1 x n rows).
+    """
+    inputs = [ca.SX.sym(str(a)) for a in args]
+    translate = _CasadiTranslator(dict(zip(args, inputs, strict=True)))
+    outputs = [translate(sp.sympify(e)) for e in exprs]
+    return ca.Function(
+        name, inputs, outputs, [str(a) for a in args], [f"out{i}" for i in range(len(outputs))]
+    )

@@ -1,0 +1,118 @@
+"""Numeric forms of the model for one law, generated once and cached.
+
+A :class:`FaceModel` carries, for one face of dK, the affine parts
+(c0, c1, c2, b_u, b_w) of hdot as a numpy callable and a CasADi Function of
+(free face coordinates..., scenario constants...). :func:`closed_loop_rhs` is the
+Cartesian closed loop (7) + (12) for simulations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from models import symbols as s
+from models.closed_loop import cartesian_closed_loop
+from models.codegen import FloatArray, to_casadi, to_numpy
+from models.lie import AffineSplit, face_split
+from models.parameters import LawKind, Scenario
+from models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
+
+
+@dataclass(frozen=True)
+class FaceModel:
+    """One face of dK with the generated numeric forms of its affine split."""
+
+    face: Face
+    split: AffineSplit
+    #: The symbolic arguments of the generated functions: free coordinates, then scenario.
+    args: tuple[sp.Symbol, ...]
+    parts: Callable[..., tuple[FloatArray, ...]]
+    casadi_parts: ca.Function
+
+    @property
+    def free(self) -> tuple[sp.Symbol, ...]:
+        return tuple(v for v, _, _ in self.face.free)
+
+    def bounds(self, scenario: Scenario) -> tuple[tuple[float, float], ...]:
+        """Numeric (lo, hi) of every free coordinate for ``scenario``."""
+        values = scenario_subs(scenario)
+        return tuple(
+            (float(lo.subs(values)), float(hi.subs(values))) for _, lo, hi in self.face.free
+        )
+
+    def point(self, free_values: FloatArray, scenario: Scenario) -> dict[str, float]:
+        """The polar state (rho, theta, phi) of a face point."""
+        values = scenario_subs(scenario)
+        values.update(dict(zip(self.free, (float(v) for v in free_values), strict=True)))
+        state = self.face.point({v: values[v] for v in self.free})
+        return {str(k): float(sp.sympify(state[k]).subs(values)) for k in s.POLAR_STATE}
+
+
+def scenario_subs(scenario: Scenario) -> dict[sp.Symbol, float]:
+    """sympy substitution of every scenario symbol."""
+    named = scenario.symbol_values()
+    return {sym: named[str(sym)] for sym in s.SCENARIO}
+
+
+def scenario_vector(scenario: Scenario) -> tuple[float, ...]:
+    """Scenario constants in the order of :data:`models.symbols.SCENARIO`."""
+    named = scenario.symbol_values()
+    return tuple(named[str(sym)] for sym in s.SCENARIO)
+
+
+@cache
+def face_models(kind: LawKind, include_collision: bool = True) -> tuple[FaceModel, ...]:
+    """Generated numeric forms of every face of dK for ``kind``."""
+    models = []
+    for face in boundary_faces(include_collision):
+        split = face_split(kind, face)
+        args = tuple(v for v, _, _ in face.free) + s.SCENARIO
+        models.append(
+            FaceModel(
+                face=face,
+                split=split,
+                args=args,
+                parts=to_numpy(split.parts(), args),
+                casadi_parts=to_casadi(
+                    face.name.replace(":", "_").replace("+", "p").replace("-", "m"),
+                    split.parts(),
+                    args,
+                ),
+            )
+        )
+    return tuple(models)
+
+
+@cache
+def closed_loop_rhs(kind: LawKind) -> Callable[..., tuple[FloatArray, ...]]:
+    """(xdot, ydot, betadot) of the closed loop as f(x, y, beta, u_L, w_L, *scenario)."""
+    loop = cartesian_closed_loop(kind)
+    return to_numpy(list(loop.rates), (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+
+
+@cache
+def follower_inputs(kind: LawKind) -> Callable[..., tuple[FloatArray, ...]]:
+    """(u_F, w_F) of the law as f(x, y, beta, u_L, w_L, *scenario)."""
+    loop = cartesian_closed_loop(kind)
+    return to_numpy([loop.u_F, loop.w_F], (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+
+
+@cache
+def constraint_values() -> Callable[..., tuple[FloatArray, ...]]:
+    """(h1, h2, h3) in Cartesian coordinates as f(x, y, beta, *scenario)."""
+    h = cartesian_constraints()
+    return to_numpy([h[c] for c in Constraint], (*s.CARTESIAN_STATE, *s.SCENARIO))
+
+
+def polar_to_cartesian(
+    rho: FloatArray, theta: FloatArray, phi: FloatArray
+) -> tuple[FloatArray, ...]:
+    """(x, y, beta) of a polar state; beta = theta + pi - phi wrapped to (-pi, pi]."""
+    beta = np.pi - np.mod(-theta + phi, 2.0 * np.pi)
+    return rho * np.cos(theta), rho * np.sin(theta), beta
