@@ -1,0 +1,343 @@
+"""Corner-turn geometry of Section IV: the follower's worst-case turning radius (18) and the
+safe interval of the leader's turning radius R_L (19).
+
+Frame and model (leader frame at the instant t* when L reaches the exit face of cell i):
+
+* L at the origin, at the midpoint of the exit face x = 0, heading +x. Cell i is the free
+  corridor x <= 0, |y| <= w/2; for a right turn cell i+1 is 0 <= x <= w_next, y <= w/2.
+  Free space is what remains after inflating the walls by the robot radius r0.
+* Inflation interpretation (decided here): the outer walls are straight, so inflating them is
+  exact; the inner obstacle corner is inflated *round*. The true obstacle is the quadrant
+  Q = {x <= -r0, y <= -w/2 - r0}; a robot centre is collision-free iff dist(p, Q) >= r0. The
+  paper's critical point Z is the diagonal point of that rounded corner; the square-inflated
+  corner of the cell map sits at (0, -w/2).
+* Trailer model (the paper's): F at distance r_d behind L with its heading pointing at L,
+  F = -r_d (cos phi, sin phi); y_F = -r_d sin phi, so phi > 0 is the inner side of a right
+  turn. F turns on the circle of centre C = F + R_F (sin beta, -cos beta), R_F =
+  sqrt(R_L^2 - r_d^2), and L (re-oriented tangent to CL, the paper's lambda_1) drives the
+  circle of centre C and radius R_L until its heading is -y (the exit point E); then L runs
+  straight down cell i+1. Writing gamma = asin(r_d / R_L), C = R_L e(phi - gamma - pi/2): the
+  whole formation is the phi = 0 one rotated by phi about L.
+
+A left turn is the mirror image y -> -y; the set |y_F| <= Y is symmetric, so its interval is the
+same and only the sides named in the result change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+from numpy.typing import NDArray
+
+from models.errors import ParameterError
+
+FloatArray = NDArray[np.float64]
+
+#: Cells of the first R_L grid and of each refinement of an end of the safe run.
+GRID_CELLS = 400
+#: Bisection steps for the monotone bounds (interval shrinks by 2**-80: below float spacing).
+BISECT_STEPS = 80
+#: Absolute tolerance (times w) of the bisection on the follower offset bound.
+OFFSET_TOL = 1e-6
+#: Relative slack keeping the grid away from the singular point R_L = r_d (R_F = 0).
+SINGULAR_SLACK = 1e-9
+
+
+def _e(theta: FloatArray | float) -> tuple[FloatArray, FloatArray]:
+    return np.cos(theta), np.sin(theta)
+
+
+@dataclass(frozen=True)
+class TurnGeometry:
+    """One corner transition; validated when built (ParameterError names the field).
+
+    ``follower_offset`` is Y, the largest |y_F| of the follower when L reaches the exit face;
+    ``None`` means anywhere in the cell (Y = w/2).
+    """
+
+    r0: float
+    rd: float
+    width: float
+    next_width: float
+    follower_offset: float | None = None
+    left: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("r0", "rd", "width", "next_width"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+                raise ParameterError(name, value, "a finite number > 0")
+        if self.rd < 2 * self.r0:
+            raise ParameterError("rd", self.rd, f"rd >= 2*r0 = {2 * self.r0} (no inter-robot contact)")
+        y = self.follower_offset
+        if y is not None and (
+            not isinstance(y, int | float) or not math.isfinite(y) or not 0 <= y <= self.width / 2
+        ):
+            raise ParameterError("follower_offset", y, f"a number in [0, width/2 = {self.width / 2}]")
+
+    @property
+    def offset(self) -> float:
+        """Y: the bound on |y_F| actually used (w/2 when none is given)."""
+        return self.width / 2 if self.follower_offset is None else float(self.follower_offset)
+
+    @property
+    def phi_max(self) -> float:
+        """Largest bearing |phi| of F from straight behind L allowed by Y (F beside L at pi/2)."""
+        return math.asin(min(self.offset, self.rd) / self.rd)
+
+
+# ---------------------------------------------------------------- the paper's (18) and (19)
+def paper_R_Fw(r0: float, rd: float, w: float) -> float | None:
+    """The printed (18) (OCR read with the square roots over r_d^2 - w^2/4 only).
+
+    Returns None where (18) is undefined: w > 2 r_d or a non-positive denominator.
+    """
+    if w > 2 * rd:
+        return None
+    s = math.sqrt(rd**2 - w**2 / 4)
+    a = r0 * (math.sqrt(2) / 2 - 1)
+    # (18): [(a + s)^2 + a^2] / [(w/rd) s + (w r0/rd)(sqrt2/2 - 1) - (2 r0/rd) s (sqrt2/2 - 1)]
+    den = w / rd * s + w * r0 / rd * (math.sqrt(2) / 2 - 1) - 2 * r0 / rd * s * (math.sqrt(2) / 2 - 1)
+    return None if den <= 0 else ((a + s) ** 2 + a**2) / den
+
+
+def paper_R_L_bounds(r0: float, rd: float, w: float, wn: float) -> tuple[float | None, float | None]:
+    """The printed (19): sqrt(rd^2 + R_Fw^2) <= R_L <= wn + R_Fw w/(2 rd) + sqrt(rd^2 - w^2/4)."""
+    r_fw = paper_R_Fw(r0, rd, w)
+    if r_fw is None:
+        return None, None
+    return math.hypot(rd, r_fw), wn + r_fw * w / (2 * rd) + math.sqrt(rd**2 - w**2 / 4)
+
+
+# ---------------------------------------------------------------- sympy derivation
+def derive_R_F_crit() -> tuple[sp.Expr, tuple[sp.Symbol, ...]]:
+    """Solve |C(phi) - Z| = R_F for R_F symbolically, F at bearing phi (paper's critical radius).
+
+    Returns (expression, (r0, rd, w, phi)); at sin(phi) = w/(2 rd) it is the derived (18).
+    """
+    r0, rd, w, R = sp.symbols("r_0 r_d w_i R_F", positive=True)
+    phi = sp.Symbol("phi", real=True)
+    xf, yf = -rd * sp.cos(phi), -rd * sp.sin(phi)
+    # beta points at L: (cos beta, sin beta) = (cos phi, sin phi)
+    xc, yc = xf + R * sp.sin(phi), yf - R * sp.cos(phi)
+    xz, yz = r0 * sp.sqrt(2) / 2 - r0, -w / 2 + r0 * sp.sqrt(2) / 2 - r0
+    eq = sp.expand((xc - xz) ** 2 + (yc - yz) ** 2 - R**2)
+    (sol,) = sp.solve(sp.simplify(eq), R)  # the R^2 terms cancel: the equation is linear
+    return sp.simplify(sol), (r0, rd, w, phi)
+
+
+def paper_R_Fw_expr(r0: sp.Symbol, rd: sp.Symbol, w: sp.Symbol) -> sp.Expr:
+    """The printed (18) as a sympy expression (same reading as :func:`paper_R_Fw`)."""
+    s, a = sp.sqrt(rd**2 - w**2 / 4), r0 * (sp.sqrt(2) / 2 - 1)
+    den = w / rd * s + w * r0 / rd * (sp.sqrt(2) / 2 - 1) - 2 * r0 / rd * s * (sp.sqrt(2) / 2 - 1)
+    return ((a + s) ** 2 + a**2) / den
+
+
+# ---------------------------------------------------------------- exact clearance
+def arc_quadrant_distance(
+    cx: FloatArray, cy: FloatArray, rho: FloatArray, th_a: FloatArray, th_b: FloatArray,
+    a: float, b: float,
+) -> FloatArray:
+    """Exact min over the arc C + rho e(theta), theta in [th_a, th_b], of dist(p, {x<=a, y<=b}).
+
+    dist is C^1 outside the quadrant, so its minimum on the arc is at an end or where its
+    gradient is radial: on the line C-(a,b) or at theta = k pi/2. Whether the arc enters the
+    quadrant is decided exactly by the minimum of max(x-a, y-b), whose candidates add the
+    points with x - a = y - b. Broadcasts over arrays; returns 0 where the arc enters.
+    """
+    cx, cy, rho, th_a, th_b = np.broadcast_arrays(*map(np.asarray, (cx, cy, rho, th_a, th_b)))
+    to_p = np.arctan2(b - cy, a - cx)
+    k0 = (cy - b) - (cx - a)
+    acos = np.arccos(np.clip(k0 / (rho * math.sqrt(2)), -1.0, 1.0))
+    diag_ok = np.abs(k0) <= rho * math.sqrt(2)
+    cands = [th_a, th_b, to_p, to_p + np.pi, -np.pi / 4 + acos, -np.pi / 4 - acos]
+    cands += [np.full_like(th_a, k * np.pi / 2) for k in range(4)]
+    thetas, valid = [], []
+    for i, t in enumerate(cands):
+        shifted = th_a + np.mod(t - th_a, 2 * np.pi)
+        ok = (shifted <= th_b) | (i < 2)
+        if i >= 4 and i < 6:
+            ok &= diag_ok
+        thetas.append(np.where(i < 2, t, shifted))
+        valid.append(ok)
+    th, ok = np.stack(thetas), np.stack(valid)
+    x, y = cx + rho * np.cos(th), cy + rho * np.sin(th)
+    g = np.where(ok, np.maximum(x - a, y - b), np.inf).min(axis=0)
+    d = np.where(ok, np.hypot(np.maximum(x - a, 0.0), np.maximum(y - b, 0.0)), np.inf).min(axis=0)
+    return np.where(g <= 0, 0.0, d)
+
+
+def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
+    """Exact min over all |phi| <= phi_max and the whole turn of dist(F, Q) - r0.
+
+    The swept set of F's arcs is bounded by the arcs at phi = +-phi_max, the start and end
+    curves and the fold where F passes closest to L's start, |F| = R_L - R_F; the distance to
+    a convex set has no critical point off it, so its minimum lies on these five arcs.
+    """
+    R = np.asarray(R_L, dtype=float)
+    rd, pm = geom.rd, geom.phi_max
+    rf, gam = np.sqrt(R**2 - rd**2), np.arcsin(rd / R)
+    a, b = -geom.r0, -geom.width / 2 - geom.r0
+    arcs = []
+    for phi in (pm, -pm):  # F's own arcs, theta from gamma (at E) to pi/2 + phi (at t*)
+        c, s = _e(phi - gam - np.pi / 2)
+        arcs.append((R * c, R * s, rf, gam, np.maximum(gam, np.pi / 2 + phi)))
+    zero = np.zeros_like(R)
+    arcs.append((zero, zero, zero + rd, zero + np.pi - pm, zero + np.pi + pm))  # start: F at t*
+    ce, se = _e(gam)
+    arcs.append((rf * ce, rf * se, R, -np.pi / 2 - pm - gam, -np.pi / 2 + pm - gam))  # at E
+    lo = np.maximum(-pm, 2 * gam - np.pi / 2)  # fold, where CF points at L's start
+    arcs.append((zero, zero, R - rf, np.minimum(lo, pm) - gam - np.pi / 2, pm - gam - np.pi / 2))
+    dist = [arc_quadrant_distance(*arc, a, b) for arc in arcs]
+    fold = np.where(lo <= pm, dist[4], np.inf)
+    return np.minimum.reduce([*dist[:4], fold]) - geom.r0
+
+
+@dataclass(frozen=True)
+class TurnMargins:
+    """Worst case over |phi| <= phi_max of each constraint at one R_L; each is safe iff >= 0."""
+
+    corner: float  # dist(F, Q) - r0 over the whole turn (exact, follower_clearance)
+    handoff: float  # x_F at E: F has crossed the exit face when L leaves the circle (phi=-max)
+    outer_wall: float  # next_width - max x of L (phi = +max); F's arc lies inside L's
+    top_wall: float  # w/2 - max y of L (phi = +max); F's arc lies inside L's
+
+    @property
+    def worst(self) -> float:
+        return min(self.corner, self.handoff, self.outer_wall, self.top_wall)
+
+
+def turn_margins(geom: TurnGeometry, R_L: float) -> TurnMargins:
+    """Exact worst-case margins of the turn at R_L (each monotone in phi except the corner)."""
+    if not math.isfinite(R_L) or R_L <= geom.rd:
+        raise ParameterError("R_L", R_L, f"a finite number > rd = {geom.rd}")
+    rd, pm, R = geom.rd, geom.phi_max, float(R_L)
+    rf, gam = math.sqrt(R**2 - rd**2), math.asin(rd / R)
+    handoff = R * math.sin(-pm - gam) + rf * math.cos(gam)  # x_C + R_F cos(gamma) at phi = -max
+    top = R * (1 - math.cos(pm - gam)) if pm >= gam else 0.0
+    return TurnMargins(
+        corner=float(follower_clearance(geom, np.array([R]))[0]),
+        handoff=handoff,
+        outer_wall=geom.next_width - R * (1 + math.sin(pm - gam)),
+        top_wall=geom.width / 2 - top,
+    )
+
+
+# ---------------------------------------------------------------- the sound interval
+@dataclass(frozen=True)
+class TurnInterval:
+    """Safe R_L interval for one transition, beside the paper's (18)/(19) values.
+
+    Every R_L in [R_L_min, R_L_max] keeps both robots clear for every follower position with
+    |y_F| <= offset (exact margins at grid points, a Lipschitz bound in between).
+    """
+
+    geometry: TurnGeometry
+    feasible: bool
+    R_L_min: float | None
+    R_L_max: float | None
+    R_Fw: float | None  # sqrt(R_L_min^2 - rd^2): the sound worst-case follower radius
+    R_Fw_paper: float | None
+    R_L_min_paper: float | None
+    R_L_max_paper: float | None
+    min_bound_by: str  # the constraint that sets R_L_min ("handoff" or "corner")
+    max_bound_by: str  # "outer_wall", "top_wall" or "corner"
+    feasible_offset: float | None  # when infeasible: largest Y that is feasible, None if none
+    resolution: float  # width of the last grid cell used at each end
+
+
+def _bisect(f, lo: float, hi: float) -> float:  # noqa: ANN001 - f: float -> bool, True at hi
+    for _ in range(BISECT_STEPS):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if f(mid) else (mid, hi)
+    return hi
+
+
+def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
+    """Exact [lo, hi] from the hand-off (increasing in R_L) and the walls (decreasing)."""
+    rd, pm = geom.rd, geom.phi_max
+    # hand-off: x_F(E) = R_L [cos^2 gamma - sin(phi_max + gamma)] >= 0, decreasing in gamma
+    if pm >= np.pi / 2:
+        return math.inf, -math.inf, "top_wall"
+    gam_h = _bisect(lambda g: math.cos(g) ** 2 < math.sin(pm + g), 0.0, np.pi / 2 - pm)
+    lo = rd / math.sin(gam_h) if gam_h > 0 else math.inf
+    big = geom.next_width + rd  # R_L (1 - sin gamma) = R_L - rd <= outer reach
+    hi_outer = _bisect(lambda R: turn_margins(geom, R).outer_wall < 0, rd * (1 + SINGULAR_SLACK), big)
+    hi_top = math.inf
+    if pm > 0 and turn_margins(geom, big).top_wall < 0:
+        hi_top = _bisect(lambda R: turn_margins(geom, R).top_wall < 0, rd * (1 + SINGULAR_SLACK), big)
+    return lo, min(hi_outer, hi_top), "outer_wall" if hi_outer <= hi_top else "top_wall"
+
+
+def _certified_cells(geom: TurnGeometry, grid: FloatArray) -> NDArray[np.bool_]:
+    """Cell j certified iff c_j + c_{j+1} >= Lip_j h: clearance >= 0 on all of [R_j, R_{j+1}].
+
+    The swept set moves by at most Lip |dR| in Hausdorff distance, Lip = 1 + (rd + R)/R_F +
+    rd/R (from |dC/dR|, dR_F/dR and R_F |dgamma/dR|), largest at the left end of a cell.
+    """
+    c = follower_clearance(geom, grid)
+    rd, left = geom.rd, grid[:-1]
+    lip = 1 + (rd + left) / np.sqrt(left**2 - rd**2) + rd / left
+    return c[:-1] + c[1:] >= lip * np.diff(grid)
+
+
+def _safe_run(geom: TurnGeometry, lo: float, hi: float) -> tuple[float, float, float] | None:
+    """First run of certified cells in [lo, hi], both ends refined once; None if no cell."""
+    grid = np.linspace(lo, hi, GRID_CELLS + 1)
+    ok = _certified_cells(geom, grid)
+    if not ok.any():
+        return None
+    j0 = int(np.argmax(ok))
+    j1 = j0 + int(np.argmin(np.append(ok[j0:], False)))  # one past the run's last cell
+    r_min, r_max, res = grid[j0], grid[j1], grid[1] - grid[0]
+    if j0 > 0:
+        sub = np.linspace(grid[j0 - 1], grid[j0], GRID_CELLS + 1)
+        bad = np.flatnonzero(~_certified_cells(geom, sub))
+        r_min, res = (sub[bad[-1] + 1] if bad.size else sub[0]), sub[1] - sub[0]
+    if j1 < GRID_CELLS:
+        sub = np.linspace(grid[j1], grid[j1 + 1], GRID_CELLS + 1)
+        bad = np.flatnonzero(~_certified_cells(geom, sub))
+        r_max, res = (sub[bad[0]] if bad.size else sub[-1]), sub[1] - sub[0]
+    return float(r_min), float(r_max), float(res)
+
+
+def _interval(geom: TurnGeometry) -> tuple[float, float, str, str, float] | None:
+    lo, hi, max_by = _monotone_bounds(geom)
+    if not lo < hi:
+        return None
+    run = _safe_run(geom, lo, hi)
+    if run is None:
+        return None
+    r_min, r_max, res = run
+    min_by = "handoff" if r_min == lo else "corner"
+    return r_min, r_max, min_by, (max_by if r_max == hi else "corner"), res
+
+
+def turn_interval(geom: TurnGeometry) -> TurnInterval:
+    """The sound safe interval of R_L for the transition, with the paper's values beside it.
+
+    When no R_L is safe, ``feasible_offset`` is the largest follower offset bound Y (bisection)
+    for which one is, or None when even Y = 0 (F straight behind L) is infeasible.
+    """
+    r_fw_paper = paper_R_Fw(geom.r0, geom.rd, geom.width)
+    lo_p, hi_p = paper_R_L_bounds(geom.r0, geom.rd, geom.width, geom.next_width)
+    found = _interval(geom)
+    feasible_offset: float | None = None
+    if found is None:
+        def at(y: float) -> TurnGeometry:
+            return TurnGeometry(geom.r0, geom.rd, geom.width, geom.next_width, y, geom.left)
+
+        if _interval(at(0.0)) is not None:
+            y_lo, y_hi = 0.0, geom.offset
+            while y_hi - y_lo > OFFSET_TOL * geom.width:
+                mid = 0.5 * (y_lo + y_hi)
+                y_lo, y_hi = (mid, y_hi) if _interval(at(mid)) is not None else (y_lo, mid)
+            feasible_offset = y_lo
+        return TurnInterval(geom, False, None, None, None, r_fw_paper, lo_p, hi_p, "", "",
+                            feasible_offset, 0.0)
+    r_min, r_max, min_by, max_by, res = found
+    return TurnInterval(geom, True, r_min, r_max, math.sqrt(r_min**2 - geom.rd**2), r_fw_paper,
+                        lo_p, hi_p, min_by, max_by, None, res)
