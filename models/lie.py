@@ -57,14 +57,27 @@ def affine_split(hdot: sp.Expr) -> AffineSplit:
 
 
 @cache
+def polar_split(kind: LawKind, h: sp.Expr) -> AffineSplit:
+    """The affine parts of hdot for the polar constraint ``h``, before fixing a face."""
+    return affine_split(polar_hdot(kind, h))
+
+
+@cache
 def face_split(kind: LawKind, face: Face) -> AffineSplit:
     """The affine parts of hdot on ``face``, in the face's free coordinates."""
-    hdot = polar_hdot(kind, face.h)
     fixed = dict(face.fixed)
-    # Substitute rho before phi: the front face pins rho as a function of phi.
-    hdot = hdot.subs(s.rho, fixed[s.rho]) if s.rho in fixed else hdot
-    hdot = hdot.subs(s.phi, fixed[s.phi]) if s.phi in fixed else hdot
-    return affine_split(hdot)
+
+    def on_face(part: sp.Expr) -> sp.Expr:
+        # Substitute rho before phi: the front face pins rho as a function of phi.
+        part = part.subs(s.rho, fixed[s.rho]) if s.rho in fixed else part
+        part = part.subs(s.phi, fixed[s.phi]) if s.phi in fixed else part
+        if kind is not LawKind.FIXED:
+            # Small enough to simplify, which cancels terms like r_d cos(phi) - (r_d + e)
+            # cos(phi) that interval arithmetic would otherwise widen (dependency problem).
+            part = sp.trigsimp(sp.expand(part))
+        return part
+
+    return AffineSplit(*(on_face(part) for part in polar_split(kind, face.h).parts()))
 
 
 @cache

@@ -67,26 +67,24 @@ def scenario_vector(scenario: Scenario) -> tuple[float, ...]:
 
 
 @cache
+def face_model(kind: LawKind, face: Face) -> FaceModel:
+    """Generated numeric forms of the affine split of hdot on ``face``."""
+    split = face_split(kind, face)
+    args = tuple(v for v, _, _ in face.free) + s.SCENARIO
+    name = face.name.replace(":", "_").replace("+", "p").replace("-", "m").replace(" ", "_")
+    return FaceModel(
+        face=face,
+        split=split,
+        args=args,
+        parts=to_numpy(split.parts(), args),
+        casadi_parts=to_casadi(name, split.parts(), args),
+    )
+
+
+@cache
 def face_models(kind: LawKind, include_collision: bool = True) -> tuple[FaceModel, ...]:
     """Generated numeric forms of every face of dK for ``kind``."""
-    models = []
-    for face in boundary_faces(include_collision):
-        split = face_split(kind, face)
-        args = tuple(v for v, _, _ in face.free) + s.SCENARIO
-        models.append(
-            FaceModel(
-                face=face,
-                split=split,
-                args=args,
-                parts=to_numpy(split.parts(), args),
-                casadi_parts=to_casadi(
-                    face.name.replace(":", "_").replace("+", "p").replace("-", "m"),
-                    split.parts(),
-                    args,
-                ),
-            )
-        )
-    return tuple(models)
+    return tuple(face_model(kind, face) for face in boundary_faces(include_collision))
 
 
 @cache

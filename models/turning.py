@@ -26,6 +26,7 @@ same and only the sides named in the result change.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,12 +72,16 @@ class TurnGeometry:
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
                 raise ParameterError(name, value, "a finite number > 0")
         if self.rd < 2 * self.r0:
-            raise ParameterError("rd", self.rd, f"rd >= 2*r0 = {2 * self.r0} (no inter-robot contact)")
+            raise ParameterError(
+                "rd", self.rd, f"rd >= 2*r0 = {2 * self.r0} (no inter-robot contact)"
+            )
         y = self.follower_offset
         if y is not None and (
             not isinstance(y, int | float) or not math.isfinite(y) or not 0 <= y <= self.width / 2
         ):
-            raise ParameterError("follower_offset", y, f"a number in [0, width/2 = {self.width / 2}]")
+            raise ParameterError(
+                "follower_offset", y, f"a number in [0, width/2 = {self.width / 2}]"
+            )
 
     @property
     def offset(self) -> float:
@@ -100,11 +105,15 @@ def paper_R_Fw(r0: float, rd: float, w: float) -> float | None:
     s = math.sqrt(rd**2 - w**2 / 4)
     a = r0 * (math.sqrt(2) / 2 - 1)
     # (18): [(a + s)^2 + a^2] / [(w/rd) s + (w r0/rd)(sqrt2/2 - 1) - (2 r0/rd) s (sqrt2/2 - 1)]
-    den = w / rd * s + w * r0 / rd * (math.sqrt(2) / 2 - 1) - 2 * r0 / rd * s * (math.sqrt(2) / 2 - 1)
+    den = (
+        w / rd * s + w * r0 / rd * (math.sqrt(2) / 2 - 1) - 2 * r0 / rd * s * (math.sqrt(2) / 2 - 1)
+    )
     return None if den <= 0 else ((a + s) ** 2 + a**2) / den
 
 
-def paper_R_L_bounds(r0: float, rd: float, w: float, wn: float) -> tuple[float | None, float | None]:
+def paper_R_L_bounds(
+    r0: float, rd: float, w: float, wn: float
+) -> tuple[float | None, float | None]:
     """The printed (19): sqrt(rd^2 + R_Fw^2) <= R_L <= wn + R_Fw w/(2 rd) + sqrt(rd^2 - w^2/4)."""
     r_fw = paper_R_Fw(r0, rd, w)
     if r_fw is None:
@@ -137,41 +146,54 @@ def paper_R_Fw_expr(r0: sp.Symbol, rd: sp.Symbol, w: sp.Symbol) -> sp.Expr:
 
 
 # ---------------------------------------------------------------- exact clearance
-def arc_quadrant_distance(
-    cx: FloatArray, cy: FloatArray, rho: FloatArray, th_a: FloatArray, th_b: FloatArray,
-    a: float, b: float,
+def arc_ray_distance(
+    cx: FloatArray,
+    cy: FloatArray,
+    rho: FloatArray,
+    th_a: FloatArray,
+    th_b: FloatArray,
+    a: float,
+    b: float,
 ) -> FloatArray:
-    """Exact min over the arc C + rho e(theta), theta in [th_a, th_b], of dist(p, {x<=a, y<=b}).
+    """Exact min over the arc C + rho e(theta), theta in [th_a, th_b], of dist(p, ray).
 
-    dist is C^1 outside the quadrant, so its minimum on the arc is at an end or where its
-    gradient is radial: on the line C-(a,b) or at theta = k pi/2. Whether the arc enters the
-    quadrant is decided exactly by the minimum of max(x-a, y-b), whose candidates add the
-    points with x - a = y - b. Broadcasts over arrays; returns 0 where the arc enters.
+    The ray is {x = a, y <= b}. dist to a convex set is C^1 off it, so its minimum on the
+    arc is at an end, where its gradient is radial (on the line C-(a, b), or theta = 0, pi),
+    or on the ray (the crossings of x = a). Broadcasts over arrays.
     """
     cx, cy, rho, th_a, th_b = np.broadcast_arrays(*map(np.asarray, (cx, cy, rho, th_a, th_b)))
     to_p = np.arctan2(b - cy, a - cx)
-    k0 = (cy - b) - (cx - a)
-    acos = np.arccos(np.clip(k0 / (rho * math.sqrt(2)), -1.0, 1.0))
-    diag_ok = np.abs(k0) <= rho * math.sqrt(2)
-    cands = [th_a, th_b, to_p, to_p + np.pi, -np.pi / 4 + acos, -np.pi / 4 - acos]
-    cands += [np.full_like(th_a, k * np.pi / 2) for k in range(4)]
-    thetas, valid = [], []
-    for i, t in enumerate(cands):
-        shifted = th_a + np.mod(t - th_a, 2 * np.pi)
-        ok = (shifted <= th_b) | (i < 2)
-        if i >= 4 and i < 6:
-            ok &= diag_ok
-        thetas.append(np.where(i < 2, t, shifted))
-        valid.append(ok)
-    th, ok = np.stack(thetas), np.stack(valid)
-    x, y = cx + rho * np.cos(th), cy + rho * np.sin(th)
-    g = np.where(ok, np.maximum(x - a, y - b), np.inf).min(axis=0)
-    d = np.where(ok, np.hypot(np.maximum(x - a, 0.0), np.maximum(y - b, 0.0)), np.inf).min(axis=0)
-    return np.where(g <= 0, 0.0, d)
+    cross = np.arccos(np.clip((a - cx) / rho, -1.0, 1.0))
+    crosses = np.abs(a - cx) <= rho
+    cands = [
+        (th_a, True),
+        (th_b, True),
+        (to_p, True),
+        (to_p + np.pi, True),
+        (np.zeros_like(th_a), True),
+        (np.full_like(th_a, np.pi), True),
+        (cross, crosses),
+        (-cross, crosses),
+    ]
+    best = np.full(cx.shape, np.inf)
+    for i, (t, ok) in enumerate(cands):
+        theta = t if i < 2 else th_a + np.mod(t - th_a, 2 * np.pi)
+        ok = ok & (theta <= th_b) if i >= 2 else np.ones(cx.shape, bool)
+        x, y = cx + rho * np.cos(theta), cy + rho * np.sin(theta)
+        d = np.where(y <= b, np.abs(x - a), np.hypot(x - a, y - b))
+        best = np.where(ok, np.minimum(best, d), best)
+    return best
 
 
 def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
-    """Exact min over all |phi| <= phi_max and the whole turn of dist(F, Q) - r0.
+    """Exact min over all |phi| <= phi_max and the whole turn of dist(F, ray) - r0.
+
+    The ray {x = -r0, y <= -w/2 - r0} is the edge of Q facing cell i+1. Given the hand-off
+    (x_F >= 0 at E) this test is exact for collisions with the inflated inner obstacle: F's
+    arc rises from y_F >= -w/2 (can't enter it) and then moves right and down monotonically,
+    so an entry into the inflated wall of cell i is followed by a crossing of x = -r0 below
+    y = -w/2, within r0 of the ray. Unlike dist(F, Q), this is not 0 at a follower that starts
+    on the wall of cell i, so a grid in R_L can certify it.
 
     The swept set of F's arcs is bounded by the arcs at phi = +-phi_max, the start and end
     curves and the fold where F passes closest to L's start, |F| = R_L - R_F; the distance to
@@ -191,7 +213,7 @@ def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
     arcs.append((rf * ce, rf * se, R, -np.pi / 2 - pm - gam, -np.pi / 2 + pm - gam))  # at E
     lo = np.maximum(-pm, 2 * gam - np.pi / 2)  # fold, where CF points at L's start
     arcs.append((zero, zero, R - rf, np.minimum(lo, pm) - gam - np.pi / 2, pm - gam - np.pi / 2))
-    dist = [arc_quadrant_distance(*arc, a, b) for arc in arcs]
+    dist = [arc_ray_distance(*arc, a, b) for arc in arcs]
     fold = np.where(lo <= pm, dist[4], np.inf)
     return np.minimum.reduce([*dist[:4], fold]) - geom.r0
 
@@ -200,7 +222,7 @@ def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
 class TurnMargins:
     """Worst case over |phi| <= phi_max of each constraint at one R_L; each is safe iff >= 0."""
 
-    corner: float  # dist(F, Q) - r0 over the whole turn (exact, follower_clearance)
+    corner: float  # dist(F, ray) - r0 over the whole turn (exact, follower_clearance)
     handoff: float  # x_F at E: F has crossed the exit face when L leaves the circle (phi=-max)
     outer_wall: float  # next_width - max x of L (phi = +max); F's arc lies inside L's
     top_wall: float  # w/2 - max y of L (phi = +max); F's arc lies inside L's
@@ -210,20 +232,24 @@ class TurnMargins:
         return min(self.corner, self.handoff, self.outer_wall, self.top_wall)
 
 
-def turn_margins(geom: TurnGeometry, R_L: float) -> TurnMargins:
-    """Exact worst-case margins of the turn at R_L (each monotone in phi except the corner)."""
-    if not math.isfinite(R_L) or R_L <= geom.rd:
-        raise ParameterError("R_L", R_L, f"a finite number > rd = {geom.rd}")
-    rd, pm, R = geom.rd, geom.phi_max, float(R_L)
+def _wall_margins(geom: TurnGeometry, R: float) -> tuple[float, float, float]:
+    """Closed-form (handoff, outer_wall, top_wall) margins at R_L, worst case over phi."""
+    rd, pm = geom.rd, geom.phi_max
     rf, gam = math.sqrt(R**2 - rd**2), math.asin(rd / R)
     handoff = R * math.sin(-pm - gam) + rf * math.cos(gam)  # x_C + R_F cos(gamma) at phi = -max
-    top = R * (1 - math.cos(pm - gam)) if pm >= gam else 0.0
-    return TurnMargins(
-        corner=float(follower_clearance(geom, np.array([R]))[0]),
-        handoff=handoff,
-        outer_wall=geom.next_width - R * (1 + math.sin(pm - gam)),
-        top_wall=geom.width / 2 - top,
-    )
+    top = (
+        R * (1 - math.cos(pm - gam)) if pm >= gam else 0.0
+    )  # L passes over C's top if phi >= gamma
+    return handoff, geom.next_width - R * (1 + math.sin(pm - gam)), geom.width / 2 - top
+
+
+def turn_margins(geom: TurnGeometry, R_L: float) -> TurnMargins:
+    """Exact worst-case margins of the turn at R_L (each monotone in phi except the corner)."""
+    if not (math.isfinite(R_L) and geom.rd < R_L):
+        raise ParameterError("R_L", R_L, f"a finite number > rd = {geom.rd}")
+    handoff, outer, top = _wall_margins(geom, float(R_L))
+    corner = float(follower_clearance(geom, np.array([float(R_L)]))[0])
+    return TurnMargins(corner=corner, handoff=handoff, outer_wall=outer, top_wall=top)
 
 
 # ---------------------------------------------------------------- the sound interval
@@ -249,7 +275,8 @@ class TurnInterval:
     resolution: float  # width of the last grid cell used at each end
 
 
-def _bisect(f, lo: float, hi: float) -> float:  # noqa: ANN001 - f: float -> bool, True at hi
+def _bisect(f: Callable[[float], bool], lo: float, hi: float) -> float:
+    """Smallest x in [lo, hi] (to float spacing) with f(x) True, f monotone False -> True."""
     for _ in range(BISECT_STEPS):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if f(mid) else (mid, hi)
@@ -265,10 +292,10 @@ def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
     gam_h = _bisect(lambda g: math.cos(g) ** 2 < math.sin(pm + g), 0.0, np.pi / 2 - pm)
     lo = rd / math.sin(gam_h) if gam_h > 0 else math.inf
     big = geom.next_width + rd  # R_L (1 - sin gamma) = R_L - rd <= outer reach
-    hi_outer = _bisect(lambda R: turn_margins(geom, R).outer_wall < 0, rd * (1 + SINGULAR_SLACK), big)
+    hi_outer = _bisect(lambda R: _wall_margins(geom, R)[1] < 0, rd * (1 + SINGULAR_SLACK), big)
     hi_top = math.inf
-    if pm > 0 and turn_margins(geom, big).top_wall < 0:
-        hi_top = _bisect(lambda R: turn_margins(geom, R).top_wall < 0, rd * (1 + SINGULAR_SLACK), big)
+    if pm > 0 and _wall_margins(geom, big)[2] < 0:
+        hi_top = _bisect(lambda R: _wall_margins(geom, R)[2] < 0, rd * (1 + SINGULAR_SLACK), big)
     return lo, min(hi_outer, hi_top), "outer_wall" if hi_outer <= hi_top else "top_wall"
 
 
@@ -327,6 +354,7 @@ def turn_interval(geom: TurnGeometry) -> TurnInterval:
     found = _interval(geom)
     feasible_offset: float | None = None
     if found is None:
+
         def at(y: float) -> TurnGeometry:
             return TurnGeometry(geom.r0, geom.rd, geom.width, geom.next_width, y, geom.left)
 
@@ -336,8 +364,21 @@ def turn_interval(geom: TurnGeometry) -> TurnInterval:
                 mid = 0.5 * (y_lo + y_hi)
                 y_lo, y_hi = (mid, y_hi) if _interval(at(mid)) is not None else (y_lo, mid)
             feasible_offset = y_lo
-        return TurnInterval(geom, False, None, None, None, r_fw_paper, lo_p, hi_p, "", "",
-                            feasible_offset, 0.0)
+        return TurnInterval(
+            geom, False, None, None, None, r_fw_paper, lo_p, hi_p, "", "", feasible_offset, 0.0
+        )
     r_min, r_max, min_by, max_by, res = found
-    return TurnInterval(geom, True, r_min, r_max, math.sqrt(r_min**2 - geom.rd**2), r_fw_paper,
-                        lo_p, hi_p, min_by, max_by, None, res)
+    return TurnInterval(
+        geom,
+        True,
+        r_min,
+        r_max,
+        math.sqrt(r_min**2 - geom.rd**2),
+        r_fw_paper,
+        lo_p,
+        hi_p,
+        min_by,
+        max_by,
+        None,
+        res,
+    )

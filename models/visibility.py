@@ -28,6 +28,10 @@ class Constraint(enum.Enum):
     H1 = "h1"
     H2 = "h2"
     H3 = "h3"
+    #: |phi| <= phi_u, a face of the ultimate set (see models.ultimate).
+    BEARING_BOUND = "phi_u"
+    #: |rho - r_d| <= e_u, a face of the ultimate set.
+    RANGE_BOUND = "e_u"
 
 
 def cartesian_constraints() -> dict[Constraint, sp.Expr]:

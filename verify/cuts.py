@@ -1,0 +1,80 @@
+"""Half-planes in gain space cut out by boundary points (the affine split in (k1, k2)).
+
+At a face point q the worst case over the leader box is c1(q) k1 + c2(q) k2 + b(q), with
+b = c0 + u_LM |b_u| (or u_LM max(b_u, 0)) + w_LM |b_w|. Every safe gain pair satisfies
+c1 k1 + c2 k2 + b < 0 at every boundary point, so each sampled point gives a *necessary*
+condition: the cuts of a finite sample describe a superset of the safe gain set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from models.numeric import FaceModel, face_models, scenario_vector
+from models.parameters import Gains, Scenario
+from verify.polygon import FloatArray
+from verify.robust import robust_margin
+
+#: Free coordinates per face for the dense cut sample (per axis).
+DEFAULT_CUT_GRID = 96
+
+
+@dataclass(frozen=True)
+class Cuts:
+    """Rows (c1, c2, -b): c1 k1 + c2 k2 <= -b, with the face each row comes from."""
+
+    rows: FloatArray
+    faces: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def extend(self, other: Cuts) -> Cuts:
+        return Cuts(np.vstack([self.rows, other.rows]), self.faces + other.faces)
+
+    def of_face(self, name: str) -> FloatArray:
+        mask = np.array([f == name for f in self.faces], dtype=bool)
+        return self.rows[mask]
+
+
+def _grid(model: FaceModel, scenario: Scenario, n: int) -> list[FloatArray]:
+    axes = [np.linspace(lo, hi, n) for lo, hi in model.bounds(scenario)]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return [m.ravel() for m in mesh]
+
+
+def face_cuts(model: FaceModel, scenario: Scenario, free: list[FloatArray]) -> FloatArray:
+    """Cut rows (c1, c2, -b) at the face points with free coordinates ``free``."""
+    parts = model.parts(*free, *scenario_vector(scenario))
+    offset = robust_margin(parts, 0.0, 0.0, scenario.leader)
+    rows = np.column_stack([parts[1], parts[2], -offset])
+    return rows[np.all(np.isfinite(rows), axis=1)]
+
+
+def sample_cuts(scenario: Scenario, *, grid: int = DEFAULT_CUT_GRID) -> Cuts:
+    """Cuts from a dense grid on every face of dK (the gains of ``scenario`` are ignored)."""
+    rows: list[FloatArray] = []
+    names: list[str] = []
+    for model in face_models(scenario.law.kind, scenario.include_collision):
+        n = grid if len(model.free) == 2 else grid * grid
+        cut = face_cuts(model, scenario, _grid(model, scenario, n))
+        rows.append(cut)
+        names.extend([model.face.name] * len(cut))
+    return Cuts(np.vstack(rows), tuple(names))
+
+
+def cuts_at(scenario: Scenario, face: str, polar: dict[str, float]) -> Cuts:
+    """The cut of one face point given by its polar state (a counterexample)."""
+    for model in face_models(scenario.law.kind, scenario.include_collision):
+        if model.face.name == face:
+            free = [np.array([polar[str(v)]]) for v in model.free]
+            return Cuts(face_cuts(model, scenario, free), (face,))
+    raise ValueError(f"face: got {face!r}, expected a face of dK")
+
+
+def worst_margin(cuts: Cuts, gains: Gains) -> float:
+    """The largest sampled worst-case hdot at ``gains`` (a falsifier, not a proof)."""
+    k = np.array([gains.k1, gains.k2])
+    return float(np.max(cuts.rows[:, :2] @ k - cuts.rows[:, 2]))
