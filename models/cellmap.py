@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import cache, cached_property
 from importlib import resources
 from pathlib import Path
@@ -36,8 +36,8 @@ from numpy.typing import NDArray
 
 from models.errors import ParameterError
 from models.parameters import (
-    Formation,
     FollowerLaw,
+    Formation,
     Gains,
     LawKind,
     LeaderBounds,
@@ -228,7 +228,9 @@ class CellMap:
         Exact: each closed cell clips the segment to a parameter interval (Liang-Barsky), and
         the segment is clear iff those intervals cover [0, 1].
         """
-        ax, ay, bx, by = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (ax, ay, bx, by)))
+        ax, ay, bx, by = np.broadcast_arrays(
+            *(np.asarray(v, dtype=float) for v in (ax, ay, bx, by))
+        )
         intervals = [_clip(cell, ax, ay, bx - ax, by - ay) for cell in self.cells]
         reach = np.zeros(ax.shape)
         for _ in intervals:  # n passes reach the end of any chain of n intervals
@@ -266,8 +268,12 @@ def _clip(
 ) -> tuple[FloatArray, FloatArray]:
     """Liang-Barsky: the parameter interval [lo, hi] of a + t d inside the closed cell."""
     lo, hi = np.zeros(ax.shape), np.ones(ax.shape)
-    for p, q in ((-dx, ax - cell.x_min), (dx, cell.x_max - ax), (-dy, ay - cell.y_min),
-                 (dy, cell.y_max - ay)):
+    for p, q in (
+        (-dx, ax - cell.x_min),
+        (dx, cell.x_max - ax),
+        (-dy, ay - cell.y_min),
+        (dy, cell.y_max - ay),
+    ):
         parallel = np.abs(p) < GEOMETRY_TOL
         with np.errstate(divide="ignore", invalid="ignore"):
             r = np.where(parallel, 0.0, q / np.where(parallel, 1.0, p))
@@ -280,7 +286,11 @@ def _clip(
 
 #: Unit suffix of a key -> what it means, for the messages.
 UNITS: dict[str, str] = {
-    "_m": "metres", "_deg": "degrees", "_mps": "m/s", "_radps": "rad/s", "_per_s": "1/s",
+    "_m": "metres",
+    "_deg": "degrees",
+    "_mps": "m/s",
+    "_radps": "rad/s",
+    "_per_s": "1/s",
 }
 
 
@@ -310,9 +320,12 @@ class _Table:
             return
         for other in self.data:
             if other != key and (other == stem or other.startswith(stem + "_")):
-                unit = UNITS[key[len(stem):]]
-                raise ParameterError(self.field(other), self.data[other],
-                                     f"the key {key} (unit: {unit}; units are in key names)")
+                unit = UNITS[key[len(stem) :]]
+                raise ParameterError(
+                    self.field(other),
+                    self.data[other],
+                    f"the key {key} (unit: {unit}; units are in key names)",
+                )
 
     def get(self, key: str, *, optional: bool = False) -> object:
         self.used.add(key)
@@ -327,8 +340,12 @@ class _Table:
         value = self.get(key, optional=optional)
         if value is None and optional:
             return None  # type: ignore[return-value]
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            unit = UNITS.get(key[len(_stem(key)):], "")
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            unit = UNITS.get(key[len(_stem(key)) :], "")
             raise ParameterError(self.field(key), value, f"a finite number in {unit}")
         return float(value)
 
@@ -367,16 +384,26 @@ class _Table:
             if key not in self.used:
                 for known in self.used:
                     self._unit_twin(known)
-                raise ParameterError(self.field(key), self.data[key],
-                                     f"one of the keys {', '.join(sorted(self.used))}")
+                raise ParameterError(
+                    self.field(key),
+                    self.data[key],
+                    f"one of the keys {', '.join(sorted(self.used))}",
+                )
 
 
 #: Scenario field of models.parameters -> the map key it is read from.
 SCENARIO_KEYS: dict[str, str] = {
-    "alpha": "sensor.alpha_deg", "L_s": "sensor.L_s_m", "r_0": "robot.r_0_m",
-    "r_d": "formation.r_d_m", "u_LM": "leader.u_LM_mps", "w_LM": "leader.w_LM_radps",
-    "forward_only": "leader.forward_only", "k1": "follower.k1_per_s",
-    "k2": "follower.k2_per_s", "law": "follower.law", "gamma": "follower.gamma_deg",
+    "alpha": "sensor.alpha_deg",
+    "L_s": "sensor.L_s_m",
+    "r_0": "robot.r_0_m",
+    "r_d": "formation.r_d_m",
+    "u_LM": "leader.u_LM_mps",
+    "w_LM": "leader.w_LM_radps",
+    "forward_only": "leader.forward_only",
+    "k1": "follower.k1_per_s",
+    "k2": "follower.k2_per_s",
+    "law": "follower.law",
+    "gamma": "follower.gamma_deg",
 }
 
 
@@ -390,12 +417,17 @@ def _scenario(root: _Table) -> tuple[Scenario, float | None, float | None]:
     if gamma_deg is not None and not -180.0 < gamma_deg <= 180.0:
         raise ParameterError("follower.gamma_deg", gamma_deg, "an angle in (-180, 180] degrees")
     given = {
-        "alpha": alpha_deg, "L_s": sensor.number("L_s_m"), "r_0": robot.number("r_0_m"),
-        "r_d": formation.number("r_d_m"), "u_LM": leader.number("u_LM_mps"),
+        "alpha": alpha_deg,
+        "L_s": sensor.number("L_s_m"),
+        "r_0": robot.number("r_0_m"),
+        "r_d": formation.number("r_d_m"),
+        "u_LM": leader.number("u_LM_mps"),
         "w_LM": leader.number("w_LM_radps"),
         "forward_only": leader.boolean("forward_only", default=False),
-        "k1": follower.number("k1_per_s"), "k2": follower.number("k2_per_s"),
-        "law": follower.string("law", default=LawKind.LOS.value), "gamma": gamma_deg or 0.0,
+        "k1": follower.number("k1_per_s"),
+        "k2": follower.number("k2_per_s"),
+        "law": follower.string("law", default=LawKind.LOS.value),
+        "gamma": gamma_deg or 0.0,
     }
     u_FM = follower.number("u_FM_mps", optional=True)
     w_FM = follower.number("w_FM_radps", optional=True)
@@ -426,10 +458,12 @@ def _check_cells(m: CellMap) -> None:
         for lo, hi, axis in ((c.x_min, c.x_max, "x"), (c.y_min, c.y_max, "y")):
             if not hi > lo + GEOMETRY_TOL:
                 raise ParameterError(f"cells[{i}].{axis}_max_m", hi, f"> {axis}_min_m = {lo:g}")
-        for key, value, ok in (("x_min_m", c.x_min, c.x_min >= ws.x_min),
-                               ("x_max_m", c.x_max, c.x_max <= ws.x_max),
-                               ("y_min_m", c.y_min, c.y_min >= ws.y_min),
-                               ("y_max_m", c.y_max, c.y_max <= ws.y_max)):
+        for key, value, ok in (
+            ("x_min_m", c.x_min, c.x_min >= ws.x_min),
+            ("x_max_m", c.x_max, c.x_max <= ws.x_max),
+            ("y_min_m", c.y_min, c.y_min >= ws.y_min),
+            ("y_max_m", c.y_max, c.y_max <= ws.y_max),
+        ):
             if not ok:
                 raise ParameterError(f"cells[{i}].{key}", value, f"inside the workspace {key}")
         for j, other in enumerate(m.cells[:i]):
@@ -437,8 +471,11 @@ def _check_cells(m: CellMap) -> None:
                 raise ParameterError(f"cells[{i}].name", c.name, "a name no other cell has")
             area = c.overlap_area(other)
             if area > GEOMETRY_TOL**2:
-                raise ParameterError(f"cells[{i}]", c.name,
-                                     f"no overlap with cells[{j}] '{other.name}' ({area:g} m^2)")
+                raise ParameterError(
+                    f"cells[{i}]",
+                    c.name,
+                    f"no overlap with cells[{j}] '{other.name}' ({area:g} m^2)",
+                )
 
 
 def _check_plan(m: CellMap) -> None:
@@ -448,19 +485,28 @@ def _check_plan(m: CellMap) -> None:
         if i in m.sequence[:k]:
             raise ParameterError(f"plan.sequence[{k}]", plan[k].name, "each cell at most once")
         if k + 1 < len(plan) and shared_face(plan[k], plan[k + 1]) is None:
-            raise ParameterError(f"plan.sequence[{k + 1}]", plan[k + 1].name,
-                                 f"a cell sharing a face with '{plan[k].name}'")
+            raise ParameterError(
+                f"plan.sequence[{k + 1}]",
+                plan[k + 1].name,
+                f"a cell sharing a face with '{plan[k].name}'",
+            )
     for k, cell in enumerate(plan):
         face = m.exit_face(k)
         if face.width <= 2.0 * m.r_0:
-            raise ParameterError(f"plan.sequence[{k}]", f"exit face of {face.width:g} m",
-                                 f"wider than 2 r_0 = {2 * m.r_0:g} m (robots must pass)")
+            raise ParameterError(
+                f"plan.sequence[{k}]",
+                f"exit face of {face.width:g} m",
+                f"wider than 2 r_0 = {2 * m.r_0:g} m (robots must pass)",
+            )
         depth, lateral = exit_frame_extent(cell, face)
         # (10) with p the exit normal: F . n = 2 d^2 - b^2 on the back face, so d > |b|/sqrt 2.
         if depth <= lateral / math.sqrt(2.0):
-            raise ParameterError(f"cells[{m.sequence[k]}]", f"depth {depth:g} m",
-                                 f"> {lateral / math.sqrt(2):g} m (lateral extent / sqrt 2), "
-                                 "else the field (17) leaves through the back face")
+            raise ParameterError(
+                f"cells[{m.sequence[k]}]",
+                f"depth {depth:g} m",
+                f"> {lateral / math.sqrt(2):g} m (lateral extent / sqrt 2), "
+                "else the field (17) leaves through the back face",
+            )
     if not m.r_0 < m.goal_stop < exit_frame_extent(plan[-1], m.exit_face(len(plan) - 1))[0]:
         raise ParameterError("plan.goal_stop_m", m.goal_stop, f"> r_0 = {m.r_0:g} m, < cell depth")
     if not 0.0 < m.u_L <= m.scenario.leader.u_LM:
@@ -476,14 +522,18 @@ def _check_start(m: CellMap) -> None:
     L, F = m.start_leader, m.start_follower
     for who, pose in (("leader", L), ("follower", F)):
         if m.clearance(pose.x, pose.y) < 0.0:
-            raise ParameterError(f"start.{who}", (pose.x, pose.y),
-                                 f"a position at least r_0 = {m.r_0:g} m inside the free cells")
+            raise ParameterError(
+                f"start.{who}",
+                (pose.x, pose.y),
+                f"a position at least r_0 = {m.r_0:g} m inside the free cells",
+            )
     if not m.plan_cells[0].contains(L.x, L.y):
         raise ParameterError("start.leader", (L.x, L.y), f"a position in '{m.plan_cells[0].name}'")
     c, s = math.cos(L.theta), math.sin(L.theta)
     x, y = c * (F.x - L.x) + s * (F.y - L.y), -s * (F.x - L.x) + c * (F.y - L.y)  # (2)
-    h = [float(v) for v in visibility_values()(x, y, F.theta - L.theta,
-                                               *scenario_vector(m.scenario))]
+    h = [
+        float(v) for v in visibility_values()(x, y, F.theta - L.theta, *scenario_vector(m.scenario))
+    ]
     if max(h) > 0.0:
         got = ", ".join(f"h{k + 1} = {v:.3g}" for k, v in enumerate(h))
         raise ParameterError("start.follower", got, "a start in K (h1, h2, h3 <= 0): L in view")
@@ -527,13 +577,25 @@ def parse_map(data: dict[str, Any]) -> CellMap:
     root = _Table(data, "")
     name = root.string("name")
     ws = root.table("workspace")
-    workspace = Cell("workspace", ws.number("x_min_m"), ws.number("x_max_m"),
-                     ws.number("y_min_m"), ws.number("y_max_m"))
+    workspace = Cell(
+        "workspace",
+        ws.number("x_min_m"),
+        ws.number("x_max_m"),
+        ws.number("y_min_m"),
+        ws.number("y_max_m"),
+    )
     ws.done()
     cells = []
-    for i, item in enumerate(root.table_list("cells")):
-        cells.append(Cell(item.string("name"), item.number("x_min_m"), item.number("x_max_m"),
-                          item.number("y_min_m"), item.number("y_max_m")))
+    for item in root.table_list("cells"):
+        cells.append(
+            Cell(
+                item.string("name"),
+                item.number("x_min_m"),
+                item.number("x_max_m"),
+                item.number("y_min_m"),
+                item.number("y_max_m"),
+            )
+        )
         item.done()
     plan = root.table("plan")
     names = [c.name for c in cells]
@@ -545,20 +607,38 @@ def parse_map(data: dict[str, Any]) -> CellMap:
     goal_side = plan.string("goal_side")
     if goal_side not in SIDE_NORMALS:
         raise ParameterError("plan.goal_side", goal_side, f"one of {', '.join(SIDE_NORMALS)}")
-    goal_stop, u_L, k_L = plan.number("goal_stop_m"), plan.number("u_L_mps"), plan.number("k_L_per_s")
+    goal_stop, u_L, k_L = (
+        plan.number("goal_stop_m"),
+        plan.number("u_L_mps"),
+        plan.number("k_L_per_s"),
+    )
     plan.done()
     start = root.table("start")
     poses = []
     for who in ("leader", "follower"):
         pose = start.table(who)
-        poses.append(Pose(pose.number("x_m"), pose.number("y_m"),
-                          math.radians(pose.number("theta_deg"))))
+        poses.append(
+            Pose(pose.number("x_m"), pose.number("y_m"), math.radians(pose.number("theta_deg")))
+        )
         pose.done()
     start.done()
     scenario, u_FM, w_FM = _scenario(root)
     root.done()
-    cellmap = CellMap(name, workspace, tuple(cells), tuple(sequence), goal_side, goal_stop,
-                      poses[0], poses[1], scenario, u_L, k_L, u_FM, w_FM)
+    cellmap = CellMap(
+        name,
+        workspace,
+        tuple(cells),
+        tuple(sequence),
+        goal_side,
+        goal_stop,
+        poses[0],
+        poses[1],
+        scenario,
+        u_L,
+        k_L,
+        u_FM,
+        w_FM,
+    )
     check_map(cellmap)
     return cellmap
 

@@ -41,9 +41,9 @@ class FaceModel:
 
     def bounds(self, scenario: Scenario) -> tuple[tuple[float, float], ...]:
         """Numeric (lo, hi) of every free coordinate for ``scenario``."""
-        values = scenario_subs(scenario)
+        flat = _bounds_function(self.face)(*scenario_vector(scenario))
         return tuple(
-            (float(lo.subs(values)), float(hi.subs(values))) for _, lo, hi in self.face.free
+            (float(flat[2 * i]), float(flat[2 * i + 1])) for i in range(len(self.face.free))
         )
 
     def point(self, free_values: FloatArray, scenario: Scenario) -> dict[str, float]:
@@ -52,6 +52,13 @@ class FaceModel:
         values.update(dict(zip(self.free, (float(v) for v in free_values), strict=True)))
         state = self.face.point({v: values[v] for v in self.free})
         return {str(k): float(sp.sympify(state[k]).subs(values)) for k in s.POLAR_STATE}
+
+
+@cache
+def _bounds_function(face: Face) -> Callable[..., tuple[FloatArray, ...]]:
+    """The face's coordinate bounds (lo0, hi0, lo1, hi1, ...) as a function of the scenario."""
+    flat = [bound for _, lo, hi in face.free for bound in (lo, hi)]
+    return to_numpy(flat, s.SCENARIO)
 
 
 def scenario_subs(scenario: Scenario) -> dict[sp.Symbol, float]:
@@ -72,6 +79,20 @@ def face_model(kind: LawKind, face: Face) -> FaceModel:
     split = face_split(kind, face)
     args = tuple(v for v, _, _ in face.free) + s.SCENARIO
     name = face.name.replace(":", "_").replace("+", "p").replace("-", "m").replace(" ", "_")
+    return FaceModel(
+        face=face,
+        split=split,
+        args=args,
+        parts=to_numpy(split.parts(), args),
+        casadi_parts=to_casadi(name, split.parts(), args),
+    )
+
+
+@cache
+def split_model(face: Face, split: AffineSplit) -> FaceModel:
+    """Numeric forms of an arbitrary affine split over the region ``face`` parametrises."""
+    args = tuple(v for v, _, _ in face.free) + s.SCENARIO
+    name = "split_" + "".join(ch if ch.isalnum() else "_" for ch in face.name)
     return FaceModel(
         face=face,
         split=split,
@@ -105,7 +126,10 @@ def follower_inputs(kind: LawKind) -> Callable[..., tuple[FloatArray, ...]]:
 def constraint_values() -> Callable[..., tuple[FloatArray, ...]]:
     """(h1, h2, h3) in Cartesian coordinates as f(x, y, beta, *scenario)."""
     h = cartesian_constraints()
-    return to_numpy([h[c] for c in Constraint], (*s.CARTESIAN_STATE, *s.SCENARIO))
+    return to_numpy(
+        [h[c] for c in (Constraint.H1, Constraint.H2, Constraint.H3)],
+        (*s.CARTESIAN_STATE, *s.SCENARIO),
+    )
 
 
 def polar_to_cartesian(

@@ -39,7 +39,8 @@ class Cuts:
         return self.rows[mask]
 
 
-def _grid(model: FaceModel, scenario: Scenario, n: int) -> list[FloatArray]:
+def grid_points(model: FaceModel, scenario: Scenario, n: int) -> list[FloatArray]:
+    """A tensor grid of n points per free coordinate of ``model``'s face, flattened."""
     axes = [np.linspace(lo, hi, n) for lo, hi in model.bounds(scenario)]
     mesh = np.meshgrid(*axes, indexing="ij")
     return [m.ravel() for m in mesh]
@@ -53,16 +54,23 @@ def face_cuts(model: FaceModel, scenario: Scenario, free: list[FloatArray]) -> F
     return rows[np.all(np.isfinite(rows), axis=1)]
 
 
-def sample_cuts(scenario: Scenario, *, grid: int = DEFAULT_CUT_GRID) -> Cuts:
-    """Cuts from a dense grid on every face of dK (the gains of ``scenario`` are ignored)."""
+def model_cuts(models: tuple[FaceModel, ...], scenario: Scenario, grid: int) -> Cuts:
+    """Cuts from a grid on each model's region (a 2-D face gets grid^2 points, 1-D grid^2,
+    3-D about grid^2 too, so every region weighs alike)."""
     rows: list[FloatArray] = []
     names: list[str] = []
-    for model in face_models(scenario.law.kind, scenario.include_collision):
-        n = grid if len(model.free) == 2 else grid * grid
-        cut = face_cuts(model, scenario, _grid(model, scenario, n))
+    for model in models:
+        dims = len(model.free)
+        n = max(2, round(grid ** (2.0 / dims)))
+        cut = face_cuts(model, scenario, grid_points(model, scenario, n))
         rows.append(cut)
         names.extend([model.face.name] * len(cut))
-    return Cuts(np.vstack(rows), tuple(names))
+    return Cuts(np.vstack(rows) if rows else np.zeros((0, 3)), tuple(names))
+
+
+def sample_cuts(scenario: Scenario, *, grid: int = DEFAULT_CUT_GRID) -> Cuts:
+    """Cuts from a dense grid on every face of dK (the gains of ``scenario`` are ignored)."""
+    return model_cuts(face_models(scenario.law.kind, scenario.include_collision), scenario, grid)
 
 
 def cuts_at(scenario: Scenario, face: str, polar: dict[str, float]) -> Cuts:

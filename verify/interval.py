@@ -120,7 +120,7 @@ class NumpyIntervals:
     @staticmethod
     def recip(a: Interval) -> Interval:
         """1/a; one-sided infinite when a touches 0 at an end, the whole line across 0."""
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             r_lo, r_hi = 1.0 / a.hi, 1.0 / a.lo
         positive_or_negative = (a.lo > 0.0) | (a.hi < 0.0)
         lo = np.where(positive_or_negative | ((a.lo == 0.0) & (a.hi > 0.0)), r_lo, -INF)

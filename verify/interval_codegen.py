@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import sympy as sp
 
@@ -53,8 +53,7 @@ class IntervalBackend(Protocol):
     def atan2(self, y: Any, x: Any) -> tuple[Any, Any]: ...
 
 
-@dataclass(frozen=True)
-class Instruction:
+class Instruction(NamedTuple):
     """``slot = op(*args)``; ``param`` is the constant of ``const`` or the exponent of ``pow_int``."""
 
     op: str
@@ -74,6 +73,8 @@ class Program:
     code: tuple[Instruction, ...]
     outputs: tuple[int, ...]
     switching: tuple[tuple[int, ...], ...]
+    #: The backend operations the program uses.
+    ops: frozenset[str] = frozenset()
 
 
 class _Translator:
@@ -149,7 +150,8 @@ def compile_program(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Prog
     translate = _Translator(args)
     outputs = tuple(translate(sp.sympify(e)) for e in exprs)
     switching = tuple(tuple(sorted(translate.depends[o])) for o in outputs)
-    return Program(translate.args, tuple(translate.code), outputs, switching)
+    code = tuple(translate.code)
+    return Program(translate.args, code, outputs, switching, frozenset(i.op for i in code))
 
 
 def run(
@@ -163,19 +165,22 @@ def run(
     if len(inputs) != len(program.args):
         raise ValueError(f"inputs: got {len(inputs)}, expected {len(program.args)}")
     values: list[Any] = list(inputs)
+    append = values.append
     smooth: dict[int, Any] = {}
-    for slot, ins in enumerate(program.code, start=len(program.args)):
-        operands = [values[a] for a in ins.args]
-        if ins.op == "const":
-            values.append(backend.const(ins.param))
-        elif ins.op == "pow_int":
-            values.append(backend.pow_int(operands[0], ins.param))
-        elif ins.op in SWITCHING:
-            value, flag = getattr(backend, ins.op)(*operands)
-            values.append(value)
-            smooth[slot] = flag
+    ops = {op: getattr(backend, op) for op in program.ops}
+    for slot, (op, args, param) in enumerate(program.code, start=len(program.args)):
+        fn = ops[op]
+        if op == "const":
+            append(fn(param))
+        elif op == "pow_int":
+            append(fn(values[args[0]], param))
+        elif op in SWITCHING:
+            value, smooth[slot] = fn(*[values[a] for a in args])
+            append(value)
+        elif len(args) == 1:
+            append(fn(values[args[0]]))
         else:
-            values.append(getattr(backend, ins.op)(*operands))
+            append(fn(values[args[0]], values[args[1]]))
     flags = []
     for deps in program.switching:
         flag: Any = True

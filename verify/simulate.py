@@ -25,8 +25,9 @@ from models.parameters import Scenario
 from models.visibility import Constraint, cartesian_constraints
 from verify.certificate import Counterexample
 
-#: How far past the boundary (h_k > LEAVE_TOL) counts as having left K.
-LEAVE_TOL = 1e-9
+#: How far past the boundary (h_k > LEAVE_TOL) counts as having left K: far above the
+#: rounding of the start state (~1e-15) and of the integration (RTOL, ATOL).
+LEAVE_TOL = 1e-6
 #: Default horizon [s]; a violated face with hdot > 0 leaves within ~LEAVE_TOL / hdot.
 DEFAULT_HORIZON = 1.0
 #: Integrator tolerances: tight, since the exit is judged against LEAVE_TOL.
@@ -36,6 +37,12 @@ ATOL = 1e-12
 MAX_STEP_FRACTION = 1e-2
 #: Samples of the trajectory at which max h is recorded besides the solver steps.
 DENSE_SAMPLES = 201
+#: Right-hand-side evaluations before the integration is abandoned (chattering, stiffness).
+MAX_EVALUATIONS = 100_000
+
+
+class _BudgetExhausted(Exception):
+    """The integrator used more than MAX_EVALUATIONS right-hand-side evaluations."""
 
 
 @cache
@@ -60,7 +67,14 @@ def simulate_counterexample(
     params = scenario_vector(scenario)
     u_L, w_L = cex.v_L
 
+    calls = [0]
+    visited: list[float] = []
+
     def rates(_t: float, q: FloatArray) -> FloatArray:
+        calls[0] += 1
+        if calls[0] > MAX_EVALUATIONS:
+            raise _BudgetExhausted
+        visited.append(h_k(q))
         with np.errstate(all="ignore"):
             out = rhs(q[0], q[1], q[2], u_L, w_L, *params)
         return np.array([float(v) for v in out])
@@ -79,17 +93,23 @@ def simulate_counterexample(
     h_start = h_k(q0)
     if h_start > LEAVE_TOL:  # starts outside already (rounding of q): exit at t = 0
         return _result(True, h_start, 0.0, horizon, cex, "started outside K")
-    solution = solve_ivp(
-        rates,
-        (0.0, horizon),
-        q0,
-        method="DOP853",
-        rtol=RTOL,
-        atol=ATOL,
-        max_step=horizon * MAX_STEP_FRACTION,
-        events=exits,
-        dense_output=True,
-    )
+    try:
+        solution = solve_ivp(
+            rates,
+            (0.0, horizon),
+            q0,
+            method="DOP853",
+            rtol=RTOL,
+            atol=ATOL,
+            max_step=horizon * MAX_STEP_FRACTION,
+            events=exits,
+            dense_output=True,
+        )
+    except _BudgetExhausted:
+        finite = [v for v in visited if math.isfinite(v)]
+        max_h = max(finite, default=math.nan)
+        status = f"integrator stopped after {MAX_EVALUATIONS} evaluations"
+        return _result(False, max_h, None, horizon, cex, status)
     values = [h_k(q) for q in solution.y.T]
     if solution.sol is not None and solution.t[-1] > 0.0:
         dense = solution.sol(np.linspace(0.0, solution.t[-1], DENSE_SAMPLES))

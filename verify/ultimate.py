@@ -146,9 +146,17 @@ def certify_ultimate(
     alpha = scenario.sensor.alpha
     r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
     last: tuple[FaceResult, ...] = ()
+    e_room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - 1e-6)
     for inflation in INFLATIONS:
+        # The range faces get worse as phi_u grows (cos(phi) shrinks), so e_u is searched
+        # again for the inflated phi_u before it is inflated itself.
         phi_u = min(found[0] * inflation, alpha * (1 - 1e-6))
-        e_u = min(found[1] * inflation, (r_d - 2 * r_0) * (1 - 1e-6))
+        e_needed = _bisect_smallest(
+            lambda e, p=phi_u: _sampled_worst(scenario, p, e, ("U:e",)) < 0.0, e_room
+        )
+        if e_needed is None:
+            break
+        e_u = min(e_needed * inflation, e_room)
         results = []
         for face in ultimate_faces(phi_u, e_u) + attraction_shells(phi_u, e_u):
             if progress:

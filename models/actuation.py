@@ -1,0 +1,55 @@
+"""Follower actuator demands over K: u_F and w_F split into affine parts in the gains.
+
+u_F (12a) and w_F (12b) are affine in (k1, k2) and in v_L, like hdot, so the actuator limits
+|u_F| <= u_FM and |w_F| <= w_FM over K are checked with the same machinery: each sign of
+each input is an "actuator region" whose split is +-(input) - limit, and the limit holds on
+K exactly when the worst case over the leader box is < 0 on the whole region.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import sympy as sp
+
+from models import symbols as s
+from models.closed_loop import polar_closed_loop
+from models.lie import AffineSplit, affine_split
+from models.parameters import LawKind
+from models.ultimate import frac
+from models.visibility import FRONT, Constraint, Face
+
+#: The region K itself: rho = 2 r_0 + frac (D / cos(phi) - 2 r_0), frac in [0, 1].
+K_REGION = Face(
+    name="K",
+    constraint=Constraint.H1,
+    h=sp.Integer(0),
+    fixed=((s.rho, 2 * s.r_0 + frac * (FRONT / sp.cos(s.phi) - 2 * s.r_0)),),
+    free=(
+        (frac, sp.Integer(0), sp.Integer(1)),
+        (s.theta, -sp.pi, sp.pi),
+        (s.phi, -s.alpha, s.alpha),
+    ),
+)
+
+
+@cache
+def input_split(kind: LawKind, which: str) -> AffineSplit:
+    """Affine split of u_F ("u_F") or w_F ("w_F") over the region K, in (frac, theta, phi)."""
+    loop = polar_closed_loop(kind)
+    if which == "u_F":
+        expr = loop.u_F
+    elif which == "w_F":
+        expr = loop.w_F
+    else:
+        raise ValueError(f"which: got {which!r}, expected 'u_F' or 'w_F'")
+    expr = expr.subs(s.rho, dict(K_REGION.fixed)[s.rho])
+    return affine_split(expr)
+
+
+def limit_split(kind: LawKind, which: str, sign: int, limit: float) -> AffineSplit:
+    """Split of sign * input - limit: its worst case < 0 on K means sign * input < limit."""
+    base = input_split(kind, which)
+    value = sp.Float(limit, 17)
+    c0, c1, c2, b_u, b_w = (sign * part for part in base.parts())
+    return AffineSplit(c0 - value, c1, c2, b_u, b_w)
