@@ -8,6 +8,7 @@ Cartesian closed loop (7) + (12) for simulations.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
@@ -54,6 +55,13 @@ class FaceModel:
         return {str(k): float(sp.sympify(state[k]).subs(values)) for k in s.POLAR_STATE}
 
 
+def _casadi_name(label: str) -> str:
+    """A valid CasADi function name (letters, digits, single underscores) for ``label``."""
+    spelled = label.replace("+", "p").replace("-", "m").replace("|", "abs").replace("<=", "le")
+    name = re.sub(r"[^A-Za-z0-9]+", "_", spelled).strip("_")
+    return name if name[:1].isalpha() else "f_" + name
+
+
 @cache
 def _bounds_function(face: Face) -> Callable[..., tuple[FloatArray, ...]]:
     """The face's coordinate bounds (lo0, hi0, lo1, hi1, ...) as a function of the scenario."""
@@ -78,7 +86,7 @@ def face_model(kind: LawKind, face: Face) -> FaceModel:
     """Generated numeric forms of the affine split of hdot on ``face``."""
     split = face_split(kind, face)
     args = tuple(v for v, _, _ in face.free) + s.SCENARIO
-    name = face.name.replace(":", "_").replace("+", "p").replace("-", "m").replace(" ", "_")
+    name = _casadi_name(face.name)
     return FaceModel(
         face=face,
         split=split,
@@ -92,7 +100,7 @@ def face_model(kind: LawKind, face: Face) -> FaceModel:
 def split_model(face: Face, split: AffineSplit) -> FaceModel:
     """Numeric forms of an arbitrary affine split over the region ``face`` parametrises."""
     args = tuple(v for v, _, _ in face.free) + s.SCENARIO
-    name = "split_" + "".join(ch if ch.isalnum() else "_" for ch in face.name)
+    name = _casadi_name("split_" + face.name)
     return FaceModel(
         face=face,
         split=split,

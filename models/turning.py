@@ -125,24 +125,44 @@ def paper_R_L_bounds(
 def derive_R_F_crit() -> tuple[sp.Expr, tuple[sp.Symbol, ...]]:
     """Solve |C(phi) - Z| = R_F for R_F symbolically, F at bearing phi (paper's critical radius).
 
+    The R_F^2 terms cancel (CF is perpendicular to FL), so the equation is linear in R_F.
     Returns (expression, (r0, rd, w, phi)); at sin(phi) = w/(2 rd) it is the derived (18).
     """
     r0, rd, w, R = sp.symbols("r_0 r_d w_i R_F", positive=True)
     phi = sp.Symbol("phi", real=True)
-    xf, yf = -rd * sp.cos(phi), -rd * sp.sin(phi)
-    # beta points at L: (cos beta, sin beta) = (cos phi, sin phi)
-    xc, yc = xf + R * sp.sin(phi), yf - R * sp.cos(phi)
+    c, s = sp.cos(phi), sp.sin(phi)
+    xf, yf = -rd * c, -rd * s  # beta points at L: (cos beta, sin beta) = (c, s)
+    xc, yc = xf + R * s, yf - R * c
     xz, yz = r0 * sp.sqrt(2) / 2 - r0, -w / 2 + r0 * sp.sqrt(2) / 2 - r0
-    eq = sp.expand((xc - xz) ** 2 + (yc - yz) ** 2 - R**2)
-    (sol,) = sp.solve(sp.simplify(eq), R)  # the R^2 terms cancel: the equation is linear
-    return sp.simplify(sol), (r0, rd, w, phi)
+    eq = sp.expand(sp.expand((xc - xz) ** 2 + (yc - yz) ** 2 - R**2).subs(s**2, 1 - c**2))
+    poly = sp.Poly(eq, R)
+    if poly.degree() != 1:
+        raise ArithmeticError("|C - Z| = R_F is expected to be linear in R_F")
+    c1, c0 = poly.all_coeffs()
+    return -c0 / c1, (r0, rd, w, phi)
 
 
-def paper_R_Fw_expr(r0: sp.Symbol, rd: sp.Symbol, w: sp.Symbol) -> sp.Expr:
-    """The printed (18) as a sympy expression (same reading as :func:`paper_R_Fw`)."""
-    s, a = sp.sqrt(rd**2 - w**2 / 4), r0 * (sp.sqrt(2) / 2 - 1)
-    den = w / rd * s + w * r0 / rd * (sp.sqrt(2) / 2 - 1) - 2 * r0 / rd * s * (sp.sqrt(2) / 2 - 1)
-    return ((a + s) ** 2 + a**2) / den
+def paper_R_Fw_expr(r0: sp.Expr, rd: sp.Expr, w: sp.Expr, s: sp.Expr | None = None) -> sp.Expr:
+    """The printed (18) as a sympy expression (same reading as :func:`paper_R_Fw`).
+
+    ``s`` stands for sqrt(rd^2 - w^2/4) (default: that root).
+    """
+    s = sp.sqrt(rd**2 - w**2 / 4) if s is None else s
+    a, k = r0 * (sp.sqrt(2) / 2 - 1), sp.sqrt(2) / 2 - 1
+    return ((a + s) ** 2 + a**2) / (w / rd * s + w * r0 / rd * k - 2 * r0 / rd * s * k)
+
+
+def derived_minus_printed_18() -> sp.Expr:
+    """Remainder of numerator(derived - printed (18)) modulo rd^2 - s^2 - w^2/4: 0 iff equal.
+
+    With s = sqrt(rd^2 - w^2/4) a symbol, F_w has sin(phi) = w/(2 rd), cos(phi) = s/rd, and the
+    difference is rational; its numerator vanishes on rd^2 = s^2 + w^2/4 iff (18) is right.
+    """
+    expr, (r0, rd, w, phi) = derive_R_F_crit()
+    s = sp.Symbol("s", positive=True)
+    at_wall = expr.subs({sp.sin(phi): w / (2 * rd), sp.cos(phi): s / rd})
+    num, _ = sp.fraction(sp.cancel(sp.together(at_wall - paper_R_Fw_expr(r0, rd, w, s))))
+    return sp.rem(sp.Poly(num, rd), sp.Poly(rd**2 - s**2 - w**2 / 4, rd)).as_expr()
 
 
 # ---------------------------------------------------------------- exact clearance
@@ -237,9 +257,8 @@ def _wall_margins(geom: TurnGeometry, R: float) -> tuple[float, float, float]:
     rd, pm = geom.rd, geom.phi_max
     rf, gam = math.sqrt(R**2 - rd**2), math.asin(rd / R)
     handoff = R * math.sin(-pm - gam) + rf * math.cos(gam)  # x_C + R_F cos(gamma) at phi = -max
-    top = (
-        R * (1 - math.cos(pm - gam)) if pm >= gam else 0.0
-    )  # L passes over C's top if phi >= gamma
+    # L passes over the top of its circle iff phi >= gamma; otherwise it never rises
+    top = R * (1 - math.cos(pm - gam)) if pm >= gam else 0.0
     return handoff, geom.next_width - R * (1 + math.sin(pm - gam)), geom.width / 2 - top
 
 
@@ -258,7 +277,8 @@ class TurnInterval:
     """Safe R_L interval for one transition, beside the paper's (18)/(19) values.
 
     Every R_L in [R_L_min, R_L_max] keeps both robots clear for every follower position with
-    |y_F| <= offset (exact margins at grid points, a Lipschitz bound in between).
+    |y_F| <= offset (exact float64 margins at grid points, a bound on the motion of the
+    swept set in between; not outward-rounded).
     """
 
     geometry: TurnGeometry
@@ -300,15 +320,17 @@ def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
 
 
 def _certified_cells(geom: TurnGeometry, grid: FloatArray) -> NDArray[np.bool_]:
-    """Cell j certified iff c_j + c_{j+1} >= Lip_j h: clearance >= 0 on all of [R_j, R_{j+1}].
+    """Cell j certified iff c_j + c_{j+1} >= D_j: clearance >= 0 on all of [R_j, R_{j+1}].
 
-    The swept set moves by at most Lip |dR| in Hausdorff distance, Lip = 1 + (rd + R)/R_F +
-    rd/R (from |dC/dR|, dR_F/dR and R_F |dgamma/dR|), largest at the left end of a cell.
+    D_j bounds the Hausdorff distance the swept set moves across the cell (same phi, theta
+    clamped to the shorter arc): |dC/dR| = R/R_F (largest at R_j) times h, plus the exact
+    growth of R_F, plus R_F(R_{j+1}) times the exact drop of gamma. dist is 1-Lipschitz, so
+    the clearance inside the cell is >= (c_j + c_{j+1} - D_j) / 2.
     """
     c = follower_clearance(geom, grid)
-    rd, left = geom.rd, grid[:-1]
-    lip = 1 + (rd + left) / np.sqrt(left**2 - rd**2) + rd / left
-    return c[:-1] + c[1:] >= lip * np.diff(grid)
+    rf, gam = np.sqrt(grid**2 - geom.rd**2), np.arcsin(geom.rd / grid)
+    moved = grid[:-1] / rf[:-1] * np.diff(grid) + np.diff(rf) - rf[1:] * np.diff(gam)
+    return c[:-1] + c[1:] >= moved
 
 
 def _safe_run(geom: TurnGeometry, lo: float, hi: float) -> tuple[float, float, float] | None:

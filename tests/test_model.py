@@ -34,6 +34,7 @@ from models.lie import cartesian_hdot, polar_hdot
 from models.numeric import (
     FaceModel,
     closed_loop_rhs,
+    constraint_values,
     face_models,
     polar_to_cartesian,
     scenario_vector,
@@ -123,14 +124,6 @@ def guard_fn(exprs: list[sp.Expr], args: tuple[sp.Symbol, ...]) -> Callable[...,
         return np.min(np.stack(fn(*values)), axis=0)
 
     return least
-
-
-@cache
-def visibility_values() -> Callable[..., tuple[FloatArray, ...]]:
-    """(h1, h2, h3) as f(x, y, beta, *scenario), generated like
-    models.numeric.constraint_values, which is broken at present (see the xfail below)."""
-    h = cartesian_constraints()
-    return to_numpy([h[c] for c in CONSTRAINTS], (*s.CARTESIAN_STATE, *s.SCENARIO))
 
 
 @cache
@@ -346,7 +339,7 @@ def test_face_points_lie_on_their_face(data: st.DataObject, seed: int) -> None:
     scenario = data.draw(scenarios(kind))
     rng = np.random.default_rng(seed)
     vec = scenario_vector(scenario)
-    h = visibility_values()
+    h = constraint_values()
     for i, fm in enumerate(models_of(kind)):
         free = sample_face(fm, scenario, rng, BATCH)
         rho, theta, phi = face_state_fn(kind, i)(*free, *vec)
@@ -435,7 +428,7 @@ def test_hdot_equals_central_difference_along_simulation(
     vec = scenario_vector(scenario)
     k1, k2 = scenario.gains.k1, scenario.gains.k2
     rhs = closed_loop_rhs(kind)
-    h = visibility_values()
+    h = constraint_values()
     checked = 0
     for i, fm in enumerate(models_of(kind)):
         free = sample_face(fm, scenario, rng, BATCH)
@@ -581,19 +574,25 @@ def test_sympy_evaluates_constraints_at_a_point() -> None:
     assert_allclose(float(value), math.atan(0.5) - 0.5, rtol=0, atol=1e-15)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=KeyError,
-    reason="models/numeric.py constraint_values() builds [h[c] for c in Constraint], but "
-    "Constraint now also has BEARING_BOUND and RANGE_BOUND, which cartesian_constraints() "
-    "does not define: KeyError <Constraint.BEARING_BOUND: 'phi_u'>",
-)
 def test_constraint_values_are_h1_h2_h3() -> None:
-    from models.numeric import constraint_values
-
+    """Regression: constraint_values() once iterated over every Constraint member, including
+    the ultimate-set ones that cartesian_constraints() does not define (KeyError)."""
     rng = np.random.default_rng(3)
     vec = scenario_vector(default_scenario())
     q = (rng.uniform(-4, 4, 50), rng.uniform(-4, 4, 50), rng.uniform(-np.pi, np.pi, 50))
     got = np.stack(constraint_values()(*q, *vec))
-    want = np.stack(visibility_values()(*q, *vec))
+    h = cartesian_constraints()
+    want = np.stack(
+        to_numpy([h[c] for c in CONSTRAINTS], (*s.CARTESIAN_STATE, *s.SCENARIO))(*q, *vec)
+    )
+    assert got.shape == (3, 50)
     assert_allclose(got, want, rtol=CODEGEN_RTOL, atol=CODEGEN_ATOL)
+    # By hand: F 2 m straight behind L, looking at it (phi = 0).
+    scenario = default_scenario()
+    at = np.stack(constraint_values()(-2.0, 0.0, 0.0, *vec))
+    expected = [
+        -scenario.sensor.alpha,
+        2.0 - scenario.sensor.front_distance,
+        2 * scenario.formation.r_0 - 2.0,
+    ]
+    assert_allclose(at, expected, rtol=CODEGEN_RTOL, atol=CODEGEN_ATOL)

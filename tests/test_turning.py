@@ -19,6 +19,7 @@ from models.turning import (
     TurnGeometry,
     arc_ray_distance,
     derive_R_F_crit,
+    derived_minus_printed_18,
     follower_clearance,
     paper_R_Fw,
     paper_R_L_bounds,
@@ -29,6 +30,7 @@ from models.turning import (
 CONSTRUCTION_RTOL = 1e-9
 SIM_ATOL = 1e-6  # RK4 with 2000 steps per phase: the trailer stays on its circle to ~1e-10
 HIT = -1e-2  # "hits the wall": penetration deeper than this
+HIT_STEPS = 500  # a hit of 1e-2 needs no fine steps
 BRUTE_ATOL = 1e-3
 SETTINGS = settings(max_examples=25, deadline=None, derandomize=True)
 
@@ -62,9 +64,9 @@ def test_paper_R_Fw_puts_Z_on_the_follower_circle(g: tuple[float, float, float])
 
 
 def test_sympy_derivation_equals_printed_18() -> None:
+    assert derived_minus_printed_18() == 0
     expr, (r0, rd, w, phi) = derive_R_F_crit()
-    at_wall = expr.subs(phi, sp.asin(w / (2 * rd)))
-    f = sp.lambdify((r0, rd, w), at_wall, "math")
+    f = sp.lambdify((r0, rd, w), expr.subs(phi, sp.asin(w / (2 * rd))), "math")
     for args in [(0.2, 1.0, 1.0), (0.1, 2.0, 1.5), (0.3, 1.2, 2.0)]:
         np.testing.assert_allclose(f(*args), paper_R_Fw(*args), rtol=1e-12)
 
@@ -183,8 +185,9 @@ def test_well_outside_the_interval_hits(case: tuple[float, ...]) -> None:
     geom = TurnGeometry(*case[:4], follower_offset=case[4])
     res = turn_interval(geom)
     y = np.linspace(-geom.offset, geom.offset, 5)
-    above = simulate(geom, np.full(5, 1.1 * res.R_L_max), y)["worst"]
-    below = simulate(geom, np.full(5, res.R_L_min - 0.3 * (res.R_L_min - geom.rd)), y)["worst"]
+    R = np.repeat([1.1 * res.R_L_max, res.R_L_min - 0.3 * (res.R_L_min - geom.rd)], 5)
+    worst = simulate(geom, R, np.tile(y, 2), steps=HIT_STEPS)["worst"]
+    above, below = worst[:5], worst[5:]
     assert above.min() < HIT and below.min() < HIT
 
 
@@ -201,8 +204,8 @@ def test_paper_interval_is_optimistic() -> None:
     geom = TurnGeometry(0.2, 1.0, 1.0, 1.0)
     lo, hi = paper_R_L_bounds(0.2, 1.0, 1.0, 1.0)
     y = np.linspace(-0.5, 0.5, 5)
-    assert simulate(geom, np.full(5, lo), y)["worst"].min() < HIT
-    assert simulate(geom, np.full(5, hi), y)["worst"].min() < HIT
+    worst = simulate(geom, np.repeat([lo, hi], 5), np.tile(y, 2), steps=HIT_STEPS)["worst"]
+    assert worst[:5].min() < HIT and worst[5:].min() < HIT
     assert turn_margins(geom, hi).outer_wall < 0  # the sign of R_Fw w/(2 rd) in (19)
 
 

@@ -19,6 +19,8 @@ from models.errors import ParameterError
 #: Registered subcommands, in the order ``viscert --help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
     "verify.commands.certify",
+    "verify.commands.region",
+    "verify.commands.tune",
     "verify.commands.turn",
 )
 

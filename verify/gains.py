@@ -37,6 +37,9 @@ BACKOFFS: tuple[float, ...] = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3)
 DEFAULT_DIRECTIONS = 12
 #: Rows whose gain coefficients are smaller than this do not depend on the gains.
 GAIN_FREE_ATOL = 1e-12
+#: Candidates are rounded to this many decimals, so that support points that coincide
+#: (several directions landing on one vertex) are certified once.
+CANDIDATE_DECIMALS = 9
 #: Refuted candidates tolerated per support point before it is given up.
 MAX_CUT_ROUNDS = 12
 
@@ -96,6 +99,7 @@ class _Loop:
         self.hi = np.array(box, dtype=float)
         self.certifier = certifier
         self.rounds = 0
+        self.memo: dict[tuple[float, float], Certificate] = {}
         self.cuts: Cuts = sample_cuts(scenario)
         self.rows = _normalised(self.cuts.rows)
         self._prune()
@@ -131,9 +135,13 @@ class _Loop:
         return True
 
     def certify(self, k: FloatArray) -> Certificate:
-        self.rounds += 1
-        gains = Gains(float(k[0]), float(k[1]))
-        return self.certifier(dataclasses.replace(self.scenario, gains=gains))
+        """Certify gains ``k`` (once: a repeated candidate reuses its certificate)."""
+        key = (float(k[0]), float(k[1]))
+        if key not in self.memo:
+            self.rounds += 1
+            gains = Gains(*key)
+            self.memo[key] = self.certifier(dataclasses.replace(self.scenario, gains=gains))
+        return self.memo[key]
 
     def centre(self) -> tuple[FloatArray, float] | None:
         """Chebyshev centre of the cut polygon and its radius (None: no interior)."""
@@ -171,6 +179,7 @@ class _Loop:
                 if point is None:
                     return None
                 candidate = point + backoff * (inner - point)
+                candidate = np.round(candidate, CANDIDATE_DECIMALS)
                 cert = self.certify(candidate)
                 if cert.verdict is Verdict.CERTIFIED:
                     return CertifiedPoint(float(candidate[0]), float(candidate[1]), cert.margin)
@@ -299,10 +308,12 @@ def gain_region(
         point = loop.certified_towards(lambda d=direction: loop.support(d), inner)
         if point is not None:
             points.append(point)
-    if k2_lower is not None:
-        # Cuts added along the way can only raise the proved lower bound.
-        again = lowest_k2()
-        k2_lower = None if again is None else float(again[1])
+    # The lower bounds come straight from the cuts (no solver tolerance in them): every
+    # cut is a necessary condition, so no safe gain pair lies below them.
+    outer = np.array(_outer_polygon(loop))
+    k2_lower = float(np.min(outer[:, 1])) if len(outer) else None
+    if k2 is not None:
+        k1_lower = _least_k1_from_cuts(loop.cuts, k2)
     k2_best = min((p.k2 for p in points), default=None)
     reason = "" if points else "no candidate gain pair could be certified"
     return result(
@@ -331,6 +342,16 @@ def _directions(loop: _Loop, count: int) -> list[FloatArray]:
         step = max(1, len(normals) // count)
         aims.extend(normals[::step])
     return aims
+
+
+def _least_k1_from_cuts(cuts: Cuts, k2: float) -> float | None:
+    """max over cuts with c1 < 0 of (-b - c2 k2) / c1: the least k1 every cut allows."""
+    c1, c2, rhs = cuts.rows[:, 0], cuts.rows[:, 1], cuts.rows[:, 2]
+    blocked = (c1 >= 0.0) & (c2 * k2 > rhs)
+    if np.any(blocked):
+        return None  # no k1 >= 0 satisfies these cuts at this k2
+    lower = (rhs[c1 < 0.0] - c2[c1 < 0.0] * k2) / c1[c1 < 0.0]
+    return max(0.0, float(np.max(lower))) if len(lower) else 0.0
 
 
 def _outer_polygon(loop: _Loop) -> tuple[tuple[float, float], ...]:

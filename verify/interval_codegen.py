@@ -54,7 +54,7 @@ class IntervalBackend(Protocol):
 
 
 class Instruction(NamedTuple):
-    """``slot = op(*args)``; ``param`` is the constant of ``const`` or the exponent of ``pow_int``."""
+    """``slot = op(*args)``; ``param``: the constant of ``const``, the exponent of ``pow_int``."""
 
     op: str
     args: tuple[int, ...]

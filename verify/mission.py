@@ -92,8 +92,9 @@ def switched_law(kind: LawKind) -> SwitchedLaw:
     factors: list[sp.Expr] = []
     sigmas: list[sp.Symbol] = []
     u_F, w_F = (
-        e.replace(lambda n: isinstance(n, sp.sign),
-                  lambda n: _canonical_signs(n.args[0], factors, sigmas))
+        e.replace(
+            lambda n: isinstance(n, sp.sign), lambda n: _canonical_signs(n.args[0], factors, sigmas)
+        )
         for e in (loop.u_F, loop.w_F)
     )
     qdot = relative_dynamics((u_F, w_F))
@@ -164,7 +165,6 @@ class MissionTrace:
         }
 
 
-
 @dataclass
 class _Mode:
     """The discrete state between events (mutable, private to one simulation)."""
@@ -221,8 +221,14 @@ class _Mission:
 
     def rhs(self, _t: float, z: FloatArray, mode: _Mode) -> list[float]:
         (u_L, w_L), (u_F, w_F) = self.inputs(z, mode)
-        return [u_L * math.cos(z[2]), u_L * math.sin(z[2]), w_L,
-                u_F * math.cos(z[5]), u_F * math.sin(z[5]), w_F]
+        return [
+            u_L * math.cos(z[2]),
+            u_L * math.sin(z[2]),
+            w_L,
+            u_F * math.cos(z[5]),
+            u_F * math.sin(z[5]),
+            w_F,
+        ]
 
     def event_functions(self, mode: _Mode) -> list[tuple[str, Callable[..., float], float]]:
         """(name, g(t, z), direction) of every event that ends the current mode."""
@@ -241,8 +247,9 @@ class _Mission:
         elif k == len(legs) - 1:
             out.append(("goal", lambda t, z: math.hypot(z[0] - mx, z[1] - my) - stop, -1.0))
         else:  # hand over EXIT_CAPTURE before the exit face, where (17) is still regular
-            out.append(("exit", lambda t, z: nx * (z[0] - mx) + ny * (z[1] - my) + EXIT_CAPTURE,
-                        1.0))
+            out.append(
+                ("exit", lambda t, z: nx * (z[0] - mx) + ny * (z[1] - my) + EXIT_CAPTURE, 1.0)
+            )
         for i in range(len(mode.sigma)):
             if i == mode.sliding:
                 for bound in (1.0, -1.0):
@@ -259,6 +266,7 @@ class _Mission:
         def g(t: float, z: FloatArray) -> float:
             q = self.relative(z)
             return self.sigma(q, self.leader_input(z, mode), mode)[i] - bound
+
         return g
 
     def update(self, name: str, t: float, z: FloatArray, mode: _Mode) -> bool:
@@ -275,8 +283,10 @@ class _Mission:
                 w_next = nxt.turn_rate(z[0], z[1], z[2], self.plan.u_L, self.plan.k_L)
                 mode.turning = corner_turn_rate(w_next, self.plan.u_L, radius)
                 mode.orient = lambda_1_heading(z[2], mode.turning, radius, self.r_d)
-            self.events.append(f"{t:.3f}: leader enters '{nxt.cell_name}'"
-                               + ("" if radius is None else f", corner turn R_L = {radius:g} m"))
+            self.events.append(
+                f"{t:.3f}: leader enters '{nxt.cell_name}'"
+                + ("" if radius is None else f", corner turn R_L = {radius:g} m")
+            )
         elif name == "lambda1":
             mode.orient = None
         elif name == "E":
@@ -341,9 +351,16 @@ def simulate_mission(
             g.terminal, g.direction = True, direction  # type: ignore[attr-defined]
             events.append(g)
         frozen = _copy(mode)
-        sol = solve_ivp(lambda tt, zz, m=frozen: sim.rhs(tt, zz, m), (t, t_max), z,
-                        method="DOP853", rtol=RTOL, atol=ATOL, events=events,
-                        t_eval=grid[(grid > t) & (grid <= t_max)])
+        sol = solve_ivp(
+            lambda tt, zz, m=frozen: sim.rhs(tt, zz, m),
+            (t, t_max),
+            z,
+            method="DOP853",
+            rtol=RTOL,
+            atol=ATOL,
+            events=events,
+            t_eval=grid[(grid > t) & (grid <= t_max)],
+        )
         if sol.status == -1:
             raise RuntimeError(f"mission integration failed at t = {sol.t[-1]:.3f}: {sol.message}")
         for tt, zz in zip(sol.t, sol.y.T, strict=True):
@@ -377,8 +394,14 @@ def lambda_1_heading(theta: float, w_turn: float, R_L: float, r_d: float) -> flo
     return theta + math.copysign(math.asin(r_d / R_L), w_turn)
 
 
-def _trace(sim: _Mission, t: FloatArray, z: FloatArray, modes: list[_Mode],
-           scenario: Scenario, reached: bool) -> MissionTrace:
+def _trace(
+    sim: _Mission,
+    t: FloatArray,
+    z: FloatArray,
+    modes: list[_Mode],
+    scenario: Scenario,
+    reached: bool,
+) -> MissionTrace:
     order = np.argsort(t, kind="stable")
     t, z = t[order], z[order]
     modes = [modes[i] for i in order]
@@ -390,12 +413,18 @@ def _trace(sim: _Mission, t: FloatArray, z: FloatArray, modes: list[_Mode],
     h1, h2, h3 = visibility_values()(x, y, beta, *scenario_vector(scenario))
     cm = sim.map
     return MissionTrace(
-        t=t, leader=z[:, :3], follower=z[:, 3:],
-        leader_inputs=np.array(v_L), follower_inputs=np.array(v_F),
-        h1=np.asarray(h1), h2=np.asarray(h2), h3=np.asarray(h3),
+        t=t,
+        leader=z[:, :3],
+        follower=z[:, 3:],
+        leader_inputs=np.array(v_L),
+        follower_inputs=np.array(v_F),
+        h1=np.asarray(h1),
+        h2=np.asarray(h2),
+        h3=np.asarray(h3),
         leader_clearance=cm.clearance(z[:, 0], z[:, 1]),
         follower_clearance=cm.clearance(z[:, 3], z[:, 4]),
         separation=np.hypot(z[:, 3] - z[:, 0], z[:, 4] - z[:, 1]),
         occlusion=cm.line_of_sight_blocked(z[:, 3], z[:, 4], z[:, 0], z[:, 1]),
-        reached_goal=reached, events=tuple(sim.events),
+        reached_goal=reached,
+        events=tuple(sim.events),
     )

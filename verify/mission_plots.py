@@ -41,22 +41,46 @@ def _save(fig: object, out_dir: Path, stem: str) -> list[Path]:
     return paths
 
 
-def plot_paths(trace: MissionTrace, cellmap: CellMap, scenario: Scenario, out_dir: str | Path,
-               *, stem: str = "mission_paths") -> list[Path]:
+def plot_paths(
+    trace: MissionTrace,
+    cellmap: CellMap,
+    scenario: Scenario,
+    out_dir: str | Path,
+    *,
+    stem: str = "mission_paths",
+) -> list[Path]:
     """Fig. 6: cells, walls inflated by r_0, both paths and a few cones of view of F."""
     plt = _pyplot()
     from matplotlib.patches import Polygon, Rectangle
 
     ws = cellmap.workspace
     fig, ax = plt.subplots(figsize=(7, 7 * (ws.y_max - ws.y_min) / (ws.x_max - ws.x_min) + 0.5))
-    ax.add_patch(Rectangle((ws.x_min, ws.y_min), ws.x_max - ws.x_min, ws.y_max - ws.y_min,
-                           color="0.35", zorder=0))
+    ax.add_patch(
+        Rectangle(
+            (ws.x_min, ws.y_min), ws.x_max - ws.x_min, ws.y_max - ws.y_min, color="0.35", zorder=0
+        )
+    )
     for cell in cellmap.cells:
-        ax.add_patch(Rectangle((cell.x_min, cell.y_min), cell.x_max - cell.x_min,
-                               cell.y_max - cell.y_min, facecolor="white", edgecolor="0.7",
-                               linestyle=":", zorder=1))
-        ax.text((cell.x_min + cell.x_max) / 2, cell.y_max - 0.3, cell.name, ha="center",
-                va="top", fontsize=8, color="0.5")
+        ax.add_patch(
+            Rectangle(
+                (cell.x_min, cell.y_min),
+                cell.x_max - cell.x_min,
+                cell.y_max - cell.y_min,
+                facecolor="white",
+                edgecolor="0.7",
+                linestyle=":",
+                zorder=1,
+            )
+        )
+        ax.text(
+            (cell.x_min + cell.x_max) / 2,
+            cell.y_max - 0.3,
+            cell.name,
+            ha="center",
+            va="top",
+            fontsize=8,
+            color="0.5",
+        )
     gx = np.arange(ws.x_min, ws.x_max + CONTOUR_STEP, CONTOUR_STEP)
     gy = np.arange(ws.y_min, ws.y_max + CONTOUR_STEP, CONTOUR_STEP)
     xx, yy = np.meshgrid(gx, gy)
@@ -65,13 +89,24 @@ def plot_paths(trace: MissionTrace, cellmap: CellMap, scenario: Scenario, out_di
     sensor = scenario.sensor
     for i in np.linspace(0, len(trace.t) - 1, CONES).astype(int):
         xf, yf, th = trace.follower[i]
-        tip = [(xf + sensor.L_s * math.cos(th + a), yf + sensor.L_s * math.sin(th + a))
-               for a in (sensor.alpha, -sensor.alpha)]
-        ax.add_patch(Polygon([(xf, yf), *tip], closed=True, facecolor="tab:green", alpha=0.12,
-                             edgecolor="tab:green", zorder=2))
+        tip = [
+            (xf + sensor.L_s * math.cos(th + a), yf + sensor.L_s * math.sin(th + a))
+            for a in (sensor.alpha, -sensor.alpha)
+        ]
+        ax.add_patch(
+            Polygon(
+                [(xf, yf), *tip],
+                closed=True,
+                facecolor="tab:green",
+                alpha=0.12,
+                edgecolor="tab:green",
+                zorder=2,
+            )
+        )
     ax.plot(trace.leader[:, 0], trace.leader[:, 1], color="tab:blue", label="leader L", zorder=3)
-    ax.plot(trace.follower[:, 0], trace.follower[:, 1], color="tab:red", label="follower F",
-            zorder=3)
+    ax.plot(
+        trace.follower[:, 0], trace.follower[:, 1], color="tab:red", label="follower F", zorder=3
+    )
     for pose, color in ((trace.leader[0], "tab:blue"), (trace.follower[0], "tab:red")):
         ax.plot(*pose[:2], "o", color=color, zorder=4)
     for k in range(len(cellmap.sequence)):
@@ -89,8 +124,9 @@ def plot_paths(trace: MissionTrace, cellmap: CellMap, scenario: Scenario, out_di
     return paths
 
 
-def plot_constraints(trace: MissionTrace, out_dir: str | Path, *,
-                     stem: str = "mission_constraints") -> list[Path]:
+def plot_constraints(
+    trace: MissionTrace, out_dir: str | Path, *, stem: str = "mission_constraints"
+) -> list[Path]:
     """Fig. 7: the visibility constraints h1, h2 over time (<= 0: L in view)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -106,8 +142,8 @@ def plot_constraints(trace: MissionTrace, out_dir: str | Path, *,
     return paths
 
 
-def mission_figures(trace: MissionTrace, cellmap: CellMap, scenario: Scenario,
-                    out_dir: str | Path) -> list[Path]:
+def mission_figures(
+    trace: MissionTrace, cellmap: CellMap, scenario: Scenario, out_dir: str | Path
+) -> list[Path]:
     """Both figures, PNG and SVG; returns the paths written."""
-    return [*plot_paths(trace, cellmap, scenario, out_dir),
-            *plot_constraints(trace, out_dir)]
+    return [*plot_paths(trace, cellmap, scenario, out_dir), *plot_constraints(trace, out_dir)]

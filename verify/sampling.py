@@ -72,7 +72,7 @@ def margin_at(model: FaceModel, scenario: Scenario, *coords: FloatArray) -> Floa
     return np.where(np.isfinite(margin), margin, -np.inf)
 
 
-def _best(
+def grid_maximum(
     model: FaceModel, scenario: Scenario, axes: Sequence[FloatArray]
 ) -> tuple[tuple[float, ...], float, int]:
     """Maximum of the margin over the tensor grid of ``axes`` (blocked broadcasting)."""
@@ -96,7 +96,7 @@ def _best(
     return best_point, best_value, a.size * b.size
 
 
-def _best_scattered(
+def scattered_maximum(
     model: FaceModel, scenario: Scenario, points: FloatArray
 ) -> tuple[tuple[float, ...], float, int]:
     """Maximum of the margin over scattered points (rows of ``points``)."""
@@ -131,7 +131,7 @@ def refine(
             np.unique(np.clip(np.linspace(c - w, c + w, REFINE_POINTS), lo, hi))
             for c, w, (lo, hi) in zip(free, widths, bounds, strict=True)
         ]
-        point, value, n = _best(model, scenario, axes)
+        point, value, n = grid_maximum(model, scenario, axes)
         count += n
         if value > margin:
             free, margin = point, value
@@ -180,7 +180,7 @@ def sample_face(
     start = time.perf_counter()
     bounds = model.bounds(scenario)
     axes = face_axes(bounds, grid)
-    free, margin, count = _best(model, scenario, axes)
+    free, margin, count = grid_maximum(model, scenario, axes)
     candidates = []
     if random_points > 0:
         rng = np.random.default_rng(seed)
@@ -190,7 +190,7 @@ def sample_face(
     if probes is not None and probes.size:
         candidates.append(probes)
     for points in candidates:
-        point, value, n = _best_scattered(model, scenario, points)
+        point, value, n = scattered_maximum(model, scenario, points)
         count += n
         if value > margin:
             free, margin = point, value

@@ -17,9 +17,8 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from models.codegen import FloatArray
 from models import symbols as s
-from models.codegen import to_numpy
+from models.codegen import FloatArray, to_numpy
 from models.numeric import closed_loop_rhs, scenario_vector
 from models.parameters import Scenario
 from models.visibility import Constraint, cartesian_constraints
@@ -29,7 +28,7 @@ from verify.certificate import Counterexample
 #: rounding of the start state (~1e-15) and of the integration (RTOL, ATOL).
 LEAVE_TOL = 1e-6
 #: Default horizon [s]; a violated face with hdot > 0 leaves within ~LEAVE_TOL / hdot.
-DEFAULT_HORIZON = 1.0
+DEFAULT_HORIZON = 0.5
 #: Integrator tolerances: tight, since the exit is judged against LEAVE_TOL.
 RTOL = 1e-10
 ATOL = 1e-12
@@ -38,10 +37,10 @@ MAX_STEP_FRACTION = 1e-2
 #: Samples of the trajectory at which max h is recorded besides the solver steps.
 DENSE_SAMPLES = 201
 #: Right-hand-side evaluations before the integration is abandoned (chattering, stiffness).
-MAX_EVALUATIONS = 100_000
+MAX_EVALUATIONS = 10_000
 
 
-class _BudgetExhausted(Exception):
+class _BudgetExceededError(Exception):
     """The integrator used more than MAX_EVALUATIONS right-hand-side evaluations."""
 
 
@@ -73,7 +72,7 @@ def simulate_counterexample(
     def rates(_t: float, q: FloatArray) -> FloatArray:
         calls[0] += 1
         if calls[0] > MAX_EVALUATIONS:
-            raise _BudgetExhausted
+            raise _BudgetExceededError
         visited.append(h_k(q))
         with np.errstate(all="ignore"):
             out = rhs(q[0], q[1], q[2], u_L, w_L, *params)
@@ -105,7 +104,7 @@ def simulate_counterexample(
             events=exits,
             dense_output=True,
         )
-    except _BudgetExhausted:
+    except _BudgetExceededError:
         finite = [v for v in visited if math.isfinite(v)]
         max_h = max(finite, default=math.nan)
         status = f"integrator stopped after {MAX_EVALUATIONS} evaluations"

@@ -1,0 +1,139 @@
+"""``viscert region``: the certified (k1, k2) region, k2_min and the least k1 at one k2.
+
+The scenario options of ``viscert certify`` (without the gains), plus ``--k2 K`` (ask for the
+least certifiable k1 at k2 = K), ``--k1-max``/``--k2-max`` (the search box), ``--plot FILE``
+(PNG and SVG) and ``--json``. Exit 0 when the region is non-empty, 2 when no gains exist
+(the message names the face that excludes them) or on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from verify.commands.scenario_options import add_scenario_options
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "region",
+        help="compute the certified (k1, k2) gain region",
+        description="Compute a proved inner polygon of the safe gain set (every vertex "
+        "certified; convexity covers the rest), k2_min, and with --k2 the least k1.",
+    )
+    add_scenario_options(p, gains=False)
+    add = p.add_argument
+    add("--k2", dest="k2_query", type=float, help="report the least certified k1 at this k2")
+    add("--k1-max", type=float, help="search box: largest k1 (default 20)")
+    add("--k2-max", type=float, help="search box: largest k2 (default 20)")
+    add("--plot", metavar="FILE", help="draw the region into FILE.png and FILE.svg")
+    p.set_defaults(run=run)
+
+
+def scenario_from(args: argparse.Namespace) -> Any:
+    """The scenario of the shared options (gains set to placeholders where absent)."""
+    from verify.commands.certify import build_scenario, settings
+
+    for key in ("k1", "k2"):
+        if not hasattr(args, key):
+            setattr(args, key, None)
+    return build_scenario(settings(args))
+
+
+def box_from(args: argparse.Namespace) -> tuple[float, float]:
+    from models.errors import ParameterError
+    from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX
+
+    box = []
+    for name, value, default in (
+        ("k1_max", args.k1_max, DEFAULT_K1_MAX),
+        ("k2_max", args.k2_max, DEFAULT_K2_MAX),
+    ):
+        value = default if value is None else value
+        if not (math.isfinite(value) and value > 0.0):
+            raise ParameterError(name, value, "a finite number > 0")
+        box.append(float(value))
+    return box[0], box[1]
+
+
+def region_json(region: Any, scenario: Any) -> dict[str, Any]:
+    """The ``--json`` form (deterministic; timings under ``timing``)."""
+    from verify.certificate import package_version, scenario_json
+
+    out: dict[str, Any] = {
+        "k2_min": region.k2_min,
+        "k2_min_lower": region.k2_min_lower,
+        "vertices": [list(v) for v in region.vertices],
+        "halfplanes": [list(h) for h in region.halfplanes],
+        "box": list(region.box),
+        "empty": region.empty,
+        "empty_reason": region.empty_reason,
+        "certified_points": [[p.k1, p.k2, p.margin] for p in region.points],
+        "certifications": region.rounds,
+        "cuts": region.cuts,
+        "inputs": {k: v for k, v in scenario_json(scenario).items() if k not in ("k1", "k2")},
+        "version": package_version(),
+        "timing": {"seconds": region.seconds},
+    }
+    if region.k2_query is not None:
+        out["k2"] = region.k2_query
+        out["k1_min"] = region.k1_min
+        out["k1_min_lower"] = region.k1_min_lower
+    return out
+
+
+def report(region: Any) -> str:
+    lines = [
+        f"certified region: {len(region.vertices)} vertices (every vertex certified; "
+        "the polygon is inside the safe set by convexity)",
+        f"k2_min:  {region.k2_min}  (no safe gains below k2 = {region.k2_min_lower})",
+    ]
+    if region.k2_query is not None:
+        lines.append(
+            f"k1_min at k2 = {region.k2_query:g}: {region.k1_min}  "
+            f"(no safe gains below k1 = {region.k1_min_lower})"
+        )
+    lines.append("vertices (k1, k2), counter-clockwise:")
+    lines += [f"  ({a:.6g}, {b:.6g})" for a, b in region.vertices]
+    lines.append(f"{region.rounds} certifications, {region.cuts} cuts, {region.seconds:.1f} s")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from models.errors import ParameterError
+    from verify.commands.certify import StderrProgress
+    from verify.gains import gain_region
+
+    scenario = scenario_from(args)
+    k1_max, k2_max = box_from(args)
+    if args.k2_query is not None and not (0.0 < args.k2_query <= k2_max):
+        raise ParameterError("k2", args.k2_query, f"a number in (0, k2_max = {k2_max:g}]")
+    progress = None if args.json else StderrProgress(sys.stderr)
+    try:
+        region = gain_region(
+            scenario,
+            k1_max=k1_max,
+            k2_max=k2_max,
+            k2=args.k2_query,
+            progress=None if progress is None else (lambda stage: progress(stage, 0)),
+        )
+    finally:
+        if progress is not None:
+            progress.close()
+    if region.empty:
+        sys.stderr.write(f"viscert: error: no certified gains: {region.empty_reason}\n")
+        return 2
+    if args.plot:
+        from pathlib import Path
+
+        from verify.region_plot import plot_region
+
+        plot_region(
+            region, Path(args.plot), title=f"certified gains, law {scenario.law.kind.value}"
+        )
+    text = json.dumps(region_json(region, scenario), sort_keys=True, indent=2)
+    sys.stdout.write((text if args.json else report(region)) + "\n")
+    return 0
