@@ -178,11 +178,15 @@ class Scenario:
 
 
 def default_scenario() -> Scenario:
-    """A formation like the paper's: 30 deg half view, 4 m range, r_d = 1.5 m."""
+    """A formation like the paper's: 30 deg half view, 4 m range, r_d = 1.5 m.
+
+    The gains k1 = 2, k2 = 1 are certified for the line-of-sight law; the paper-like
+    k2 = 2 is not (a larger k2 pushes the front corners out: hdot2 grows with k2 there).
+    """
     sensor = Sensor(alpha=math.radians(30.0), L_s=4.0)
     return Scenario(
         formation=Formation(r_0=0.2, r_d=1.5, sensor=sensor),
         leader=LeaderBounds(u_LM=0.5, w_LM=0.3),
-        gains=Gains(k1=1.0, k2=2.0),
+        gains=Gains(k1=2.0, k2=1.0),
         law=FollowerLaw(LawKind.LOS),
     )

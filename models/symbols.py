@@ -41,10 +41,10 @@ class wrap(sp.Function):  # noqa: N801 - reads like the maths
 
     @classmethod
     def eval(cls, arg: sp.Expr) -> sp.Expr | None:
-        if arg.is_number and arg.is_real:
-            value = sp.Float(arg) if not arg.is_Rational else arg
-            if -sp.pi < value <= sp.pi:
+        if arg.is_number and arg.is_extended_real:
+            if bool(-sp.pi < arg) and bool(arg <= sp.pi):
                 return arg
+            return arg - 2 * sp.pi * sp.ceiling((arg - sp.pi) / (2 * sp.pi))
         return None
 
     def fdiff(self, argindex: int = 1) -> sp.Expr:

@@ -539,35 +539,17 @@ def test_los_front_face_robust_worst_case(data: st.DataObject) -> None:
     assert_allclose(worst, closed, rtol=ROUTE_RTOL, atol=ROUTE_ATOL)
 
 
-# ----------------------------------------------------------------------------- documented bug
+# ----------------------------------------------------------------------------- wrap at points
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="models/symbols.py wrap.eval calls sp.Float(arg) on any number: a numeric "
-    "expression that is not an atom (pi/2, 0.14 - pi, -atan(1/2)) raises TypeError, so "
-    "sympy cannot evaluate h1, h2 or the fixed law at a point",
-)
 def test_wrap_accepts_numeric_expressions() -> None:
     assert s.wrap(sp.pi / 2) == sp.pi / 2
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="models/symbols.py wrap.eval returns None for numbers outside (-pi, pi], so "
-    "wrap(4.0) never reduces (not even by evalf) and stays symbolic",
-)
 def test_wrap_reduces_numbers() -> None:
     assert_allclose(float(s.wrap(sp.Float(4.0)).evalf()), 4.0 - 2 * math.pi, rtol=0, atol=1e-15)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="consequence of the wrap.eval bug: cartesian_constraints() cannot be "
-    "evaluated by subs at the exact point (x, y, beta) = (-2, 1, 0)",
-)
 def test_sympy_evaluates_constraints_at_a_point() -> None:
     h1 = cartesian_constraints()[Constraint.H1]
     value = h1.subs({s.x: -2, s.y: 1, s.beta: 0, s.alpha: sp.Rational(1, 2)})

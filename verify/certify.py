@@ -42,6 +42,8 @@ SAMPLING_ARITHMETIC = "float64 sampling (not a proof)"
 DEFAULT_MAX_BOXES = 200_000
 #: A float64 margin above this is a refutation without the 50-digit re-check (per face).
 CHECK_BAND = 1e-6
+#: Refuted faces whose counterexample is simulated before settling on one that only touches.
+SIMULATED_CANDIDATES = 4
 #: How close the field centre's range must come to a face's range to lie on it.
 CENTRE_TOL = 1e-12
 #: Points of a face coordinate at which a face's fixed range rho(phi) is evaluated.
@@ -130,8 +132,7 @@ def _by_sampling(
             _with_centre(scenario, reason),
             extra,
         )
-    worst = max(refuted, key=lambda f: f.margin)
-    cex = _simulated(scenario, worst.counterexample)
+    cex = _checked_counterexample(scenario, refuted)
     reason = _refutation_reason(cex, "sampled")
     return _certificate(
         scenario,
@@ -186,8 +187,7 @@ def _by_interval(
     margin = max(f.margin for f in faces)
     refuted = [f for f in faces if f.verdict is Verdict.REFUTED and f.counterexample is not None]
     if refuted:
-        worst = max(refuted, key=lambda f: f.counterexample.hdot)  # type: ignore[union-attr]
-        cex = _simulated(scenario, worst.counterexample)
+        cex = _checked_counterexample(scenario, refuted)
         reason = _with_centre(scenario, _refutation_reason(cex, "interval search found"))
         return _certificate(
             scenario,
@@ -232,10 +232,27 @@ def _face_progress(progress: Progress | None, model: FaceModel) -> Callable[[int
 
 
 # --------------------------------------------------------------------------- shared
-def _simulated(scenario: Scenario, cex: Counterexample | None) -> Counterexample:
-    if cex is None:
-        raise ValueError("counterexample: got None, expected a refuted face's point")
-    return dataclasses.replace(cex, simulation=simulate_counterexample(scenario, cex))
+def _checked_counterexample(scenario: Scenario, refuted: Sequence[FaceResult]) -> Counterexample:
+    """The simulated counterexample of the refuted face with the largest hdot.
+
+    A point next to a switching surface of (12a) may leave K by less than LEAVE_TOL before
+    the switch; then the next refuted faces are tried (up to SIMULATED_CANDIDATES) and the
+    first whose trajectory leaves K is reported, else the worst one with its status.
+    """
+    ranked = sorted(
+        (f.counterexample for f in refuted if f.counterexample is not None),
+        key=lambda c: -c.hdot,
+    )
+    if not ranked:
+        raise ValueError("counterexample: got none, expected one per refuted face")
+    first = None
+    for cex in ranked[:SIMULATED_CANDIDATES]:
+        simulated = dataclasses.replace(cex, simulation=simulate_counterexample(scenario, cex))
+        if simulated.simulation and simulated.simulation["leaves_K"]:
+            return simulated
+        first = first or simulated
+    assert first is not None  # ranked is not empty
+    return first
 
 
 def _refutation_reason(cex: Counterexample, how: str) -> str:

@@ -103,9 +103,7 @@ def _margin_programs(dim: int, forward_only: bool) -> tuple[Program, Program]:
     slopes = [sp.Add(*(w * grads[i][j] for i, w in enumerate(weights))) for j in range(dim)]
     form = _AT_MID + sp.Add(*(slopes[j] * (box[j] - mid[j]) for j in range(dim)))
     flat = tuple(g for row in grads for g in row)
-    mean_value = compile_program(
-        [*slopes, form], _PARTS + flat + (_AT_MID,) + box + mid + _GAINS
-    )
+    mean_value = compile_program([*slopes, form], _PARTS + flat + (_AT_MID,) + box + mid + _GAINS)
     return natural, mean_value
 
 
@@ -137,7 +135,10 @@ def _enclose(
 
 
 def _float_pass(
-    programs: FacePrograms, lo: np.ndarray, hi: np.ndarray, scenario: Sequence[float],
+    programs: FacePrograms,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    scenario: Sequence[float],
     gains: Sequence[float],
 ) -> tuple[Interval, Interval, list[Interval], np.ndarray]:
     n, d = lo.shape
@@ -188,13 +189,20 @@ def enclose_float(
 
 
 def _arb_pass(
-    programs: FacePrograms, lo: Sequence[float], hi: Sequence[float], scenario: Sequence[float],
+    programs: FacePrograms,
+    lo: Sequence[float],
+    hi: Sequence[float],
+    scenario: Sequence[float],
     gains: Sequence[float],
 ) -> tuple[ArbInterval, ArbInterval, list[ArbInterval], bool]:
     box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
     mid = [arb_point(0.5 * (a + b)) for a, b in zip(lo, hi, strict=True)]
     natural, mean_value, slopes, valid, at_mid = _enclose(
-        ArbIntervals, programs, box, mid, [arb_point(v) for v in scenario],
+        ArbIntervals,
+        programs,
+        box,
+        mid,
+        [arb_point(v) for v in scenario],
         [arb_point(g) for g in gains],
     )
     return (arb_intersect(natural, mean_value) if valid else natural), at_mid, slopes, bool(valid)

@@ -3,8 +3,9 @@
 The leader input is held constant at the worst vertex v_L of the box found at the
 counterexample (the affine split makes it exact there); it is not re-chosen along the way,
 so the simulation shows one admissible leader manoeuvre, which is all a refutation needs.
-Integration: scipy ``solve_ivp`` (DOP853) with tight tolerances and an event at
-h_k = +LEAVE_TOL, so the exit time is located to the integrator's accuracy.
+Integration: scipy's DOP853 stepped by hand with tight tolerances, so that only accepted
+steps (and their dense output) count as trajectory points and a work budget stops the
+chattering the sgn() switches of (12a) can cause on a sliding surface.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from functools import cache
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import DOP853
+from scipy.optimize import brentq
 
 from models import symbols as s
 from models.codegen import FloatArray, to_numpy
@@ -25,8 +27,8 @@ from models.visibility import Constraint, cartesian_constraints
 from verify.certificate import Counterexample
 
 #: How far past the boundary (h_k > LEAVE_TOL) counts as having left K: far above the
-#: rounding of the start state (~1e-15) and of the integration (RTOL, ATOL).
-LEAVE_TOL = 1e-6
+#: rounding of the start state (~1e-16) and the integration error (RTOL, ATOL).
+LEAVE_TOL = 1e-9
 #: Default horizon [s]; a violated face with hdot > 0 leaves within ~LEAVE_TOL / hdot.
 DEFAULT_HORIZON = 0.5
 #: Integrator tolerances: tight, since the exit is judged against LEAVE_TOL.
@@ -34,14 +36,10 @@ RTOL = 1e-10
 ATOL = 1e-12
 #: Largest integration step as a fraction of the horizon (the law has sgn switches).
 MAX_STEP_FRACTION = 1e-2
-#: Samples of the trajectory at which max h is recorded besides the solver steps.
-DENSE_SAMPLES = 201
+#: Dense-output points checked inside every accepted step.
+POINTS_PER_STEP = 4
 #: Right-hand-side evaluations before the integration is abandoned (chattering, stiffness).
-MAX_EVALUATIONS = 10_000
-
-
-class _BudgetExceededError(Exception):
-    """The integrator used more than MAX_EVALUATIONS right-hand-side evaluations."""
+MAX_EVALUATIONS = 5_000
 
 
 @cache
@@ -57,23 +55,17 @@ def simulate_counterexample(
     """Simulate from ``cex.q`` under the constant input ``cex.v_L`` for ``horizon`` seconds.
 
     Returns ``{"leaves_K", "max_h", "t_exit", "horizon", "leader_input", "status"}``:
-    ``leaves_K`` is True when the violated constraint h_k exceeds :data:`LEAVE_TOL` within
-    the horizon (``t_exit`` is the first such time), otherwise the trajectory only touches
-    the boundary (``max_h`` <= LEAVE_TOL) or the integrator failed (``status`` says so).
+    ``leaves_K`` is True when the violated constraint h_k exceeds :data:`LEAVE_TOL` on the
+    trajectory (``t_exit`` is the first such time, located by root finding on the dense
+    output), else it only touches the boundary (``max_h`` <= LEAVE_TOL) or the integration
+    stopped early (``status`` says why).
     """
     rhs = closed_loop_rhs(scenario.law.kind)
     h = constraint_function(cex.constraint)
     params = scenario_vector(scenario)
     u_L, w_L = cex.v_L
 
-    calls = [0]
-    visited: list[float] = []
-
     def rates(_t: float, q: FloatArray) -> FloatArray:
-        calls[0] += 1
-        if calls[0] > MAX_EVALUATIONS:
-            raise _BudgetExceededError
-        visited.append(h_k(q))
         with np.errstate(all="ignore"):
             out = rhs(q[0], q[1], q[2], u_L, w_L, *params)
         return np.array([float(v) for v in out])
@@ -82,44 +74,39 @@ def simulate_counterexample(
         with np.errstate(all="ignore"):
             return float(h(q[0], q[1], q[2], *params)[0])
 
-    def exits(_t: float, q: FloatArray) -> float:
-        return h_k(q) - LEAVE_TOL
-
-    exits.terminal = True  # type: ignore[attr-defined]
-    exits.direction = 1.0  # type: ignore[attr-defined]
-
     q0 = np.array(cex.q, dtype=np.float64)
-    h_start = h_k(q0)
+    max_h = h_start = h_k(q0)
     if h_start > LEAVE_TOL:  # starts outside already (rounding of q): exit at t = 0
         return _result(True, h_start, 0.0, horizon, cex, "started outside K")
-    try:
-        solution = solve_ivp(
-            rates,
-            (0.0, horizon),
-            q0,
-            method="DOP853",
-            rtol=RTOL,
-            atol=ATOL,
-            max_step=horizon * MAX_STEP_FRACTION,
-            events=exits,
-            dense_output=True,
-        )
-    except _BudgetExceededError:
-        finite = [v for v in visited if math.isfinite(v)]
-        max_h = max(finite, default=math.nan)
-        status = f"integrator stopped after {MAX_EVALUATIONS} evaluations"
-        return _result(False, max_h, None, horizon, cex, status)
-    values = [h_k(q) for q in solution.y.T]
-    if solution.sol is not None and solution.t[-1] > 0.0:
-        dense = solution.sol(np.linspace(0.0, solution.t[-1], DENSE_SAMPLES))
-        values.extend(h_k(q) for q in dense.T)
-    finite = [v for v in values if math.isfinite(v)]
-    max_h = max(finite) if finite else math.nan
-    if solution.t_events[0].size:
-        t_exit = float(solution.t_events[0][0])
-        return _result(True, max(max_h, LEAVE_TOL), t_exit, horizon, cex, "left K")
-    status = "only touches the boundary" if solution.success else f"integrator: {solution.message}"
+    solver = DOP853(
+        rates, 0.0, q0, horizon, rtol=RTOL, atol=ATOL, max_step=horizon * MAX_STEP_FRACTION
+    )
+    status = "only touches the boundary"
+    while solver.status == "running":
+        if solver.nfev > MAX_EVALUATIONS:
+            status = f"integration stopped after {MAX_EVALUATIONS} evaluations (chattering)"
+            break
+        message = solver.step()
+        if solver.status == "failed":
+            status = f"integrator: {message}"
+            break
+        dense = solver.dense_output()
+        times = np.linspace(solver.t_old, solver.t, POINTS_PER_STEP + 1)[1:]
+        values = [h_k(dense(t)) for t in times]
+        finite = [v for v in values if math.isfinite(v)]
+        max_h = max([max_h, *finite])
+        crossed = [t for t, v in zip(times, values, strict=True) if v > LEAVE_TOL]
+        if crossed:
+            t_exit = _exit_time(lambda t: h_k(dense(t)) - LEAVE_TOL, solver.t_old, crossed[0])
+            return _result(True, max_h, t_exit, horizon, cex, "left K")
     return _result(False, max_h, None, horizon, cex, status)
+
+
+def _exit_time(excess: Callable[[float], float], t_old: float, t_new: float) -> float:
+    """First time in (t_old, t_new] with excess > 0, by bisection/Brent on the dense output."""
+    if excess(t_old) >= 0.0:
+        return t_old
+    return float(brentq(excess, t_old, t_new, xtol=1e-15, rtol=1e-12))
 
 
 def _result(

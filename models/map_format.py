@@ -1,0 +1,293 @@
+"""The TOML map format of :mod:`models.cellmap`: the reader, the unit-suffix rules, the scenario.
+
+The format is quoted in ``models/data/default_map.toml``. **Units are in the key names**:
+``_m`` metres, ``_deg`` degrees, ``_mps`` m/s, ``_radps`` rad/s, ``_per_s`` 1/s. A known key
+with another unit suffix (``alpha_rad``) or none is an error naming the expected key; unknown
+keys are errors too. Each table is read through :class:`_Table`, which records the keys asked
+for, so that :meth:`_Table.done` can name the first key nobody asked for.
+
+:func:`parse_map` builds the :class:`models.cellmap.CellMap` and runs
+:func:`models.cellmap.check_map` on it: every check raises
+:class:`models.errors.ParameterError` with the field path, e.g.
+``cells[1].x_min_m: got 3.0, expected ...``. The public names are re-exported by
+:mod:`models.cellmap`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from models.cellmap import SIDE_NORMALS, Cell, CellMap, Pose, check_map
+from models.errors import ParameterError
+from models.parameters import (
+    FollowerLaw,
+    Formation,
+    Gains,
+    LawKind,
+    LeaderBounds,
+    Scenario,
+    Sensor,
+)
+
+#: Unit suffix of a key -> what it means, for the messages.
+UNITS: dict[str, str] = {
+    "_m": "metres",
+    "_deg": "degrees",
+    "_mps": "m/s",
+    "_radps": "rad/s",
+    "_per_s": "1/s",
+}
+
+
+def _stem(key: str) -> str:
+    """The key without its unit suffix."""
+    for suffix in UNITS:
+        if key.endswith(suffix):
+            return key[: -len(suffix)]
+    return key
+
+
+class _Table:
+    """One TOML table being read; :meth:`done` reports the keys nobody asked for."""
+
+    def __init__(self, data: object, path: str) -> None:
+        if not isinstance(data, dict):
+            raise ParameterError(path or "map", data, "a table")
+        self.data, self.path, self.used = data, path, set[str]()
+
+    def field(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def _unit_twin(self, key: str) -> None:
+        """Raise if ``key`` is given with another unit (or none) under a sibling name."""
+        stem = _stem(key)
+        if stem == key:
+            return
+        for other in self.data:
+            if other != key and (other == stem or other.startswith(stem + "_")):
+                unit = UNITS[key[len(stem) :]]
+                raise ParameterError(
+                    self.field(other),
+                    self.data[other],
+                    f"the key {key} (unit: {unit}; units are in key names)",
+                )
+
+    def get(self, key: str, *, optional: bool = False) -> object:
+        self.used.add(key)
+        if key not in self.data:
+            self._unit_twin(key)
+            if optional:
+                return None
+            raise ParameterError(self.field(key), None, "a value (the key is missing)")
+        return self.data[key]
+
+    def number(self, key: str, *, optional: bool = False) -> float:
+        value = self.get(key, optional=optional)
+        if value is None and optional:
+            return None  # type: ignore[return-value]
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            unit = UNITS.get(key[len(_stem(key)) :], "")
+            raise ParameterError(self.field(key), value, f"a finite number in {unit}")
+        return float(value)
+
+    def string(self, key: str, *, default: str | None = None) -> str:
+        value = self.get(key, optional=default is not None)
+        value = default if value is None else value
+        if not isinstance(value, str) or not value:
+            raise ParameterError(self.field(key), value, "a non-empty string")
+        return value
+
+    def boolean(self, key: str, *, default: bool) -> bool:
+        value = self.get(key, optional=True)
+        value = default if value is None else value
+        if not isinstance(value, bool):
+            raise ParameterError(self.field(key), value, "true or false")
+        return value
+
+    def string_list(self, key: str) -> list[str]:
+        value = self.get(key)
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+            raise ParameterError(self.field(key), value, "a non-empty list of cell names")
+        return value
+
+    def table(self, key: str, *, optional: bool = False) -> _Table | None:
+        value = self.get(key, optional=optional)
+        return None if value is None else _Table(value, self.field(key))
+
+    def table_list(self, key: str) -> list[_Table]:
+        value = self.get(key)
+        if not isinstance(value, list) or not value:
+            raise ParameterError(self.field(key), value, "a non-empty array of tables")
+        return [_Table(v, f"{self.field(key)}[{i}]") for i, v in enumerate(value)]
+
+    def done(self) -> None:
+        for key in self.data:
+            if key not in self.used:
+                for known in self.used:
+                    self._unit_twin(known)
+                raise ParameterError(
+                    self.field(key),
+                    self.data[key],
+                    f"one of the keys {', '.join(sorted(self.used))}",
+                )
+
+
+#: Scenario field of models.parameters -> the map key it is read from.
+SCENARIO_KEYS: dict[str, str] = {
+    "alpha": "sensor.alpha_deg",
+    "L_s": "sensor.L_s_m",
+    "r_0": "robot.r_0_m",
+    "r_d": "formation.r_d_m",
+    "u_LM": "leader.u_LM_mps",
+    "w_LM": "leader.w_LM_radps",
+    "forward_only": "leader.forward_only",
+    "k1": "follower.k1_per_s",
+    "k2": "follower.k2_per_s",
+    "law": "follower.law",
+    "gamma": "follower.gamma_deg",
+}
+
+
+def _scenario(root: _Table) -> tuple[Scenario, float | None, float | None]:
+    """The formation, sensor, leader-bound and follower tables as a Scenario (+ F's limits)."""
+    robot, sensor, formation = root.table("robot"), root.table("sensor"), root.table("formation")
+    leader, follower = root.table("leader"), root.table("follower")
+    alpha_deg, gamma_deg = sensor.number("alpha_deg"), follower.number("gamma_deg", optional=True)
+    if not 0.0 < alpha_deg < 90.0:
+        raise ParameterError("sensor.alpha_deg", alpha_deg, "a half angle in (0, 90) degrees")
+    if gamma_deg is not None and not -180.0 < gamma_deg <= 180.0:
+        raise ParameterError("follower.gamma_deg", gamma_deg, "an angle in (-180, 180] degrees")
+    given = {
+        "alpha": alpha_deg,
+        "L_s": sensor.number("L_s_m"),
+        "r_0": robot.number("r_0_m"),
+        "r_d": formation.number("r_d_m"),
+        "u_LM": leader.number("u_LM_mps"),
+        "w_LM": leader.number("w_LM_radps"),
+        "forward_only": leader.boolean("forward_only", default=False),
+        "k1": follower.number("k1_per_s"),
+        "k2": follower.number("k2_per_s"),
+        "law": follower.string("law", default=LawKind.LOS.value),
+        "gamma": gamma_deg or 0.0,
+    }
+    u_FM = follower.number("u_FM_mps", optional=True)
+    w_FM = follower.number("w_FM_radps", optional=True)
+    for table in (robot, sensor, formation, leader, follower):
+        table.done()
+    try:
+        sens = Sensor(math.radians(given["alpha"]), given["L_s"])
+        scenario = Scenario(
+            formation=Formation(given["r_0"], given["r_d"], sens),
+            leader=LeaderBounds(given["u_LM"], given["w_LM"], given["forward_only"]),
+            gains=Gains(given["k1"], given["k2"]),
+            law=FollowerLaw(given["law"], math.radians(given["gamma"])),
+        )
+    except ParameterError as err:
+        raise ParameterError(SCENARIO_KEYS[err.field], given[err.field], err.expected) from err
+    for key, limit in (("follower.u_FM_mps", u_FM), ("follower.w_FM_radps", w_FM)):
+        if limit is not None and limit <= 0.0:
+            raise ParameterError(key, limit, "a number > 0")
+    return scenario, u_FM, w_FM
+
+
+def parse_map(data: dict[str, Any]) -> CellMap:
+    """Validate a map given as a TOML-like dict (see the module docstring for the format)."""
+    root = _Table(data, "")
+    name = root.string("name")
+    ws = root.table("workspace")
+    workspace = Cell(
+        "workspace",
+        ws.number("x_min_m"),
+        ws.number("x_max_m"),
+        ws.number("y_min_m"),
+        ws.number("y_max_m"),
+    )
+    ws.done()
+    cells = []
+    for item in root.table_list("cells"):
+        cells.append(
+            Cell(
+                item.string("name"),
+                item.number("x_min_m"),
+                item.number("x_max_m"),
+                item.number("y_min_m"),
+                item.number("y_max_m"),
+            )
+        )
+        item.done()
+    plan = root.table("plan")
+    names = [c.name for c in cells]
+    sequence = []
+    for k, cell_name in enumerate(plan.string_list("sequence")):
+        if cell_name not in names:
+            raise ParameterError(f"plan.sequence[{k}]", cell_name, f"one of {names}")
+        sequence.append(names.index(cell_name))
+    goal_side = plan.string("goal_side")
+    if goal_side not in SIDE_NORMALS:
+        raise ParameterError("plan.goal_side", goal_side, f"one of {', '.join(SIDE_NORMALS)}")
+    goal_stop, u_L, k_L = (
+        plan.number("goal_stop_m"),
+        plan.number("u_L_mps"),
+        plan.number("k_L_per_s"),
+    )
+    plan.done()
+    start = root.table("start")
+    poses = []
+    for who in ("leader", "follower"):
+        pose = start.table(who)
+        poses.append(
+            Pose(pose.number("x_m"), pose.number("y_m"), math.radians(pose.number("theta_deg")))
+        )
+        pose.done()
+    start.done()
+    scenario, u_FM, w_FM = _scenario(root)
+    root.done()
+    cellmap = CellMap(
+        name,
+        workspace,
+        tuple(cells),
+        tuple(sequence),
+        goal_side,
+        goal_stop,
+        poses[0],
+        poses[1],
+        scenario,
+        u_L,
+        k_L,
+        u_FM,
+        w_FM,
+    )
+    check_map(cellmap)
+    return cellmap
+
+
+def load_map(path: str | Path) -> CellMap:
+    """Read and validate a TOML map file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ParameterError("map", str(path), f"a readable file ({err.strerror})") from err
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ParameterError("map", str(path), f"valid TOML ({err})") from err
+    return parse_map(data)
+
+
+def default_map_text() -> str:
+    """The TOML text of the built-in default map (an L-shaped corridor like Fig. 6)."""
+    return resources.files("models").joinpath("data/default_map.toml").read_text("utf-8")
+
+
+def default_map() -> CellMap:
+    """The built-in default map, used when no map is given."""
+    return parse_map(tomllib.loads(default_map_text()))
