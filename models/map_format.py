@@ -225,6 +225,9 @@ def parse_map(data: dict[str, Any]) -> CellMap:
         item.done()
     plan = root.table("plan")
     names = [c.name for c in cells]
+    for i, cell_name in enumerate(names):  # before the sequence is looked up by name
+        if cell_name in names[:i]:
+            raise ParameterError(f"cells[{i}].name", cell_name, "a name no other cell has")
     sequence = []
     for k, cell_name in enumerate(plan.string_list("sequence")):
         if cell_name not in names:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from test_sampling import los_closed_form, los_scenarios
 
 from models.errors import ParameterError
 from models.numeric import face_models, scenario_vector
@@ -25,10 +26,7 @@ from models.parameters import (
 )
 from verify.certificate import Counterexample, FaceResult, Verdict
 from verify.certify import SAMPLING_ARITHMETIC, certify, field_centre_faces
-from verify.robust import robust_margin
 from verify.sampling import model_for
-
-from test_sampling import los_closed_form, los_scenarios
 
 #: Points per free coordinate of the test's own grid (not a multiple of the sampler's).
 ORACLE_GRID = 61
@@ -38,6 +36,8 @@ RANDOM_STATES = 4000
 DECISIVE = 1e-3
 #: bound_face's margin is within about its margin_tol (1e-2) of max hdot on LOS faces.
 INTERVAL_MARGIN_ATOL = 2e-2
+#: The oracle's closed forms and the generated parts round differently.
+ROUNDING = 1e-9
 #: Relative distance from k2 = w_LM / alpha in the flip test.
 FLIP = 1e-9
 
@@ -128,7 +128,7 @@ def test_los_verdict_and_margin_match_the_closed_form(scenario: Scenario) -> Non
     interval_engine()
     cert = certify(scenario, method="interval")
     assert cert.verdict is Verdict.CERTIFIED
-    assert oracle <= cert.margin <= oracle + INTERVAL_MARGIN_ATOL
+    assert oracle - ROUNDING <= cert.margin <= oracle + INTERVAL_MARGIN_ATOL
 
 
 def flip_scenario(factor: float) -> Scenario:
@@ -242,13 +242,16 @@ def test_missing_interval_engine_is_unknown_not_certified(monkeypatch: pytest.Mo
 
 
 def test_sampling_margin_is_the_largest_face_sample() -> None:
-    cert = certify(default_scenario(), method="sampling", grid=32)
+    """The certificate margin is the largest face sample and no grid point exceeds it."""
+    scenario = dataclasses.replace(default_scenario(), gains=Gains(1.0, 2.0))  # front refuted
+    cert = certify(scenario, method="sampling", grid=32)
+    assert cert.verdict is Verdict.REFUTED
     assert cert.margin == max(f.margin for f in cert.faces)
-    model = model_for(default_scenario(), cert.counterexample.face)  # type: ignore[union-attr]
-    free = [float(v) for v in model.bounds(default_scenario())[0]]
-    assert robust_margin(
-        model.parts(free[0], *scenario_vector(default_scenario())),
-        1.0,
-        2.0,
-        default_scenario().leader,
-    ) <= cert.margin
+    assert cert.margin == pytest.approx(los_closed_form(scenario), abs=1e-9)
+    assert cert.margin >= brute_force_max(scenario)
+    cex = cert.counterexample
+    assert cex is not None and cex.constraint == "h2"
+    model = model_for(scenario, cex.face)
+    assert model.face.constraint.value == "h2"
+    lead = scenario.leader
+    assert abs(cex.v_L[0]) == lead.u_LM and abs(cex.v_L[1]) == lead.w_LM

@@ -1,4 +1,4 @@
-"""The sampling falsifier and the counterexample simulation, against brute force and closed forms."""
+"""The sampling falsifier and the counterexample simulation, vs brute force and closed forms."""
 
 from __future__ import annotations
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import enum
 import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from importlib import metadata
 from typing import Any
@@ -113,17 +114,32 @@ class Certificate:
         }
 
     def digest(self) -> str:
-        text = json.dumps(self.body(), sort_keys=True, separators=(",", ":"))
+        text = json.dumps(finite_json(self.body()), sort_keys=True, separators=(",", ":"))
         return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
 
     def to_json(self) -> dict[str, Any]:
-        out = self.body()
+        out = finite_json(self.body())
         out["digest"] = self.digest()
         out["timing"] = {f.name: f.seconds for f in self.faces}
         return out
 
     def dumps(self) -> str:
-        return json.dumps(self.to_json(), sort_keys=True, indent=2)
+        return json.dumps(self.to_json(), sort_keys=True, indent=2, allow_nan=False)
+
+
+def finite_json(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None: strict JSON has no Infinity.
+
+    An infinite margin means "no finite bound was proved" (singular boxes); the face's
+    ``unresolved`` list says where.
+    """
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_json(v) for v in value]
+    return value
 
 
 def scenario_json(scenario: Scenario) -> dict[str, Any]:

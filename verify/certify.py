@@ -245,14 +245,14 @@ def _checked_counterexample(scenario: Scenario, refuted: Sequence[FaceResult]) -
     )
     if not ranked:
         raise ValueError("counterexample: got none, expected one per refuted face")
-    first = None
+    tried = []
     for cex in ranked[:SIMULATED_CANDIDATES]:
-        simulated = dataclasses.replace(cex, simulation=simulate_counterexample(scenario, cex))
-        if simulated.simulation and simulated.simulation["leaves_K"]:
-            return simulated
-        first = first or simulated
-    assert first is not None  # ranked is not empty
-    return first
+        simulation = simulate_counterexample(scenario, cex)
+        candidate = dataclasses.replace(cex, simulation=simulation)
+        if simulation["leaves_K"]:
+            return candidate
+        tried.append(candidate)
+    return tried[0]
 
 
 def _refutation_reason(cex: Counterexample, how: str) -> str:

@@ -334,12 +334,12 @@ def _directions(loop: _Loop, count: int) -> list[FloatArray]:
     """
     aims = [
         np.array([math.cos(2.0 * math.pi * j / count), math.sin(2.0 * math.pi * j / count)])
-        for j in range(count)
+        for j in range(max(count, 0))
     ]
     outer = np.array(_outer_polygon(loop))
     if len(outer) >= 3:
         normals = edges_as_halfplanes(outer)[:, :2]
-        step = max(1, len(normals) // count)
+        step = max(1, len(normals) // max(count, 1))
         aims.extend(normals[::step])
     return aims
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,6 +38,7 @@ from models.turning import TurnGeometry, TurnInterval, turn_interval
 from verify.certificate import Certificate, Verdict
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX, GainRegion
 from verify.mission import MissionTrace
+from verify.params_io import CellPlan, MissionPlan, TurnPlan, plan_json
 
 #: Factor on the sampled in-cell (17) turn rate of the leader (a stated margin, not a proof).
 LEADER_MARGIN = 1.25
@@ -52,73 +52,6 @@ ARC_ATOL = 1e-12
 EVENT_TOL = 1e-9
 
 Progress = Callable[[str], None]
-
-
-@dataclass(frozen=True)
-class TurnPlan:
-    """Corner k, between the k-th and (k+1)-th cells of the sequence."""
-
-    index: int
-    from_cell: str
-    to_cell: str
-    interval: TurnInterval
-    #: "given", "anywhere in the cell" or "measured in the replay + r_0 (not proved)".
-    offset_source: str
-    R_L: float | None
-    #: |y_F| and the leader's lateral offset from the face midpoint at t* in the replay.
-    replay_offset: float | None = None
-    replay_leader_offset: float | None = None
-
-    @property
-    def feasible(self) -> bool:
-        return self.interval.feasible
-
-    @property
-    def side(self) -> str:
-        return "left" if self.interval.geometry.left else "right"
-
-
-@dataclass(frozen=True)
-class CellPlan:
-    """The leader bounds of one cell of the sequence and the chosen gains' certificate."""
-
-    index: int
-    name: str
-    u_LM: float
-    w_LM: float
-    #: Where w_LM comes from: sampled (17) rate x LEADER_MARGIN, corner arcs, point turn.
-    w_sources: Mapping[str, float]
-    certificate: Certificate
-    region: GainRegion | None
-
-    @property
-    def verdict(self) -> Verdict:
-        return self.certificate.verdict
-
-
-@dataclass(frozen=True)
-class MissionPlan:
-    """Everything ``viscert tune --map`` reports; see :func:`plan_json` for the file form."""
-
-    map_name: str
-    map_digest: str
-    scenario: Scenario  # the map's scenario with the chosen gains (w_LM: the worst cell's)
-    k1: float
-    k2: float
-    margin: float
-    eps_r: float | None
-    eps_r_reason: str
-    turns: tuple[TurnPlan, ...]
-    cells: tuple[CellPlan, ...]
-    verdict: Verdict
-    reason: str
-    replay: Mapping[str, float | bool]
-    replay_problems: tuple[str, ...]
-    trace: MissionTrace = field(repr=False, compare=False)
-
-    @property
-    def R_L(self) -> dict[int, float]:
-        return {t.index: t.R_L for t in self.turns if t.R_L is not None}
 
 
 def _corner_geometry(cellmap: CellMap, k: int, offset: float | None) -> TurnGeometry:
@@ -216,8 +149,9 @@ def _turns(
     cellmap: CellMap,
     follower_offset: float | None,
     measured: Mapping[int, tuple[float, float]],
+    given: Mapping[int, float] | None = None,
 ) -> list[TurnPlan]:
-    """Each corner's interval and R_L for the offset bound of the module docstring."""
+    """Each corner's interval and R_L (``given``, else the midpoint) for the offset bound."""
     turns = []
     for k in _corners(cellmap):
         geom = _corner_geometry(cellmap, k, follower_offset)
@@ -227,10 +161,61 @@ def _turns(
             y = measured[k][0] + OFFSET_MARGIN_R0 * cellmap.r_0
             interval = turn_interval(_corner_geometry(cellmap, k, y))
             source = "measured in the replay + r_0 (not proved)"
-        R_L = _midpoint(interval)
+        R_L = _midpoint(interval) if given is None else given[k]
         names = (cellmap.plan_cells[k].name, cellmap.plan_cells[k + 1].name)
         turns.append(TurnPlan(k, *names, interval, source, R_L))
     return turns
+
+
+def _settle(
+    cellmap: CellMap,
+    follower_offset: float | None,
+    given_R_L: Mapping[int, float] | None,
+    choose_gains: Callable[[float], Gains] | None,
+    say: Progress,
+) -> tuple[list[TurnPlan], list[dict[str, float]], Gains, MissionTrace]:
+    """Replay until R_L, the leader bounds and the measured offsets are a fixed point.
+
+    ``choose_gains(w_LM)`` is called whenever the worst cell's w_LM grows (None: keep the
+    map's gains). Offsets at corner k depend only on the radii of earlier corners, so this
+    settles in at most one round per corner after the gains.
+    """
+    from verify.mission import simulate_mission
+
+    corners, gains = _corners(cellmap), cellmap.scenario.gains
+    measured: dict[int, tuple[float, float]] = {}
+    tuned_for = -math.inf if choose_gains is not None else math.inf
+    for round_ in range(2 * len(corners) + 3):
+        turns = _turns(cellmap, follower_offset, measured, given_R_L)
+        R_L = {t.index: t.R_L or _placeholder(cellmap, t.interval.geometry) for t in turns}
+        say(f"replay {round_ + 1}: R_L = {', '.join(f'{r:.4g}' for r in R_L.values()) or '-'}")
+        scenario = dataclasses.replace(cellmap.scenario, gains=gains)
+        trace = simulate_mission(cellmap, scenario, R_L=R_L, sample_dt=SAMPLE_DT)
+        sources = leader_rates(trace, cellmap, R_L)
+        worst = max(_bound(src) for src in sources)
+        if choose_gains is not None and worst > tuned_for:
+            tuned_for, gains = worst, choose_gains(worst)
+            continue
+        new = exit_offsets(trace, cellmap, corners)
+        if new == measured:
+            turns = [
+                dataclasses.replace(
+                    t,
+                    replay_offset=new.get(t.index, (None,))[0],
+                    replay_leader_offset=new.get(t.index, (0, None))[1],
+                )
+                for t in turns
+            ]
+            return turns, sources, gains, trace
+        measured = new
+    raise RuntimeError("the follower offsets did not settle (is the replay deterministic?)")
+
+
+def _check_offset(follower_offset: float | None) -> None:
+    if follower_offset is not None and not (
+        math.isfinite(follower_offset) and follower_offset >= 0.0
+    ):
+        raise ParameterError("follower_offset", follower_offset, "a finite number >= 0 [m]")
 
 
 def tune_mission(
@@ -247,72 +232,82 @@ def tune_mission(
     Deterministic. Raises ParameterError for a bad ``follower_offset`` or when no gains in
     the box are safe for the worst cell (from :func:`verify.tuning.tune`).
     """
-    from verify.mission import simulate_mission
-    from verify.tuning import tune
+    from verify.tuning import TuneResult, tune
 
-    if follower_offset is not None and not (
-        math.isfinite(follower_offset) and follower_offset >= 0.0
-    ):
-        raise ParameterError("follower_offset", follower_offset, "a finite number >= 0 [m]")
+    _check_offset(follower_offset)
     say = progress or (lambda _msg: None)
-    base, corners = cellmap.scenario, _corners(cellmap)
-    measured: dict[int, tuple[float, float]] = {}
-    tuned, tuned_for, gains = None, -math.inf, base.gains
-    for round_ in range(2 * len(corners) + 3):  # offsets settle corner by corner
-        turns = _turns(cellmap, follower_offset, measured)
-        R_L = {t.index: t.R_L or _placeholder(cellmap, t.interval.geometry) for t in turns}
-        say(f"replay {round_ + 1}: R_L = {', '.join(f'{r:.4g}' for r in R_L.values()) or '-'}")
-        trace = simulate_mission(
-            cellmap, dataclasses.replace(base, gains=gains), R_L=R_L, sample_dt=SAMPLE_DT
+    results: dict[float, TuneResult] = {}
+
+    def choose(w_LM: float) -> Gains:
+        say(f"tuning the gains for the worst cell: w_LM = {w_LM:.4g} rad/s")
+        scenario = _cell_scenario(cellmap.scenario, w_LM, cellmap.scenario.gains)
+        results[w_LM] = tune(
+            scenario,
+            k1_max=k1_max,
+            k2_max=k2_max,
+            u_FM=cellmap.u_FM,
+            w_FM=cellmap.w_FM,
+            progress=say,
         )
-        sources = leader_rates(trace, cellmap, R_L)
-        worst = max(_bound(s) for s in sources)
-        if worst > tuned_for:
-            say(f"tuning the gains for the worst cell: w_LM = {worst:.4g} rad/s")
-            tuned = tune(
-                _cell_scenario(base, worst, base.gains),
-                k1_max=k1_max,
-                k2_max=k2_max,
-                u_FM=cellmap.u_FM,
-                w_FM=cellmap.w_FM,
-                progress=say,
-            )
-            tuned_for, gains = worst, Gains(tuned.k1, tuned.k2)
-            continue
-        new = exit_offsets(trace, cellmap, corners)
-        if new == measured:
-            break
-        measured = new
-    else:
-        raise RuntimeError("the follower offsets did not settle (replay not deterministic?)")
-    assert tuned is not None  # the first round always tunes (tuned_for = -inf)
-    turns = [
-        dataclasses.replace(
-            t,
-            replay_offset=measured.get(t.index, (None, None))[0],
-            replay_leader_offset=measured.get(t.index, (None, None))[1],
-        )
-        for t in turns
-    ]
-    cells, regions = _certify_cells(cellmap, sources, tuned, tuned_for, gains, k1_max, k2_max, say)
-    return _assemble(cellmap, map_digest, tuned, tuned_for, gains, turns, cells, trace)
+        return Gains(results[w_LM].k1, results[w_LM].k2)
+
+    turns, sources, gains, trace = _settle(cellmap, follower_offset, None, choose, say)
+    w_tuned, tuned = max(results.items())
+    cells = _certify_cells(
+        cellmap, sources, {w_tuned: tuned.certificate}, gains, (k1_max, k2_max), say
+    )
+    ultimate = tuned.ultimate
+    eps = (
+        tuned.eps_r,
+        ""
+        if tuned.eps_r is not None
+        else (ultimate.reason if ultimate is not None else "law without an ultimate-set template"),
+    )
+    return _assemble(cellmap, map_digest, gains, eps, turns, cells, trace)
+
+
+def check_mission(
+    cellmap: CellMap,
+    *,
+    gains: Gains,
+    R_L: Mapping[int, float],
+    follower_offset: float | None = None,
+    map_digest: str = "",
+    progress: Progress | None = None,
+) -> MissionPlan:
+    """Certify *given* gains and corner radii for the mission (no tuning), and replay them.
+
+    A radius outside the sound interval makes the plan REFUTED, as does a refuted cell.
+    ``R_L`` maps each corner index to its radius; ``eps_r`` is not searched here.
+    """
+    _check_offset(follower_offset)
+    corners = _corners(cellmap)
+    if sorted(R_L) != corners:
+        raise ParameterError("R_L", sorted(R_L), f"one radius per corner {corners}")
+    say = progress or (lambda _msg: None)
+    cm = dataclasses.replace(cellmap, scenario=dataclasses.replace(cellmap.scenario, gains=gains))
+    turns, sources, _, trace = _settle(cm, follower_offset, R_L, None, say)
+    cells = _certify_cells(cm, sources, {}, gains, (DEFAULT_K1_MAX, DEFAULT_K2_MAX), say)
+    return _assemble(
+        cm, map_digest, gains, (None, "not searched (given gains)"), turns, cells, trace
+    )
 
 
 def _certify_cells(
     cellmap: CellMap,
     sources: list[dict[str, float]],
-    tuned: object,
-    tuned_for: float,
+    certificates: dict[float, Certificate],
     gains: Gains,
-    k1_max: float,
-    k2_max: float,
+    box: tuple[float, float],
     say: Progress,
-) -> tuple[list[CellPlan], dict[float, GainRegion]]:
-    """Certify ``gains`` for every cell with its own bounds; one gain region per distinct w_LM."""
+) -> list[CellPlan]:
+    """Certify ``gains`` for every cell with its own bounds; one gain region per distinct w_LM.
+
+    ``certificates`` holds those already known (the tuner's, for the worst cell).
+    """
     from verify.certify import certify
     from verify.gains import gain_region
 
-    certificates: dict[float, Certificate] = {tuned_for: tuned.certificate}  # type: ignore[attr-defined]
     regions: dict[float, GainRegion] = {}
     cells = []
     for j, (cell, src) in enumerate(zip(cellmap.plan_cells, sources, strict=True)):
@@ -323,11 +318,12 @@ def _certify_cells(
             certificates[w] = certify(scenario, method="interval")
         if w not in regions:
             say(f"gain region of cell '{cell.name}'")
-            regions[w] = gain_region(scenario, k1_max=k1_max, k2_max=k2_max, k2=gains.k2)
-        cells.append(
-            CellPlan(j, cell.name, scenario.leader.u_LM, w, dict(src), certificates[w], regions[w])
+            regions[w] = gain_region(scenario, k1_max=box[0], k2_max=box[1], k2=gains.k2)
+        cell_plan = CellPlan(
+            j, cell.name, scenario.leader.u_LM, w, dict(src), certificates[w], regions[w]
         )
-    return cells, regions
+        cells.append(cell_plan)
+    return cells
 
 
 def replay_problems(
@@ -357,32 +353,38 @@ def replay_problems(
 def _assemble(
     cellmap: CellMap,
     map_digest: str,
-    tuned: object,
-    tuned_for: float,
     gains: Gains,
+    eps: tuple[float | None, str],
     turns: list[TurnPlan],
     cells: list[CellPlan],
     trace: MissionTrace,
 ) -> MissionPlan:
-    """The plan verdict: certified cells AND feasible turns, then the replay must agree."""
-    bad_turns = [t for t in turns if not t.feasible]
+    """The plan verdict: safe turns AND certified cells, then the replay must agree."""
+    bad_turns = [t for t in turns if not t.safe]
     bad_cells = [c for c in cells if c.verdict is not Verdict.CERTIFIED]
+    refuted = [c for c in bad_cells if c.verdict is Verdict.REFUTED]
     problems = replay_problems(trace, cellmap, cells, turns)
     if bad_turns:
-        t = bad_turns[0]
-        hint = t.interval.feasible_offset
+        t, iv = bad_turns[0], bad_turns[0].interval
+        where = f"turn {t.index} ({t.from_cell} -> {t.to_cell})"
+        if iv.feasible:
+            reason = (
+                f"{where}: R_L = {t.R_L:.4g} m outside the safe interval "
+                f"[{iv.R_L_min:.4g}, {iv.R_L_max:.4g}]"
+            )
+        elif iv.feasible_offset is not None:
+            reason = (
+                f"{where} infeasible: no safe R_L; feasible for --follower-offset <= "
+                f"{iv.feasible_offset:.4g} m"
+            )
+        else:
+            reason = f"{where} infeasible for every follower offset"
+        verdict = Verdict.REFUTED
+    elif refuted:
         verdict, reason = (
             Verdict.REFUTED,
-            f"turn {t.index} ({t.from_cell} -> {t.to_cell}) "
-            + (
-                f"infeasible: no safe R_L; feasible for --follower-offset <= {hint:.4g} m"
-                if hint is not None
-                else "infeasible for every follower offset"
-            ),
+            f"cell '{refuted[0].name}': {refuted[0].certificate.reason}",
         )
-    elif any(c.verdict is Verdict.REFUTED for c in bad_cells):
-        c = next(c for c in bad_cells if c.verdict is Verdict.REFUTED)
-        verdict, reason = Verdict.REFUTED, f"cell '{c.name}': {c.certificate.reason}"
     elif bad_cells:
         verdict, reason = Verdict.UNKNOWN, f"cell '{bad_cells[0].name}' not decided"
     elif problems:
@@ -390,22 +392,16 @@ def _assemble(
         reason = "BUG: the replay contradicts the certified plan: " + "; ".join(problems)
     else:
         verdict, reason = Verdict.CERTIFIED, "every cell certified, every turn feasible"
-    ultimate = tuned.ultimate  # type: ignore[attr-defined]
-    eps_reason = (
-        ""
-        if tuned.eps_r is not None
-        # type: ignore[attr-defined]
-        else (ultimate.reason if ultimate is not None else "law without an ultimate-set template")
-    )
+    worst = max(cells, key=lambda c: c.w_LM)
     return MissionPlan(
         map_name=cellmap.name,
         map_digest=map_digest,
-        scenario=_cell_scenario(cellmap.scenario, tuned_for, gains),
+        scenario=_cell_scenario(cellmap.scenario, worst.w_LM, gains),
         k1=gains.k1,
         k2=gains.k2,
-        margin=min(c.certificate.margin for c in cells),
-        eps_r=tuned.eps_r,  # type: ignore[attr-defined]
-        eps_r_reason=eps_reason,
+        margin=max(c.certificate.margin for c in cells),
+        eps_r=eps[0],
+        eps_r_reason=eps[1],
         turns=tuple(turns),
         cells=tuple(cells),
         verdict=verdict,
@@ -414,3 +410,70 @@ def _assemble(
         replay_problems=tuple(problems),
         trace=trace,
     )
+
+
+#: Exit status of ``viscert tune --map`` for each plan verdict (2 is bad input).
+EXIT_STATUS = {Verdict.CERTIFIED: 0, Verdict.REFUTED: 1, Verdict.UNKNOWN: 3}
+
+
+def _load(spec: str) -> tuple[CellMap, str]:
+    """The map (``""``: the built-in one) and the sha256 digest of its file's bytes."""
+    import hashlib
+    from pathlib import Path
+
+    from models.cellmap import default_map, default_map_text, load_map
+
+    if spec == "":
+        data, cellmap = default_map_text().encode("utf-8"), default_map()
+    else:
+        cellmap = load_map(spec)  # ParameterError names an unreadable file
+        data = Path(spec).read_bytes()
+    return cellmap, "sha256:" + hashlib.sha256(data).hexdigest()
+
+
+def _box(name: str, value: float | None, default: float) -> float:
+    if value is None:
+        return default
+    if not (math.isfinite(value) and value > 0.0):
+        raise ParameterError(name, value, "a finite number > 0")
+    return float(value)
+
+
+def run_map(args: object) -> int:
+    """``viscert tune --map [FILE]``: certify, write the files, print; the exit status.
+
+    Nothing is written before the plan is known, nor when the input is bad (ParameterError
+    propagates to :func:`verify.cli.main`, which prints one line and exits 2).
+    """
+    import sys
+
+    from verify.params_io import dumps_json, write_params
+    from verify.report import text_tables, write_report
+
+    as_json = bool(getattr(args, "json", False))
+    k1_max = _box("--k1-max", getattr(args, "k1_max", None), DEFAULT_K1_MAX)
+    k2_max = _box("--k2-max", getattr(args, "k2_max", None), DEFAULT_K2_MAX)
+    offset = getattr(args, "follower_offset", None)
+    if offset is not None and not (math.isfinite(offset) and offset >= 0.0):
+        raise ParameterError("--follower-offset", offset, "a finite number >= 0 [m]")
+    cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
+
+    def say(message: str) -> None:
+        sys.stderr.write(f"viscert tune: {message}\n")
+
+    plan = tune_mission(
+        cellmap,
+        follower_offset=offset,
+        k1_max=k1_max,
+        k2_max=k2_max,
+        map_digest=digest,
+        progress=None if as_json else say,
+    )
+    write_params(plan, getattr(args, "out", "."))
+    report_dir = getattr(args, "report", None)
+    if report_dir:
+        write_report(plan, cellmap, report_dir)
+    if plan.replay_problems and plan.verdict is Verdict.UNKNOWN:
+        sys.stderr.write(f"viscert tune: {plan.reason}\n")  # loud, even with --json
+    sys.stdout.write(dumps_json(plan_json(plan)) if as_json else text_tables(plan))
+    return EXIT_STATUS[plan.verdict]

@@ -8,6 +8,9 @@ import numpy as np
 
 from verify.gains import GainRegion
 
+#: Margin around the search box, so points on its edge stay whole.
+PLOT_PAD = 0.03
+
 
 def plot_region(
     region: GainRegion,
@@ -41,8 +44,9 @@ def plot_region(
         ax.axhline(
             region.k2_min, color="tab:blue", lw=0.8, ls=":", label=f"k2_min = {region.k2_min:.4g}"
         )
-    ax.set_xlim(0.0, region.box[0])
-    ax.set_ylim(0.0, region.box[1])
+    pad = PLOT_PAD * max(region.box)
+    ax.set_xlim(-pad, region.box[0] + pad)
+    ax.set_ylim(-pad, region.box[1] + pad)
     ax.set_xlabel("k1 [1/s]")
     ax.set_ylabel("k2 [1/s]")
     ax.set_title(title or "certified gain region")

@@ -38,6 +38,9 @@ ATOL = 1e-12
 MAX_STEP_FRACTION = 1e-2
 #: Dense-output points checked inside every accepted step.
 POINTS_PER_STEP = 4
+#: Accuracy of the exit time, relative to the step it falls in (and to t_exit).
+EXIT_XTOL = 1e-9
+EXIT_RTOL = 1e-12
 #: Right-hand-side evaluations before the integration is abandoned (chattering, stiffness).
 MAX_EVALUATIONS = 5_000
 
@@ -97,7 +100,7 @@ def simulate_counterexample(
         max_h = max([max_h, *finite])
         crossed = [t for t, v in zip(times, values, strict=True) if v > LEAVE_TOL]
         if crossed:
-            t_exit = _exit_time(lambda t: h_k(dense(t)) - LEAVE_TOL, solver.t_old, crossed[0])
+            t_exit = _exit_time(lambda t, d=dense: h_k(d(t)) - LEAVE_TOL, solver.t_old, crossed[0])
             return _result(True, max_h, t_exit, horizon, cex, "left K")
     return _result(False, max_h, None, horizon, cex, status)
 
@@ -106,7 +109,8 @@ def _exit_time(excess: Callable[[float], float], t_old: float, t_new: float) -> 
     """First time in (t_old, t_new] with excess > 0, by bisection/Brent on the dense output."""
     if excess(t_old) >= 0.0:
         return t_old
-    return float(brentq(excess, t_old, t_new, xtol=1e-15, rtol=1e-12))
+    xtol = max((t_new - t_old) * EXIT_XTOL, math.ulp(t_new))
+    return float(brentq(excess, t_old, t_new, xtol=xtol, rtol=EXIT_RTOL))
 
 
 def _result(

@@ -14,6 +14,8 @@ import time
 from collections.abc import Callable
 from typing import Any, TextIO
 
+from verify.commands.scenario_options import add_scenario_options
+
 #: Long option names (with underscores) and the kind of value each takes.
 FLOAT_KEYS = ("alpha_deg", "range", "rd", "r0", "u_lm", "w_lm", "k1", "k2", "gamma_deg")
 BOOL_KEYS = ("forward_only", "no_collision")
@@ -42,31 +44,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         "certify",
         help="certify that F keeps L in view on all of dK (or refute it)",
         description="Certify, refute or leave undecided visibility maintenance for one "
-        "parameter set. Exit 0 certified, 1 refuted, 3 unknown, 2 bad input.",
+        "parameter set. Unset options take the values of "
+        "models.parameters.default_scenario(), then of --config, then of the flags. "
+        "Exit 0 certified, 1 refuted, 3 unknown, 2 bad input.",
     )
-    add = p.add_argument
-    add("--alpha-deg", type=float, help="half angle of view alpha [deg] (default 30)")
-    add("--range", type=float, help="sensor range L_s [m] (default 4)")
-    add("--rd", type=float, help="desired distance r_d [m] (default 1.5)")
-    add("--r0", type=float, help="robot radius r_0 [m] (default 0.2)")
-    add("--u-lm", type=float, help="leader speed bound u_LM [m/s] (default 0.5)")
-    add("--w-lm", type=float, help="leader turn-rate bound w_LM [rad/s] (default 0.3)")
-    add("--forward-only", action="store_const", const=True, help="0 <= u_L <= u_LM")
-    add("--k1", type=float, help="speed gain k1 (default 1)")
-    add("--k2", type=float, help="heading gain k2 (default 2)")
-    add("--law", help="follower law: los, fixed or los-measured (default los)")
-    add(
-        "--gamma-deg",
-        type=float,
-        help="fixed law: direction of the desired position from "
-        "straight behind L [deg] (default 0)",
-    )
-    add("--no-collision", action="store_const", const=True, help="drop h3 = 2 r_0 - r <= 0")
-    add("--method", help="auto, sampling or interval (default auto)")
-    add("--grid", type=int, help="sampling points per face coordinate (default 512)")
-    add("--max-boxes", type=int, help="interval boxes per face (default 200000)")
-    add("--config", metavar="FILE.toml", help="read the same keys from a TOML file")
-    add("--json", action="store_true", help="print the certificate JSON alone on stdout")
+    add_scenario_options(p)
     p.set_defaults(run=run)
 
 
@@ -143,7 +125,7 @@ def settings(args: argparse.Namespace) -> dict[str, Any]:
     if args.config is not None:
         values.update(read_config(args.config))
     for key in KEYS:
-        flag = getattr(args, key)
+        flag = getattr(args, key, None)
         if flag is not None:
             values[key] = checked(key, flag)
     return values

@@ -37,9 +37,6 @@ def scenario_from(args: argparse.Namespace) -> Any:
     """The scenario of the shared options (gains set to placeholders where absent)."""
     from verify.commands.certify import build_scenario, settings
 
-    for key in ("k1", "k2"):
-        if not hasattr(args, key):
-            setattr(args, key, None)
     return build_scenario(settings(args))
 
 

@@ -20,8 +20,8 @@ def add_scenario_options(p: argparse.ArgumentParser, *, gains: bool = True) -> N
     add("--w-lm", type=float, help="leader turn-rate bound w_LM [rad/s] (default 0.3)")
     add("--forward-only", action="store_const", const=True, help="0 <= u_L <= u_LM")
     if gains:
-        add("--k1", type=float, help="speed gain k1 (default 1)")
-        add("--k2", type=float, help="heading gain k2 (default 2)")
+        add("--k1", type=float, help="speed gain k1 (default 2)")
+        add("--k2", type=float, help="heading gain k2 (default 1)")
     add("--law", help="follower law: los, fixed or los-measured (default los)")
     add(
         "--gamma-deg",

@@ -1,0 +1,159 @@
+"""Per-cell mission certification (issue 6): the default plan is certified and its replay is
+safe; deliberately bad parameters are flagged by the certifier and fail visibly in simulation."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from models.cellmap import default_map, default_map_text
+from models.parameters import Gains
+from verify.certificate import Verdict
+from verify.cli import main
+from verify.mission_tune import (
+    LEADER_MARGIN,
+    MissionPlan,
+    check_mission,
+    leader_rates,
+    plan_json,
+    tune_mission,
+)
+from verify.params_io import (
+    JSON_NAME,
+    YAML_NAME,
+    dumps_json,
+    dumps_ros_yaml,
+    ros_parameters,
+    write_params,
+)
+
+#: k2 below the closed-form floor w_LM / alpha of the LOS side faces, for every cell.
+BAD_K2 = 0.1
+#: Factor taking R_L well beyond the sound interval's upper end (L then meets the outer wall;
+#: just above it the replay is still clear: the interval is conservative for Y = 0.22 m).
+BAD_R_L_FACTOR = 1.25
+TURN_KEYS = ("R_Fw", "R_L_min", "R_L_max", "R_L")
+CELL_KEYS = ("k1", "k2", "w_LM", "verdict")
+
+
+DIGEST = "sha256:" + hashlib.sha256(default_map_text().encode("utf-8")).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def plan() -> MissionPlan:
+    return tune_mission(default_map(), map_digest=DIGEST)
+
+
+def test_default_plan_is_certified(plan: MissionPlan) -> None:
+    assert plan.verdict is Verdict.CERTIFIED, plan.reason
+    assert all(c.verdict is Verdict.CERTIFIED for c in plan.cells)
+    assert all(t.safe for t in plan.turns) and len(plan.turns) == 1
+    assert plan.margin < 0.0
+    turn = plan.turns[0]
+    assert turn.interval.R_L_min <= turn.R_L <= turn.interval.R_L_max
+
+
+def test_replay_with_certified_parameters_is_safe(plan: MissionPlan) -> None:
+    m, tr = default_map(), plan.trace
+    assert tr.reached_goal
+    assert tr.max_h <= 0.0
+    assert tr.min_wall_clearance >= 0.0
+    assert tr.min_separation >= 2 * m.r_0
+    assert not tr.occluded
+    assert plan.replay_problems == ()
+
+
+def test_cell_bounds_cover_the_leader_and_include_the_turn(plan: MissionPlan) -> None:
+    """Every sampled leader rate lies under its cell's bound; arcs give u_L / R_L exactly."""
+    m = default_map()
+    arc = m.u_L / plan.turns[0].R_L
+    for cell, src in zip(plan.cells, leader_rates(plan.trace, m, plan.R_L), strict=True):
+        assert cell.w_LM >= LEADER_MARGIN * src["field_sampled"]
+        assert cell.w_LM >= arc
+        assert cell.w_LM == max(v for k, v in src.items() if k != "field_sampled")
+    assert max(c.w_LM for c in plan.cells) >= plan.trace.max_leader_turn_rate
+    # the worst cell's region is the intersection: its k2_min is the largest
+    regions = [c.region for c in plan.cells]
+    worst = max(plan.cells, key=lambda c: c.w_LM).region
+    assert worst.k2_min == max(r.k2_min for r in regions)
+    # oracle: LOS side faces need k2 > w_LM / alpha (closed form of DESIGN.md)
+    alpha = m.scenario.sensor.alpha
+    for c in plan.cells:
+        assert c.region.k2_min_lower == pytest.approx(c.w_LM / alpha, rel=1e-3)
+        assert plan.k2 > c.w_LM / alpha
+
+
+def test_gains_below_the_region_are_refuted_and_fail_in_simulation(plan: MissionPlan) -> None:
+    m = default_map()
+    alpha = m.scenario.sensor.alpha
+    assert min(c.w_LM for c in plan.cells) / alpha > BAD_K2
+    bad = check_mission(m, gains=Gains(plan.k1, BAD_K2), R_L=plan.R_L)
+    assert bad.verdict is Verdict.REFUTED
+    assert all(c.verdict is Verdict.REFUTED for c in bad.cells)
+    assert bad.trace.max_h > 0.0  # L leaves the cone of view
+    assert any("h_k" in p for p in bad.replay_problems)
+
+
+def test_turn_radius_outside_the_interval_is_flagged_and_collides(plan: MissionPlan) -> None:
+    m = default_map()
+    R_L = {0: BAD_R_L_FACTOR * plan.turns[0].interval.R_L_max}
+    bad = check_mission(m, gains=Gains(plan.k1, plan.k2), R_L=R_L)
+    assert bad.verdict is Verdict.REFUTED
+    assert not bad.turns[0].safe and "outside the safe interval" in bad.reason
+    assert bad.trace.min_wall_clearance < 0.0  # L meets the outer wall of the shaft
+    assert any("collision" in p for p in bad.replay_problems)
+
+
+def test_json_keys_per_turn_and_cell(plan: MissionPlan) -> None:
+    data = json.loads(dumps_json(plan_json(plan)))
+    assert data["verdict"] == "certified"
+    for turn in data["turns"]:
+        assert all(isinstance(turn[k], float) for k in TURN_KEYS)
+    for cell in data["cells"]:
+        assert all(k in cell for k in CELL_KEYS)
+        assert cell["verdict"] == "certified"
+    assert data["R_L"] == {"0": plan.turns[0].R_L}
+
+
+def test_ros_yaml_is_flat_and_typed(plan: MissionPlan) -> None:
+    text = dumps_ros_yaml(ros_parameters(plan))
+    lines = text.splitlines()
+    assert lines[:2] == ["viscert_follower:", "  ros__parameters:"]
+    values = dict(line.strip().split(": ", 1) for line in lines[2:])
+    assert float(values["k1"]) == plan.k1 and "." in values["k1"]
+    assert values["certified"] == "true"
+    assert values["law"] == '"los"'
+    r_l = json.loads(values["turn_R_L"])
+    assert r_l == [plan.turns[0].R_L]
+    assert all(":" not in v or v.startswith('"') for v in values.values())  # flat
+
+
+def test_bad_follower_offset_is_a_parameter_error() -> None:
+    from models.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="follower_offset"):
+        tune_mission(default_map(), follower_offset=-1.0)
+    with pytest.raises(ParameterError, match="follower_offset"):
+        tune_mission(default_map(), follower_offset=math.nan)
+
+
+def test_cli_default_map_json_and_byte_identical_files(
+    plan: MissionPlan, tmp_path: Path, capsys
+) -> None:
+    """One CLI run; its files equal those written from the fixture's independent computation."""
+    code = main(["tune", "--map", "--json", "--out", str(tmp_path / "a")])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert captured.err == ""  # no progress lines with --json
+    data = json.loads(captured.out)
+    assert data == json.loads((tmp_path / "a" / JSON_NAME).read_text(encoding="utf-8"))
+    assert {"R_Fw", "R_L_min", "R_L_max", "R_L"} <= set(data["turns"][0])
+    assert all({"k1", "k2", "w_LM", "verdict"} <= set(c) for c in data["cells"])
+    write_params(plan, tmp_path / "b")
+    for name in (JSON_NAME, YAML_NAME):
+        first, second = ((tmp_path / d / name).read_bytes() for d in ("a", "b"))
+        assert first == second

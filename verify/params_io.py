@@ -1,0 +1,290 @@
+"""The plan of ``viscert tune --map`` and its files: ``certified_params.json`` and ROS 2 YAML.
+
+The value types (:class:`TurnPlan`, :class:`CellPlan`, :class:`MissionPlan`) live here with
+their JSON form; :mod:`verify.mission_tune` computes them.
+
+Both are deterministic for the same map and options: sorted keys, no timestamps, no paths,
+floats written by ``repr`` (shortest round-trip form). The YAML is written by hand (no
+dependency) in the ROS 2 layout ``<node>: {ros__parameters: {...}}`` with flat values only:
+scalars and homogeneous arrays; ``None`` values and empty arrays are left out (a ROS 2
+parameter needs a type).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from models.parameters import Scenario
+from models.turning import TurnInterval
+from verify.certificate import Certificate, Verdict
+from verify.gains import GainRegion
+from verify.mission import MissionTrace
+
+JSON_NAME = "certified_params.json"
+YAML_NAME = "certified_params.yaml"
+#: The ROS 2 node the parameter file is for.
+ROS_NODE = "viscert_follower"
+#: Version of the JSON layout (bump when a key changes meaning).
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class TurnPlan:
+    """Corner k, between the k-th and (k+1)-th cells of the sequence."""
+
+    index: int
+    from_cell: str
+    to_cell: str
+    interval: TurnInterval
+    #: "given", "anywhere in the cell" or "measured in the replay + r_0 (not proved)".
+    offset_source: str
+    R_L: float | None
+    #: |y_F| and the leader's lateral offset from the face midpoint at t* in the replay.
+    replay_offset: float | None = None
+    replay_leader_offset: float | None = None
+
+    @property
+    def feasible(self) -> bool:
+        return self.interval.feasible
+
+    @property
+    def safe(self) -> bool:
+        """R_L inside the sound interval (so the transition is feasible)."""
+        iv = self.interval
+        return bool(
+            iv.feasible
+            and self.R_L is not None
+            and iv.R_L_min is not None
+            and iv.R_L_max is not None
+            and iv.R_L_min <= self.R_L <= iv.R_L_max
+        )
+
+    @property
+    def side(self) -> str:
+        return "left" if self.interval.geometry.left else "right"
+
+
+@dataclass(frozen=True)
+class CellPlan:
+    """The leader bounds of one cell of the sequence and the chosen gains' certificate."""
+
+    index: int
+    name: str
+    u_LM: float
+    w_LM: float
+    #: Where w_LM comes from: sampled (17) rate x LEADER_MARGIN, corner arcs, point turn.
+    w_sources: Mapping[str, float]
+    certificate: Certificate
+    region: GainRegion | None
+
+    @property
+    def verdict(self) -> Verdict:
+        return self.certificate.verdict
+
+
+@dataclass(frozen=True)
+class MissionPlan:
+    """Everything ``viscert tune --map`` reports; see :func:`plan_json` for the file form."""
+
+    map_name: str
+    map_digest: str
+    scenario: Scenario  # the map's scenario with the chosen gains (w_LM: the worst cell's)
+    k1: float
+    k2: float
+    #: The weakest cell's margin: the largest proved bound of max hdot (< 0 is safe).
+    margin: float
+    eps_r: float | None
+    eps_r_reason: str
+    turns: tuple[TurnPlan, ...]
+    cells: tuple[CellPlan, ...]
+    verdict: Verdict
+    reason: str
+    replay: Mapping[str, float | bool]
+    replay_problems: tuple[str, ...]
+    trace: MissionTrace = field(repr=False, compare=False)
+
+    @property
+    def R_L(self) -> dict[int, float]:
+        return {t.index: t.R_L for t in self.turns if t.R_L is not None}
+
+
+def _num(value: float | None) -> float | None:
+    """JSON-safe float: None for None, inf and nan."""
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def turn_json(turn: TurnPlan) -> dict[str, Any]:
+    """One corner: the interval (sound), the paper's (18)/(19) beside it, the chosen R_L."""
+    iv, geom = turn.interval, turn.interval.geometry
+    return {
+        "index": turn.index,
+        "from_cell": turn.from_cell,
+        "to_cell": turn.to_cell,
+        "side": turn.side,
+        "width": geom.width,
+        "next_width": geom.next_width,
+        "follower_offset": geom.offset,
+        "follower_offset_source": turn.offset_source,
+        "feasible": iv.feasible,
+        "feasible_offset": _num(iv.feasible_offset),
+        "R_Fw": _num(iv.R_Fw),
+        "R_L_min": _num(iv.R_L_min),
+        "R_L_max": _num(iv.R_L_max),
+        "R_L": _num(turn.R_L),
+        "min_bound_by": iv.min_bound_by,
+        "max_bound_by": iv.max_bound_by,
+        "R_Fw_paper": _num(iv.R_Fw_paper),
+        "R_L_min_paper": _num(iv.R_L_min_paper),
+        "R_L_max_paper": _num(iv.R_L_max_paper),
+        "replay_follower_offset": _num(turn.replay_offset),
+        "replay_leader_offset": _num(turn.replay_leader_offset),
+        "verdict": "feasible" if iv.feasible else "infeasible",
+    }
+
+
+def cell_json(cell: CellPlan, k1: float, k2: float) -> dict[str, Any]:
+    """One cell: the leader bounds used, the certificate of (k1, k2), the region summary."""
+    cert, region = cell.certificate, cell.region
+    out: dict[str, Any] = {
+        "index": cell.index,
+        "name": cell.name,
+        "u_LM": cell.u_LM,
+        "w_LM": cell.w_LM,
+        "w_LM_sources": {k: float(v) for k, v in cell.w_sources.items()},
+        "k1": k1,
+        "k2": k2,
+        "verdict": cell.verdict.value,
+        "margin": _num(cert.margin),
+        "method": cert.method,
+        "arithmetic": cert.arithmetic,
+        "certificate_digest": cert.digest(),
+        "reason": cert.reason,
+    }
+    if region is not None:
+        out["gain_region"] = {
+            "k2_min": _num(region.k2_min),
+            "k2_min_lower": _num(region.k2_min_lower),
+            "k1_min": _num(region.k1_min),
+            "k1_min_lower": _num(region.k1_min_lower),
+            "k2_query": _num(region.k2_query),
+            "vertices": [list(v) for v in region.vertices],
+            "box": list(region.box),
+            "empty_reason": region.empty_reason,
+        }
+    return out
+
+
+def plan_json(plan: MissionPlan) -> dict[str, Any]:
+    """The whole plan as a JSON-ready dict (the content of ``certified_params.json``)."""
+    from verify.certificate import package_version
+
+    sc = plan.scenario
+    return {
+        "format_version": FORMAT_VERSION,
+        "version": package_version(),
+        "map": {"name": plan.map_name, "digest": plan.map_digest},
+        "verdict": plan.verdict.value,
+        "reason": plan.reason,
+        "law": sc.law.kind.value,
+        "gamma": sc.law.gamma,
+        "k1": plan.k1,
+        "k2": plan.k2,
+        "margin": _num(plan.margin),
+        "eps_r": _num(plan.eps_r),
+        "eps_r_reason": plan.eps_r_reason,
+        "r_0": sc.formation.r_0,
+        "r_d": sc.formation.r_d,
+        "alpha": sc.sensor.alpha,
+        "L_s": sc.sensor.L_s,
+        "u_LM": sc.leader.u_LM,
+        "w_LM": sc.leader.w_LM,
+        "forward_only": sc.leader.forward_only,
+        "R_L": {str(k): v for k, v in plan.R_L.items()},
+        "turns": [turn_json(t) for t in plan.turns],
+        "cells": [cell_json(c, plan.k1, plan.k2) for c in plan.cells],
+        "replay": {k: (_num(v) if isinstance(v, float) else v) for k, v in plan.replay.items()},
+        "replay_problems": list(plan.replay_problems),
+    }
+
+
+def dumps_json(data: Mapping[str, Any]) -> str:
+    """Deterministic JSON text: sorted keys, two-space indent, final newline."""
+    return json.dumps(data, sort_keys=True, indent=2, allow_nan=False) + "\n"
+
+
+def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
+    """The flat parameters a follower node needs (scalars and homogeneous arrays)."""
+    sc = plan.scenario
+    corners = [t for t in plan.turns if t.R_L is not None]
+    return {
+        "certified": plan.verdict.value == "certified",
+        "verdict": plan.verdict.value,
+        "map_name": plan.map_name,
+        "map_digest": plan.map_digest,
+        "law": sc.law.kind.value,
+        "gamma": float(sc.law.gamma),
+        "k1": float(plan.k1),
+        "k2": float(plan.k2),
+        "r_d": float(sc.formation.r_d),
+        "r_0": float(sc.formation.r_0),
+        "alpha": float(sc.sensor.alpha),
+        "L_s": float(sc.sensor.L_s),
+        "u_LM": float(sc.leader.u_LM),
+        "w_LM": float(sc.leader.w_LM),
+        "eps_r": _num(plan.eps_r),
+        "turn_index": [t.index for t in corners],
+        "turn_R_L": [float(t.R_L) for t in corners if t.R_L is not None],
+        "cell_names": [c.name for c in plan.cells],
+        "cell_w_LM": [float(c.w_LM) for c in plan.cells],
+        "cell_verdict": [c.verdict.value for c in plan.cells],
+    }
+
+
+def _yaml_scalar(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float) and math.isfinite(value):
+        # "1e-05" is a string to YAML 1.1 readers: always give the mantissa a dot.
+        mantissa, e, exponent = repr(value).partition("e")
+        return (mantissa if "." in mantissa else mantissa + ".0") + e + exponent
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a valid double-quoted YAML scalar
+    raise TypeError(f"not a ROS 2 parameter value: {value!r}")
+
+
+def dumps_ros_yaml(params: Mapping[str, Any], *, node: str = ROS_NODE) -> str:
+    """``node: ros__parameters: ...`` with sorted keys; None and [] are left out."""
+    lines = [f"{node}:", "  ros__parameters:"]
+    for key in sorted(params):
+        value = params[key]
+        if value is None or (isinstance(value, list) and not value):
+            continue
+        if isinstance(value, list):
+            text = "[" + ", ".join(_yaml_scalar(v) for v in value) + "]"
+        else:
+            text = _yaml_scalar(value)
+        lines.append(f"    {key}: {text}")
+    return "\n".join(lines) + "\n"
+
+
+def write_params(plan: MissionPlan, out_dir: str | Path) -> list[Path]:
+    """Write both files into ``out_dir`` (created); return their paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    texts = {
+        JSON_NAME: dumps_json(plan_json(plan)),
+        YAML_NAME: dumps_ros_yaml(ros_parameters(plan)),
+    }
+    paths = []
+    for name, text in texts.items():
+        path = out / name
+        path.write_text(text, encoding="utf-8")
+        paths.append(path)
+    return paths

@@ -1,0 +1,202 @@
+"""Tables and the Markdown report of ``viscert tune --map`` (one source for both).
+
+:func:`plan_tables` gives the per-turn and per-cell rows; :func:`text_tables` lays them out
+for a terminal, :func:`write_report` as Markdown with the Fig. 6/7 figures
+(:mod:`verify.mission_plots`) and the worst cell's gain region (:mod:`verify.region_plot`).
+matplotlib is imported only by those modules, inside the functions.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from models.cellmap import CellMap
+    from verify.mission_tune import MissionPlan
+
+REPORT_NAME = "report.md"
+REGION_STEM = "gain_region"
+Table = tuple[tuple[str, ...], list[tuple[str, ...]]]
+
+
+def _f(value: float | None, digits: int = 4) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{value:.{digits}g}"
+
+
+def plan_tables(plan: MissionPlan) -> tuple[Table, Table]:
+    """(turn table, cell table): header and rows of strings."""
+    from verify.mission_tune import LEADER_MARGIN
+
+    turn_head = (
+        "turn",
+        "cells",
+        "side",
+        "Y [m]",
+        "Y from",
+        "R_Fw",
+        "R_L_min",
+        "R_L_max",
+        "R_L",
+        "paper (19)",
+        "verdict",
+    )
+    turns = []
+    for t in plan.turns:
+        iv = t.interval
+        paper = f"[{_f(iv.R_L_min_paper)}, {_f(iv.R_L_max_paper)}]"
+        verdict = (
+            "feasible" if t.feasible else (f"infeasible (Y <= {_f(iv.feasible_offset)} would do)")
+        )
+        turns.append(
+            (
+                str(t.index),
+                f"{t.from_cell} -> {t.to_cell}",
+                t.side,
+                _f(iv.geometry.offset),
+                t.offset_source,
+                _f(iv.R_Fw),
+                _f(iv.R_L_min),
+                _f(iv.R_L_max),
+                _f(t.R_L),
+                paper,
+                verdict,
+            )
+        )
+    cell_head = (
+        "cell",
+        "u_LM",
+        "w_LM",
+        "w_LM from",
+        "k2_min",
+        "k1_min at k2",
+        "k1",
+        "k2",
+        "margin",
+        "verdict",
+    )
+    cells = []
+    for c in plan.cells:
+        src = c.w_sources
+        parts = [f"(17) {_f(src['field_sampled'])} x {LEADER_MARGIN:g}"]
+        parts += [
+            f"{k.replace('_', ' ')} {_f(v)}"
+            for k, v in src.items()
+            if k not in ("field_sampled", "field_bound")
+        ]
+        region = c.region
+        cells.append(
+            (
+                c.name,
+                _f(c.u_LM),
+                _f(c.w_LM),
+                ", ".join(parts),
+                _f(region.k2_min if region else None),
+                _f(region.k1_min if region else None),
+                _f(plan.k1),
+                _f(plan.k2),
+                _f(c.certificate.margin),
+                c.verdict.value,
+            )
+        )
+    return (turn_head, turns), (cell_head, cells)
+
+
+def _fixed(table: Table) -> list[str]:
+    head, rows = table
+    widths = [max(len(r[i]) for r in (head, *rows)) for i in range(len(head))]
+    line = lambda r: "  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)).rstrip()  # noqa: E731
+    return [line(head), line(tuple("-" * w for w in widths)), *(line(r) for r in rows)]
+
+
+def _markdown(table: Table) -> list[str]:
+    head, rows = table
+    row = lambda r: "| " + " | ".join(v.replace("|", "/") for v in r) + " |"  # noqa: E731
+    return [row(head), "|" + "---|" * len(head), *(row(r) for r in rows)]
+
+
+def summary_lines(plan: MissionPlan) -> list[str]:
+    """The plan verdict, the gains, eps_r and the replay, one fact a line."""
+    rep = plan.replay
+    eps = _f(plan.eps_r) if plan.eps_r is not None else f"not certified ({plan.eps_r_reason})"
+    lines = [
+        f"map '{plan.map_name}' ({plan.map_digest})",
+        f"plan: {plan.verdict.value.upper()} -- {plan.reason}",
+        f"gains (law {plan.scenario.law.kind.value}): k1 = {plan.k1:.6g}, k2 = {plan.k2:.6g};"
+        f" worst cell w_LM = {plan.scenario.leader.w_LM:.4g} rad/s; weakest cell's margin"
+        f" {_f(plan.margin)}",
+        f"eps_r: {eps}",
+        f"replay: max h_k = {_f(rep['max_h'])}, wall clearance {_f(rep['min_wall_clearance'])} m,"
+        f" separation {_f(rep['min_separation'])} m, occluded {rep['occluded']},"
+        f" goal reached {rep['reached_goal']}, {_f(rep['duration'])} s",
+    ]
+    lines += [f"REPLAY CONTRADICTS THE PLAN: {p}" for p in plan.replay_problems]
+    return lines
+
+
+def text_tables(plan: MissionPlan) -> str:
+    """What ``viscert tune --map`` prints: the turn table, the cell table, the summary."""
+    turns, cells = plan_tables(plan)
+    out = ["turns"] + (_fixed(turns) if turns[1] else ["(no corner)"]) + [""]
+    out += ["cells", *_fixed(cells), "", *summary_lines(plan)]
+    return "\n".join(out) + "\n"
+
+
+ASSUMPTIONS = """\
+- Leader speed: u_L = const of the map <= u_LM (17a); u_LM is the map's (the follower law
+  (12a) uses it). Leader turn rate per cell: the largest of the (17) rate sampled every
+  {dt} s along the leader's own plan times {margin} (sampled: a stated margin, not a proof),
+  u_L / R_L of each corner arc touching the cell (exact) and the lambda_1 point turn at the
+  map's w_LM before the exit face (exact).
+- One gain pair for all cells: tuned for the worst cell (a larger leader box only shrinks
+  the safe gain set), then certified per cell with the interval method.
+- R_L: the midpoint of the sound interval of models.turning for the follower offset bound Y
+  shown; "measured" means the deterministic replay's |y_F(t*)| plus r_0 (not proved).
+"""
+
+
+def write_report(plan: MissionPlan, cellmap: CellMap, out_dir: str | Path) -> list[Path]:
+    """``report.md`` with the tables, the summary and the figures; returns the paths written."""
+    from verify.mission_plots import mission_figures
+    from verify.mission_tune import LEADER_MARGIN, SAMPLE_DT
+    from verify.region_plot import plot_region
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = mission_figures(plan.trace, cellmap, plan.scenario, out)
+    worst = max(plan.cells, key=lambda c: c.w_LM)
+    if worst.region is not None and not worst.region.empty:
+        written += plot_region(
+            worst.region,
+            out / REGION_STEM,
+            chosen=(plan.k1, plan.k2),
+            title=f"gain region of cell '{worst.name}' (w_LM = {worst.w_LM:.3g} rad/s)",
+        )
+    turns, cells = plan_tables(plan)
+    md = [f"# Mission certificate: {plan.map_name}", ""]
+    md += [f"- {line}" for line in summary_lines(plan)] + ["", "## Turns (18)-(19)", ""]
+    md += _markdown(turns) if turns[1] else ["No corner in this plan."]
+    md += ["", "## Cells", "", *_markdown(cells), "", "## Assumptions", ""]
+    md += [ASSUMPTIONS.format(dt=SAMPLE_DT, margin=LEADER_MARGIN)]
+    md += [
+        "## Replay (Fig. 6, Fig. 7)",
+        "",
+        "![paths](mission_paths.png)",
+        "",
+        "![constraints](mission_constraints.png)",
+        "",
+    ]
+    if any(p.stem == REGION_STEM for p in written):
+        md += [
+            f"## Gain region of the worst cell '{worst.name}'",
+            "",
+            f"![gain region]({REGION_STEM}.png)",
+            "",
+        ]
+    md += ["## Replay events", ""] + [f"- {e}" for e in plan.trace.events] + [""]
+    report = out / REPORT_NAME
+    report.write_text("\n".join(md), encoding="utf-8")
+    return [report, *written]
