@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/viscert certify
+	$(BIN)/viscert tune --map
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -158,6 +158,9 @@ class CellMap:
     #: Optional actuator limits of F, |u_F| <= u_FM [m/s], |w_F| <= w_FM [rad/s].
     u_FM: float | None = None
     w_FM: float | None = None
+    #: Optional stated bound Y [m] on F's lateral offset |y_F| in L's frame when L starts a
+    #: corner turn (``plan.follower_offset_m``): an assumption the plan is certified under.
+    follower_offset: float | None = None
 
     @property
     def r_0(self) -> float:

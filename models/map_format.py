@@ -241,6 +241,7 @@ def parse_map(data: dict[str, Any]) -> CellMap:
         plan.number("u_L_mps"),
         plan.number("k_L_per_s"),
     )
+    follower_offset = plan.number("follower_offset_m", optional=True)
     plan.done()
     start = root.table("start")
     poses = []
@@ -267,9 +268,24 @@ def parse_map(data: dict[str, Any]) -> CellMap:
         k_L,
         u_FM,
         w_FM,
+        follower_offset,
     )
     check_map(cellmap)
+    _check_follower_offset(cellmap)
     return cellmap
+
+
+def _check_follower_offset(cellmap: CellMap) -> None:
+    """plan.follower_offset_m: 0 <= Y <= half the free width of every face L leaves by."""
+    y = cellmap.follower_offset
+    if y is None:
+        return
+    faces = [cellmap.exit_face(k) for k in range(len(cellmap.sequence) - 1)]
+    half = min((f.width / 2 - cellmap.r_0 for f in faces), default=math.inf)
+    if not 0.0 <= y <= half:
+        raise ParameterError(
+            "plan.follower_offset_m", y, f"a bound in [0, {half:g}] m (half the free width)"
+        )
 
 
 def load_map(path: str | Path) -> CellMap:

@@ -19,12 +19,19 @@ Frame and model (leader frame at the instant t* when L reaches the exit face of 
   straight down cell i+1. Writing gamma = asin(r_d / R_L), C = R_L e(phi - gamma - pi/2): the
   whole formation is the phi = 0 one rotated by phi about L.
 
+* Hand-over distance d (``handover``): L starts its arc at x = -d, not at the exit face --
+  :mod:`models.leader_plan` hands over EXIT_CAPTURE before the physical face, which is r0
+  before the face x = 0 of the inflated next cell. In L's frame at t* every wall then sits d
+  further ahead: the corner Q = {x <= d - r0, y <= -w/2 - r0}, the hand-off x_F(E) >= d, the
+  outer wall x <= d + w_next (the top wall y = w/2 is unchanged). d = 0 is the paper's model.
+
 A left turn is the mirror image y -> -y; the set |y_F| <= Y is symmetric, so its interval is the
 same and only the sides named in the result change.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -56,7 +63,8 @@ class TurnGeometry:
     """One corner transition; validated when built (ParameterError names the field).
 
     ``follower_offset`` is Y, the largest |y_F| of the follower when L reaches the exit face;
-    ``None`` means anywhere in the cell (Y = w/2).
+    ``None`` means anywhere in the cell (Y = w/2). ``handover`` is d >= 0, how far before the
+    exit face x = 0 L starts its arc (see the module docstring).
     """
 
     r0: float
@@ -65,6 +73,7 @@ class TurnGeometry:
     next_width: float
     follower_offset: float | None = None
     left: bool = False
+    handover: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("r0", "rd", "width", "next_width"):
@@ -75,6 +84,9 @@ class TurnGeometry:
             raise ParameterError(
                 "rd", self.rd, f"rd >= 2*r0 = {2 * self.r0} (no inter-robot contact)"
             )
+        d = self.handover
+        if isinstance(d, bool) or not isinstance(d, int | float) or not math.isfinite(d) or d < 0:
+            raise ParameterError("handover", d, "a finite distance >= 0 [m]")
         y = self.follower_offset
         if y is not None and (
             not isinstance(y, int | float) or not math.isfinite(y) or not 0 <= y <= self.width / 2
@@ -208,10 +220,10 @@ def arc_ray_distance(
 def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
     """Exact min over all |phi| <= phi_max and the whole turn of dist(F, ray) - r0.
 
-    The ray {x = -r0, y <= -w/2 - r0} is the edge of Q facing cell i+1. Given the hand-off
-    (x_F >= 0 at E) this test is exact for collisions with the inflated inner obstacle: F's
+    The ray {x = d - r0, y <= -w/2 - r0} is the edge of Q facing cell i+1. Given the hand-off
+    (x_F >= d at E) this test is exact for collisions with the inflated inner obstacle: F's
     arc rises from y_F >= -w/2 (can't enter it) and then moves right and down monotonically,
-    so an entry into the inflated wall of cell i is followed by a crossing of x = -r0 below
+    so an entry into the inflated wall of cell i is followed by a crossing of x = d - r0 below
     y = -w/2, within r0 of the ray. Unlike dist(F, Q), this is not 0 at a follower that starts
     on the wall of cell i, so a grid in R_L can certify it.
 
@@ -222,7 +234,7 @@ def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
     R = np.asarray(R_L, dtype=float)
     rd, pm = geom.rd, geom.phi_max
     rf, gam = np.sqrt(R**2 - rd**2), np.arcsin(rd / R)
-    a, b = -geom.r0, -geom.width / 2 - geom.r0
+    a, b = geom.handover - geom.r0, -geom.width / 2 - geom.r0
     arcs = []
     for phi in (pm, -pm):  # F's own arcs, theta from gamma (at E) to pi/2 + phi (at t*)
         c, s = _e(phi - gam - np.pi / 2)
@@ -243,8 +255,8 @@ class TurnMargins:
     """Worst case over |phi| <= phi_max of each constraint at one R_L; each is safe iff >= 0."""
 
     corner: float  # dist(F, ray) - r0 over the whole turn (exact, follower_clearance)
-    handoff: float  # x_F at E: F has crossed the exit face when L leaves the circle (phi=-max)
-    outer_wall: float  # next_width - max x of L (phi = +max); F's arc lies inside L's
+    handoff: float  # x_F at E - d: F has crossed the exit face when L leaves the circle
+    outer_wall: float  # d + next_width - max x of L (phi = +max); F's arc lies inside L's
     top_wall: float  # w/2 - max y of L (phi = +max); F's arc lies inside L's
 
     @property
@@ -256,10 +268,11 @@ def _wall_margins(geom: TurnGeometry, R: float) -> tuple[float, float, float]:
     """Closed-form (handoff, outer_wall, top_wall) margins at R_L, worst case over phi."""
     rd, pm = geom.rd, geom.phi_max
     rf, gam = math.sqrt(R**2 - rd**2), math.asin(rd / R)
-    handoff = R * math.sin(-pm - gam) + rf * math.cos(gam)  # x_C + R_F cos(gamma) at phi = -max
+    d = geom.handover
+    handoff = R * math.sin(-pm - gam) + rf * math.cos(gam) - d  # x_C + R_F cos(gamma) - d
     # L passes over the top of its circle iff phi >= gamma; otherwise it never rises
     top = R * (1 - math.cos(pm - gam)) if pm >= gam else 0.0
-    return handoff, geom.next_width - R * (1 + math.sin(pm - gam)), geom.width / 2 - top
+    return handoff, d + geom.next_width - R * (1 + math.sin(pm - gam)), geom.width / 2 - top
 
 
 def turn_margins(geom: TurnGeometry, R_L: float) -> TurnMargins:
@@ -306,12 +319,18 @@ def _bisect(f: Callable[[float], bool], lo: float, hi: float) -> float:
 def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
     """Exact [lo, hi] from the hand-off (increasing in R_L) and the walls (decreasing)."""
     rd, pm = geom.rd, geom.phi_max
-    # hand-off: x_F(E) = R_L [cos^2 gamma - sin(phi_max + gamma)] >= 0, decreasing in gamma
+    # hand-off: x_F(E) = R_L g(gamma) >= d, g = cos^2 gamma - sin(phi_max + gamma) decreasing
+    # in gamma = asin(rd / R_L); where g >= 0, R_L g is increasing in R_L.
     if pm >= np.pi / 2:
         return math.inf, -math.inf, "top_wall"
     gam_h = _bisect(lambda g: math.cos(g) ** 2 < math.sin(pm + g), 0.0, np.pi / 2 - pm)
     lo = rd / math.sin(gam_h) if gam_h > 0 else math.inf
-    big = geom.next_width + rd  # R_L (1 - sin gamma) = R_L - rd <= outer reach
+    if geom.handover > 0 and math.isfinite(lo):
+        top = 2 * lo
+        while _wall_margins(geom, top)[0] < 0:  # R_L g -> inf: 1 - sin(phi_max) > 0
+            top *= 2
+        lo = _bisect(lambda R: _wall_margins(geom, R)[0] >= 0, lo, top)
+    big = geom.handover + geom.next_width + rd  # R_L (1 - sin gamma) <= outer reach
     hi_outer = _bisect(lambda R: _wall_margins(geom, R)[1] < 0, rd * (1 + SINGULAR_SLACK), big)
     hi_top = math.inf
     if pm > 0 and _wall_margins(geom, big)[2] < 0:
@@ -378,7 +397,7 @@ def turn_interval(geom: TurnGeometry) -> TurnInterval:
     if found is None:
 
         def at(y: float) -> TurnGeometry:
-            return TurnGeometry(geom.r0, geom.rd, geom.width, geom.next_width, y, geom.left)
+            return dataclasses.replace(geom, follower_offset=y)
 
         if _interval(at(0.0)) is not None:
             y_lo, y_hi = 0.0, geom.offset

@@ -153,6 +153,16 @@ class MissionTrace:
     def max_leader_turn_rate(self) -> float:
         return float(np.abs(self.leader_inputs[:, 1]).max())
 
+    @property
+    def max_follower_speed(self) -> float:
+        """max |u_F| over the samples [m/s]."""
+        return float(np.abs(self.follower_inputs[:, 0]).max())
+
+    @property
+    def max_follower_turn_rate(self) -> float:
+        """max |w_F| over the samples [rad/s]."""
+        return float(np.abs(self.follower_inputs[:, 1]).max())
+
     def summary(self) -> dict[str, float | bool]:
         return {
             "max_h": self.max_h,
@@ -161,6 +171,8 @@ class MissionTrace:
             "occluded": self.occluded,
             "reached_goal": self.reached_goal,
             "max_leader_turn_rate": self.max_leader_turn_rate,
+            "max_follower_speed": self.max_follower_speed,
+            "max_follower_turn_rate": self.max_follower_turn_rate,
             "duration": float(self.t[-1]),
         }
 

@@ -3,11 +3,10 @@
 What is certified, and from what:
 
 * **Turns** (18)-(19): R_L per corner is the midpoint of the sound interval of
-  :func:`models.turning.turn_interval`, for a follower offset bound Y at the exit face that is
-  (in this order) the user's ``follower_offset``, else w/2 (F anywhere in the cell: no
-  assumption), else -- when w/2 leaves no safe R_L -- the offset |y_F(t*)| that the
-  deterministic closed-loop replay shows, plus one robot radius r_0 (a stated margin, not a
-  proof; the source is recorded per turn).
+  :func:`models.turning.turn_interval` for the follower offset bound Y of
+  :mod:`verify.turn_plan`: ``--follower-offset``, else the map's ``plan.follower_offset_m``
+  (both stated assumptions), else w/2 (no assumption). The replay's |y_F(t*)| is reported
+  beside Y and must not exceed it (else: REFUTED, assumption violated).
 * **Leader bounds per cell**: u_LM is the map's; w_LM(cell) is the largest of the (17) turn
   rate sampled along the leader's own (deterministic) plan in that cell times
   ``LEADER_MARGIN`` (sampled, not proved), u_L / R_L of every corner arc touching the cell
@@ -18,8 +17,9 @@ What is certified, and from what:
   chosen (k1, k2) are certified for every cell with its own bounds (interval method).
 * **Plan**: CERTIFIED iff every cell is and every turn is feasible; the replay
   (:func:`verify.mission.simulate_mission`) must then keep h_k <= 0, clear the walls, keep
-  the line of sight and reach the goal -- a replay failure with certified parameters is
-  reported as a contradiction (plan UNKNOWN), never hidden.
+  the line of sight, stay within the actuator limits u_FM, w_FM of the map and reach the goal
+  -- a replay failure with certified parameters is reported as a contradiction (plan
+  UNKNOWN), never hidden.
 """
 
 from __future__ import annotations
@@ -32,84 +32,23 @@ import numpy as np
 
 from models.cellmap import CellMap
 from models.errors import ParameterError
-from models.leader_plan import EXIT_CAPTURE, is_corner
 from models.parameters import Gains, LeaderBounds, Scenario
-from models.turning import TurnGeometry, TurnInterval, turn_interval
 from verify.certificate import Certificate, Verdict
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX, GainRegion
 from verify.mission import MissionTrace
 from verify.params_io import CellPlan, MissionPlan, TurnPlan, plan_json
+from verify.turn_plan import SOURCE_NONE, corners, plan_turns, replay_radius, with_replay
 
 #: Factor on the sampled in-cell (17) turn rate of the leader (a stated margin, not a proof).
 LEADER_MARGIN = 1.25
 #: Spacing [s] of the samples of the leader's rate and of the replay.
 SAMPLE_DT = 0.01
-#: A measured follower offset is widened by this many robot radii r_0.
-OFFSET_MARGIN_R0 = 1.0
 #: Rates closer than this [rad/s] to a corner arc's u_L / R_L belong to the arc.
 ARC_ATOL = 1e-12
-#: Slack [m] when locating the exit event in the samples.
-EVENT_TOL = 1e-9
+#: Relative slack on the actuator limits in the replay check (float noise only).
+LIMIT_RTOL = 1e-9
 
 Progress = Callable[[str], None]
-
-
-def _corner_geometry(cellmap: CellMap, k: int, offset: float | None) -> TurnGeometry:
-    """TurnGeometry of corner k: free widths (minus 2 r_0) of the exit face and of cell k+1.
-
-    The model is the L-corner of Fig. 5: cell k is a corridor as wide as its exit face, cell
-    k+1 extends ``next_width`` beyond that face along its normal.
-    """
-    face, nxt = cellmap.exit_face(k), cellmap.plan_cells[k + 1]
-    n, n_next = face.normal, cellmap.exit_face(k + 1).normal
-    r0 = cellmap.r_0
-    along = [(x - face.start[0]) * n[0] + (y - face.start[1]) * n[1] for x, y in nxt.corners]
-    width, next_width = face.width - 2 * r0, max(along) - 2 * r0
-    left = n[0] * n_next[1] - n[1] * n_next[0] > 0.0
-    if offset is not None:
-        offset = min(offset, width / 2)  # F cannot be further out than the free width
-    return TurnGeometry(
-        r0, cellmap.scenario.formation.r_d, width, next_width, follower_offset=offset, left=left
-    )
-
-
-def _corners(cellmap: CellMap) -> list[int]:
-    n = len(cellmap.sequence)
-    return [k for k in range(n - 1) if is_corner(cellmap.exit_face(k), cellmap.exit_face(k + 1))]
-
-
-def _midpoint(interval: TurnInterval) -> float | None:
-    if not interval.feasible or interval.R_L_min is None or interval.R_L_max is None:
-        return None
-    return 0.5 * (interval.R_L_min + interval.R_L_max)
-
-
-def _placeholder(cellmap: CellMap, geom: TurnGeometry) -> float:
-    """An R_L to replay an infeasible corner with (never reported as safe)."""
-    zero = turn_interval(dataclasses.replace(geom, follower_offset=0.0))
-    return _midpoint(zero) or 2.0 * cellmap.scenario.formation.r_d
-
-
-def exit_offsets(
-    trace: MissionTrace, cellmap: CellMap, corners: list[int]
-) -> dict[int, tuple[float, float]]:
-    """(|y_F| in L's frame, L's lateral offset from the face midpoint) at each exit event t*."""
-    out, start = {}, 0
-    for k in range(max(corners, default=-1) + 1):
-        face = cellmap.exit_face(k)
-        (mx, my), (nx, ny) = face.midpoint, face.normal
-        lx, ly = trace.leader[start:, 0], trace.leader[start:, 1]
-        crossed = np.flatnonzero(nx * (lx - mx) + ny * (ly - my) + EXIT_CAPTURE >= -EVENT_TOL)
-        if not crossed.size:
-            break
-        i = start + int(crossed[0])
-        xl, yl, th = trace.leader[i]
-        xf, yf, _ = trace.follower[i]
-        y_f = -math.sin(th) * (xf - xl) + math.cos(th) * (yf - yl)  # (2)
-        if k in corners:
-            out[k] = (abs(y_f), abs(-ny * (xl - mx) + nx * (yl - my)))
-        start = i + 1
-    return out
 
 
 def leader_rates(
@@ -145,49 +84,23 @@ def _cell_scenario(base: Scenario, w_LM: float, gains: Gains) -> Scenario:
     return dataclasses.replace(base, leader=leader, gains=gains)
 
 
-def _turns(
-    cellmap: CellMap,
-    follower_offset: float | None,
-    measured: Mapping[int, tuple[float, float]],
-    given: Mapping[int, float] | None = None,
-) -> list[TurnPlan]:
-    """Each corner's interval and R_L (``given``, else the midpoint) for the offset bound."""
-    turns = []
-    for k in _corners(cellmap):
-        geom = _corner_geometry(cellmap, k, follower_offset)
-        source = "given" if follower_offset is not None else "anywhere in the cell"
-        interval = turn_interval(geom)
-        if not interval.feasible and follower_offset is None and k in measured:
-            y = measured[k][0] + OFFSET_MARGIN_R0 * cellmap.r_0
-            interval = turn_interval(_corner_geometry(cellmap, k, y))
-            source = "measured in the replay + r_0 (not proved)"
-        R_L = _midpoint(interval) if given is None else given[k]
-        names = (cellmap.plan_cells[k].name, cellmap.plan_cells[k + 1].name)
-        turns.append(TurnPlan(k, *names, interval, source, R_L))
-    return turns
-
-
 def _settle(
     cellmap: CellMap,
-    follower_offset: float | None,
-    given_R_L: Mapping[int, float] | None,
+    turns: list[TurnPlan],
     choose_gains: Callable[[float], Gains] | None,
     say: Progress,
 ) -> tuple[list[TurnPlan], list[dict[str, float]], Gains, MissionTrace]:
-    """Replay until R_L, the leader bounds and the measured offsets are a fixed point.
+    """Replay with the turns' R_L until the gains cover the worst cell's w_LM.
 
     ``choose_gains(w_LM)`` is called whenever the worst cell's w_LM grows (None: keep the
-    map's gains). Offsets at corner k depend only on the radii of earlier corners, so this
-    settles in at most one round per corner after the gains.
+    map's gains). The leader's plan does not depend on F, so this takes two replays at most.
     """
     from verify.mission import simulate_mission
 
-    corners, gains = _corners(cellmap), cellmap.scenario.gains
-    measured: dict[int, tuple[float, float]] = {}
+    gains = cellmap.scenario.gains
+    R_L = {t.index: replay_radius(cellmap, t) for t in turns}
     tuned_for = -math.inf if choose_gains is not None else math.inf
-    for round_ in range(2 * len(corners) + 3):
-        turns = _turns(cellmap, follower_offset, measured, given_R_L)
-        R_L = {t.index: t.R_L or _placeholder(cellmap, t.interval.geometry) for t in turns}
+    for round_ in range(3):
         say(f"replay {round_ + 1}: R_L = {', '.join(f'{r:.4g}' for r in R_L.values()) or '-'}")
         scenario = dataclasses.replace(cellmap.scenario, gains=gains)
         trace = simulate_mission(cellmap, scenario, R_L=R_L, sample_dt=SAMPLE_DT)
@@ -196,26 +109,8 @@ def _settle(
         if choose_gains is not None and worst > tuned_for:
             tuned_for, gains = worst, choose_gains(worst)
             continue
-        new = exit_offsets(trace, cellmap, corners)
-        if new == measured:
-            turns = [
-                dataclasses.replace(
-                    t,
-                    replay_offset=new.get(t.index, (None,))[0],
-                    replay_leader_offset=new.get(t.index, (0, None))[1],
-                )
-                for t in turns
-            ]
-            return turns, sources, gains, trace
-        measured = new
-    raise RuntimeError("the follower offsets did not settle (is the replay deterministic?)")
-
-
-def _check_offset(follower_offset: float | None) -> None:
-    if follower_offset is not None and not (
-        math.isfinite(follower_offset) and follower_offset >= 0.0
-    ):
-        raise ParameterError("follower_offset", follower_offset, "a finite number >= 0 [m]")
+        return with_replay(turns, trace, cellmap), sources, gains, trace
+    raise RuntimeError("the leader's rates did not settle (is the replay deterministic?)")
 
 
 def tune_mission(
@@ -234,7 +129,7 @@ def tune_mission(
     """
     from verify.tuning import TuneResult, tune
 
-    _check_offset(follower_offset)
+    turns = plan_turns(cellmap, follower_offset)  # ParameterError for a bad offset
     say = progress or (lambda _msg: None)
     results: dict[float, TuneResult] = {}
 
@@ -251,7 +146,7 @@ def tune_mission(
         )
         return Gains(results[w_LM].k1, results[w_LM].k2)
 
-    turns, sources, gains, trace = _settle(cellmap, follower_offset, None, choose, say)
+    turns, sources, gains, trace = _settle(cellmap, turns, choose, say)
     w_tuned, tuned = max(results.items())
     cells = _certify_cells(
         cellmap, sources, {w_tuned: tuned.certificate}, gains, (k1_max, k2_max), say
@@ -280,13 +175,13 @@ def check_mission(
     A radius outside the sound interval makes the plan REFUTED, as does a refuted cell.
     ``R_L`` maps each corner index to its radius; ``eps_r`` is not searched here.
     """
-    _check_offset(follower_offset)
-    corners = _corners(cellmap)
-    if sorted(R_L) != corners:
-        raise ParameterError("R_L", sorted(R_L), f"one radius per corner {corners}")
+    at = corners(cellmap)
+    if sorted(R_L) != at:
+        raise ParameterError("R_L", sorted(R_L), f"one radius per corner {at}")
+    turns = plan_turns(cellmap, follower_offset, R_L)
     say = progress or (lambda _msg: None)
     cm = dataclasses.replace(cellmap, scenario=dataclasses.replace(cellmap.scenario, gains=gains))
-    turns, sources, _, trace = _settle(cm, follower_offset, R_L, None, say)
+    turns, sources, _, trace = _settle(cm, turns, None, say)
     cells = _certify_cells(cm, sources, {}, gains, (DEFAULT_K1_MAX, DEFAULT_K2_MAX), say)
     return _assemble(
         cm, map_digest, gains, (None, "not searched (given gains)"), turns, cells, trace
@@ -343,11 +238,24 @@ def replay_problems(
         problems.append("the leader did not reach the goal")
     if trace.max_leader_turn_rate > max(c.w_LM for c in cells) * (1 + 1e-12):
         problems.append(f"leader |w_L| = {trace.max_leader_turn_rate:.4g} above every cell bound")
+    for name, value, limit in (
+        ("u_F", trace.max_follower_speed, cellmap.u_FM),
+        ("w_F", trace.max_follower_turn_rate, cellmap.w_FM),
+    ):
+        if limit is not None and value > limit * (1 + LIMIT_RTOL):
+            problems.append(f"follower |{name}| = {value:.4g} above the actuator limit {limit:g}")
+    return problems
+
+
+def offset_violations(turns: list[TurnPlan]) -> list[str]:
+    """Turns whose replay offset |y_F(t*)| exceeds the bound Y the interval assumes."""
+    out = []
     for t in turns:
         Y = t.interval.geometry.offset
-        if t.replay_offset is not None and t.replay_offset > Y:
-            problems.append(f"turn {t.index}: |y_F(t*)| = {t.replay_offset:.4g} m > Y = {Y:.4g}")
-    return problems
+        if t.replay_offset is None or t.replay_offset > Y:
+            measured = "not reached" if t.replay_offset is None else f"{t.replay_offset:.4g} m"
+            out.append(f"turn {t.index}: replay |y_F(t*)| = {measured} > Y = {Y:.4g} m")
+    return out
 
 
 def _assemble(
@@ -364,6 +272,7 @@ def _assemble(
     bad_cells = [c for c in cells if c.verdict is not Verdict.CERTIFIED]
     refuted = [c for c in bad_cells if c.verdict is Verdict.REFUTED]
     problems = replay_problems(trace, cellmap, cells, turns)
+    violated = offset_violations(turns)
     if bad_turns:
         t, iv = bad_turns[0], bad_turns[0].interval
         where = f"turn {t.index} ({t.from_cell} -> {t.to_cell})"
@@ -374,8 +283,9 @@ def _assemble(
             )
         elif iv.feasible_offset is not None:
             reason = (
-                f"{where} infeasible: no safe R_L; feasible for --follower-offset <= "
-                f"{iv.feasible_offset:.4g} m"
+                f"{where} infeasible for Y = {iv.geometry.offset:.4g} m ({t.offset_source}): no"
+                f" safe R_L; feasible for a follower-offset bound Y <= {iv.feasible_offset:.4g} m"
+                " (--follower-offset or plan.follower_offset_m)"
             )
         else:
             reason = f"{where} infeasible for every follower offset"
@@ -387,11 +297,20 @@ def _assemble(
         )
     elif bad_cells:
         verdict, reason = Verdict.UNKNOWN, f"cell '{bad_cells[0].name}' not decided"
+    elif violated:
+        verdict, reason = Verdict.REFUTED, "assumption violated: " + "; ".join(violated)
     elif problems:
         verdict = Verdict.UNKNOWN
         reason = "BUG: the replay contradicts the certified plan: " + "; ".join(problems)
     else:
         verdict, reason = Verdict.CERTIFIED, "every cell certified, every turn feasible"
+        stated = [t for t in turns if t.offset_source != SOURCE_NONE]
+        if stated:
+            Y = max(t.interval.geometry.offset for t in stated)
+            reason += (
+                f"; certified under the stated follower-offset bound Y <= {Y:.4g} m"
+                f" ({stated[0].offset_source})"
+            )
     worst = max(cells, key=lambda c: c.w_LM)
     return MissionPlan(
         map_name=cellmap.name,
@@ -409,6 +328,8 @@ def _assemble(
         replay=trace.summary(),
         replay_problems=tuple(problems),
         trace=trace,
+        u_FM=cellmap.u_FM,
+        w_FM=cellmap.w_FM,
     )
 
 

@@ -41,10 +41,12 @@ class TurnPlan:
     from_cell: str
     to_cell: str
     interval: TurnInterval
-    #: "given", "anywhere in the cell" or "measured in the replay + r_0 (not proved)".
+    #: Where Y comes from: "assumed (--follower-offset)", "assumed (map)" or "anywhere in
+    #: the cell (w/2)" (see :mod:`verify.turn_plan`).
     offset_source: str
     R_L: float | None
-    #: |y_F| and the leader's lateral offset from the face midpoint at t* in the replay.
+    #: |y_F| (measured, never used as a bound) and the leader's lateral offset from the face
+    #: midpoint at t* in the replay.
     replay_offset: float | None = None
     replay_leader_offset: float | None = None
 
@@ -107,6 +109,9 @@ class MissionPlan:
     replay: Mapping[str, float | bool]
     replay_problems: tuple[str, ...]
     trace: MissionTrace = field(repr=False, compare=False)
+    #: The map's actuator limits of F (tuned for, and checked over the replay).
+    u_FM: float | None = None
+    w_FM: float | None = None
 
     @property
     def R_L(self) -> dict[int, float]:
@@ -130,6 +135,8 @@ def turn_json(turn: TurnPlan) -> dict[str, Any]:
         "next_width": geom.next_width,
         "follower_offset": geom.offset,
         "follower_offset_source": turn.offset_source,
+        "follower_offset_measured": _num(turn.replay_offset),
+        "handover": geom.handover,
         "feasible": iv.feasible,
         "feasible_offset": _num(iv.feasible_offset),
         "R_Fw": _num(iv.R_Fw),
@@ -141,7 +148,6 @@ def turn_json(turn: TurnPlan) -> dict[str, Any]:
         "R_Fw_paper": _num(iv.R_Fw_paper),
         "R_L_min_paper": _num(iv.R_L_min_paper),
         "R_L_max_paper": _num(iv.R_L_max_paper),
-        "replay_follower_offset": _num(turn.replay_offset),
         "replay_leader_offset": _num(turn.replay_leader_offset),
         "verdict": "feasible" if iv.feasible else "infeasible",
     }
@@ -204,6 +210,8 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "u_LM": sc.leader.u_LM,
         "w_LM": sc.leader.w_LM,
         "forward_only": sc.leader.forward_only,
+        "u_FM": plan.u_FM,
+        "w_FM": plan.w_FM,
         "R_L": {str(k): v for k, v in plan.R_L.items()},
         "turns": [turn_json(t) for t in plan.turns],
         "cells": [cell_json(c, plan.k1, plan.k2) for c in plan.cells],

@@ -37,6 +37,7 @@ def plan_tables(plan: MissionPlan) -> tuple[Table, Table]:
         "side",
         "Y [m]",
         "Y from",
+        "replay |y_F|",
         "R_Fw",
         "R_L_min",
         "R_L_max",
@@ -58,6 +59,7 @@ def plan_tables(plan: MissionPlan) -> tuple[Table, Table]:
                 t.side,
                 _f(iv.geometry.offset),
                 t.offset_source,
+                _f(t.replay_offset),
                 _f(iv.R_Fw),
                 _f(iv.R_L_min),
                 _f(iv.R_L_max),
@@ -132,6 +134,9 @@ def summary_lines(plan: MissionPlan) -> list[str]:
         f"replay: max h_k = {_f(rep['max_h'])}, wall clearance {_f(rep['min_wall_clearance'])} m,"
         f" separation {_f(rep['min_separation'])} m, occluded {rep['occluded']},"
         f" goal reached {rep['reached_goal']}, {_f(rep['duration'])} s",
+        f"replay actuators: max |u_F| = {_f(rep['max_follower_speed'])} m/s (u_FM ="
+        f" {_f(plan.u_FM)}), max |w_F| = {_f(rep['max_follower_turn_rate'])} rad/s (w_FM ="
+        f" {_f(plan.w_FM)})",
     ]
     lines += [f"REPLAY CONTRADICTS THE PLAN: {p}" for p in plan.replay_problems]
     return lines
@@ -154,7 +159,13 @@ ASSUMPTIONS = """\
 - One gain pair for all cells: tuned for the worst cell (a larger leader box only shrinks
   the safe gain set), then certified per cell with the interval method.
 - R_L: the midpoint of the sound interval of models.turning for the follower offset bound Y
-  shown; "measured" means the deterministic replay's |y_F(t*)| plus r_0 (not proved).
+  shown, with L starting its arc r_0 + EXIT_CAPTURE before the face of the inflated next cell
+  (the hand-over of models.leader_plan). "assumed (map)" / "assumed (--follower-offset)": Y
+  is a stated ASSUMPTION, not proved; the plan is certified under it only, and the replay's
+  |y_F(t*)| (shown beside it, measured) must not exceed it. "anywhere in the cell": Y = w/2.
+- The turn model is the paper's trailer model (F at r_d behind L, on the circle of C).
+- Actuator limits u_FM, w_FM of the map: the gains are tuned for them over K (worst cell);
+  the replay's max |u_F|, |w_F| are checked against them.
 """
 
 

@@ -1,0 +1,147 @@
+"""The corner turns of a mission plan: the offset bound Y, the turn geometry, R_L per corner.
+
+Y, the bound on the follower's lateral offset |y_F| in L's frame when L starts a turn, is
+taken (in this order) from ``--follower-offset``, from the map's ``plan.follower_offset_m``,
+else Y = w/2 (F anywhere in the cell: no assumption). A stated Y is an *assumption*: the
+plan is certified under it only, and the deterministic replay must not exceed it
+(:func:`verify.mission_tune.replay_problems`). The replay's offset is measured, never used
+as a bound.
+
+The turn model of :mod:`models.turning` is built for the geometry the leader flies: L starts
+its arc ``EXIT_CAPTURE`` before the physical exit face (:mod:`models.leader_plan`), which is
+r_0 before the model's face x = 0 (the near wall of the inflated next cell), so the hand-over
+distance is d = r_0 + EXIT_CAPTURE.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from models.cellmap import CellMap
+from models.errors import ParameterError
+from models.leader_plan import EXIT_CAPTURE, is_corner
+from models.turning import TurnGeometry, TurnInterval, turn_interval
+from verify.mission import MissionTrace
+from verify.params_io import TurnPlan
+
+#: Where Y comes from (the ``follower_offset_source`` of the JSON).
+SOURCE_CLI = "assumed (--follower-offset)"
+SOURCE_MAP = "assumed (map)"
+SOURCE_NONE = "anywhere in the cell (w/2)"
+#: Slack [m] when locating the exit event in the samples.
+EVENT_TOL = 1e-9
+
+
+def stated_offset(cellmap: CellMap, follower_offset: float | None) -> tuple[float | None, str]:
+    """(Y, source): the CLI's value, else the map's, else None (w/2, no assumption)."""
+    if follower_offset is not None:
+        if not (math.isfinite(follower_offset) and follower_offset >= 0.0):
+            raise ParameterError("follower_offset", follower_offset, "a finite number >= 0 [m]")
+        return float(follower_offset), SOURCE_CLI
+    if cellmap.follower_offset is not None:
+        return cellmap.follower_offset, SOURCE_MAP
+    return None, SOURCE_NONE
+
+
+def handover_distance(cellmap: CellMap) -> float:
+    """d [m]: how far before the model's exit face x = 0 L starts its arc (module docstring)."""
+    return cellmap.r_0 + EXIT_CAPTURE
+
+
+def corners(cellmap: CellMap) -> list[int]:
+    """Indices k of the sequence whose exit needs a turn into cell k+1."""
+    n = len(cellmap.sequence)
+    return [k for k in range(n - 1) if is_corner(cellmap.exit_face(k), cellmap.exit_face(k + 1))]
+
+
+def corner_geometry(cellmap: CellMap, k: int, offset: float | None) -> TurnGeometry:
+    """TurnGeometry of corner k: free widths (minus 2 r_0) of the exit face and of cell k+1.
+
+    The model is the L-corner of Fig. 5: cell k is a corridor as wide as its exit face, cell
+    k+1 extends ``next_width`` beyond that face along its normal.
+    """
+    face, nxt = cellmap.exit_face(k), cellmap.plan_cells[k + 1]
+    n, n_next = face.normal, cellmap.exit_face(k + 1).normal
+    r0 = cellmap.r_0
+    along = [(x - face.start[0]) * n[0] + (y - face.start[1]) * n[1] for x, y in nxt.corners]
+    width, next_width = face.width - 2 * r0, max(along) - 2 * r0
+    left = n[0] * n_next[1] - n[1] * n_next[0] > 0.0
+    if offset is not None:
+        offset = min(offset, width / 2)  # F cannot be further out than the free width
+    return TurnGeometry(
+        r0,
+        cellmap.scenario.formation.r_d,
+        width,
+        next_width,
+        follower_offset=offset,
+        left=left,
+        handover=handover_distance(cellmap),
+    )
+
+
+def midpoint(interval: TurnInterval) -> float | None:
+    """The middle of the safe interval, None when the turn is infeasible."""
+    if not interval.feasible or interval.R_L_min is None or interval.R_L_max is None:
+        return None
+    return 0.5 * (interval.R_L_min + interval.R_L_max)
+
+
+def replay_radius(cellmap: CellMap, turn: TurnPlan) -> float:
+    """The turn's R_L, or for an infeasible corner one to replay it with (never called safe)."""
+    if turn.R_L is not None:
+        return turn.R_L
+    zero = turn_interval(dataclasses.replace(turn.interval.geometry, follower_offset=0.0))
+    return midpoint(zero) or 2.0 * cellmap.scenario.formation.r_d
+
+
+def plan_turns(
+    cellmap: CellMap, follower_offset: float | None, given: Mapping[int, float] | None = None
+) -> list[TurnPlan]:
+    """Each corner's interval for the stated Y and its R_L (``given``, else the midpoint)."""
+    offset, source = stated_offset(cellmap, follower_offset)
+    turns = []
+    for k in corners(cellmap):
+        interval = turn_interval(corner_geometry(cellmap, k, offset))
+        R_L = midpoint(interval) if given is None else given[k]
+        names = (cellmap.plan_cells[k].name, cellmap.plan_cells[k + 1].name)
+        turns.append(TurnPlan(k, *names, interval, source, R_L))
+    return turns
+
+
+def exit_offsets(
+    trace: MissionTrace, cellmap: CellMap, turn_at: list[int]
+) -> dict[int, tuple[float, float]]:
+    """(|y_F| in L's frame, L's lateral offset from the face midpoint) at each exit event t*."""
+    out, start = {}, 0
+    for k in range(max(turn_at, default=-1) + 1):
+        face = cellmap.exit_face(k)
+        (mx, my), (nx, ny) = face.midpoint, face.normal
+        lx, ly = trace.leader[start:, 0], trace.leader[start:, 1]
+        crossed = np.flatnonzero(nx * (lx - mx) + ny * (ly - my) + EXIT_CAPTURE >= -EVENT_TOL)
+        if not crossed.size:
+            break
+        i = start + int(crossed[0])
+        xl, yl, th = trace.leader[i]
+        xf, yf, _ = trace.follower[i]
+        y_f = -math.sin(th) * (xf - xl) + math.cos(th) * (yf - yl)  # (2)
+        if k in turn_at:
+            out[k] = (abs(y_f), abs(-ny * (xl - mx) + nx * (yl - my)))
+        start = i + 1
+    return out
+
+
+def with_replay(turns: list[TurnPlan], trace: MissionTrace, cellmap: CellMap) -> list[TurnPlan]:
+    """The turns with the replay's measured offsets at t* beside the stated bound."""
+    measured = exit_offsets(trace, cellmap, [t.index for t in turns])
+    return [
+        dataclasses.replace(
+            t,
+            replay_offset=measured.get(t.index, (None, None))[0],
+            replay_leader_offset=measured.get(t.index, (None, None))[1],
+        )
+        for t in turns
+    ]
