@@ -213,7 +213,7 @@ def test_certificate_names_the_arithmetic() -> None:
         "+ arb ball re-check of every proved box (python-flint)"
     )
     assert certificate.margin == max(f.margin for f in certificate.faces) < 0.0
-    refuted = bb.certify_interval(default_scenario())
+    refuted = bb.certify_interval(_scenario(LawKind.LOS, 1.0, 2.0))
     assert refuted.verdict is Verdict.REFUTED and refuted.counterexample is not None
 
 

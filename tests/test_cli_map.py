@@ -32,6 +32,8 @@ BROKEN: dict[str, tuple[str, str]] = {
     "start in wall": ("start.leader.y_m=0.05", "start.leader"),
     "start out of view": ("start.follower.theta_deg=180", "start.follower"),
     "duplicate name": ("cells.1.name=hall", "name"),
+    "offset too wide": ("plan.follower_offset_m=1.5", "follower_offset_m"),
+    "negative offset": ("plan.follower_offset_m=-0.1", "follower_offset_m"),
 }
 
 

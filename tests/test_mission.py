@@ -113,3 +113,12 @@ def test_figures_are_written(good, tmp_path) -> None:
     paths = mission_figures(good, m, m.scenario, tmp_path)
     assert sorted(p.suffix for p in paths) == [".png", ".png", ".svg", ".svg"]
     assert all(p.stat().st_size > 0 for p in paths)
+
+
+def test_svg_figures_are_byte_reproducible(good, tmp_path) -> None:
+    m = default_map()
+    first = mission_figures(good, m, m.scenario, tmp_path / "a")
+    second = mission_figures(good, m, m.scenario, tmp_path / "b")
+    for a, b in zip(first, second, strict=True):
+        if a.suffix == ".svg":
+            assert a.read_bytes() == b.read_bytes(), a.name

@@ -14,12 +14,15 @@ from models.cellmap import default_map, default_map_text
 from models.parameters import Gains
 from verify.certificate import Verdict
 from verify.cli import main
+from verify.mission import simulate_mission
 from verify.mission_tune import (
     LEADER_MARGIN,
+    SAMPLE_DT,
     MissionPlan,
     check_mission,
     leader_rates,
     plan_json,
+    replay_problems,
     tune_mission,
 )
 from verify.params_io import (
@@ -30,11 +33,12 @@ from verify.params_io import (
     ros_parameters,
     write_params,
 )
+from verify.turn_plan import SOURCE_MAP, SOURCE_NONE, corner_geometry
 
 #: k2 below the closed-form floor w_LM / alpha of the LOS side faces, for every cell.
 BAD_K2 = 0.1
 #: Factor taking R_L well beyond the sound interval's upper end (L then meets the outer wall;
-#: just above it the replay is still clear: the interval is conservative for Y = 0.22 m).
+#: just above it the replay is still clear: the interval is conservative for Y = 0.35 m).
 BAD_R_L_FACTOR = 1.25
 TURN_KEYS = ("R_Fw", "R_L_min", "R_L_max", "R_L")
 CELL_KEYS = ("k1", "k2", "w_LM", "verdict")
@@ -157,3 +161,75 @@ def test_cli_default_map_json_and_byte_identical_files(
     for name in (JSON_NAME, YAML_NAME):
         first, second = ((tmp_path / d / name).read_bytes() for d in ("a", "b"))
         assert first == second
+
+
+def test_plan_is_certified_only_under_the_stated_offset(plan: MissionPlan) -> None:
+    m, turn = default_map(), plan.turns[0]
+    assert m.follower_offset is not None
+    assert turn.offset_source == SOURCE_MAP
+    assert turn.interval.geometry.offset == m.follower_offset
+    assert "certified under the stated follower-offset bound Y <= 0.35 m" in plan.reason
+    assert turn.replay_offset is not None and turn.replay_offset <= m.follower_offset
+    data = plan_json(plan)["turns"][0]
+    assert data["follower_offset_source"] == "assumed (map)"
+    assert data["follower_offset_measured"] == turn.replay_offset
+
+
+def test_no_stated_offset_leaves_the_turn_infeasible(plan: MissionPlan) -> None:
+    """Without Y the corner has no safe R_L (F anywhere in the cell): exit 1, with the hint."""
+    import dataclasses
+
+    m = dataclasses.replace(default_map(), follower_offset=None)
+    bad = check_mission(m, gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    turn = bad.turns[0]
+    assert bad.verdict is Verdict.REFUTED and turn.offset_source == SOURCE_NONE
+    assert not turn.feasible and turn.interval.feasible_offset is not None
+    assert default_map().follower_offset < turn.interval.feasible_offset  # room in the map
+    assert f"Y <= {turn.interval.feasible_offset:.4g} m" in bad.reason
+
+
+def test_replay_beyond_the_stated_offset_refutes(plan: MissionPlan) -> None:
+    measured = plan.turns[0].replay_offset
+    bad = check_mission(
+        default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L, follower_offset=measured / 2
+    )
+    assert bad.turns[0].offset_source == "assumed (--follower-offset)"
+    assert bad.verdict is Verdict.REFUTED and bad.reason.startswith("assumption violated")
+
+
+def test_turn_model_is_the_geometry_the_leader_flies(plan: MissionPlan) -> None:
+    """The mission's interval is for L starting its arc where it does: at the exit event,
+    handover d before the model's face x = 0 (the near wall of the inflated next cell); at both
+    ends of the interval the simulated mission clears the walls and F has crossed that face at
+    E. (The old model put the arc start at the face: d = 0, off by r_0 + EXIT_CAPTURE.)"""
+    m = default_map()
+    geom = plan.turns[0].interval.geometry
+    assert geom == corner_geometry(m, 0, m.follower_offset)
+    face = m.exit_face(0)
+    (mx, my), (nx, ny) = face.midpoint, face.normal
+
+    def along(p) -> float:  # signed distance past the model's face x = 0
+        return nx * (p[0] - mx) + ny * (p[1] - my) - m.r_0
+
+    iv = plan.turns[0].interval
+    for R in (iv.R_L_min, iv.R_L_max):
+        scenario = plan.scenario
+        tr = simulate_mission(m, scenario, R_L={0: R}, sample_dt=SAMPLE_DT)
+        assert tr.min_wall_clearance >= 0.0 and tr.reached_goal
+        start = next(i for i, u in enumerate(tr.leader_inputs[:, 0]) if u == 0.0)
+        assert along(tr.leader[start]) == pytest.approx(-geom.handover, abs=1e-6)
+        t_E = float(next(e for e in tr.events if "at E" in e).split(":")[0])
+        i_E = int(abs(tr.t - t_E).argmin())
+        assert along(tr.follower[i_E]) >= 0.0  # hand-off: F past the face at E
+
+
+def test_replay_respects_the_actuator_limits(plan: MissionPlan) -> None:
+    import dataclasses
+
+    m = default_map()
+    assert m.u_FM is not None and m.w_FM is not None and plan.eps_r is not None
+    assert plan.trace.max_follower_speed <= m.u_FM
+    assert plan.trace.max_follower_turn_rate <= m.w_FM
+    tight = dataclasses.replace(m, u_FM=plan.trace.max_follower_speed / 2)
+    problems = replay_problems(plan.trace, tight, list(plan.cells), list(plan.turns))
+    assert any("actuator limit" in p for p in problems)

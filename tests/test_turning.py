@@ -307,3 +307,20 @@ def test_cli_bad_input(
     assert cli.main([*BASE, *extra]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"viscert: error: {field}:") and err.count("\n") == 1
+
+
+def test_handover_shifts_every_wall_ahead_by_d() -> None:
+    """Oracle: margins at handover d equal those at d = 0 with the walls moved d further."""
+    from models.turning import turn_margins
+
+    base = TurnGeometry(0.2, 1.5, 2.6, 2.6, follower_offset=0.35)
+    moved = TurnGeometry(0.2, 1.5, 2.6, 2.6, follower_offset=0.35, handover=0.22)
+    for R in (2.9, 3.3, 3.6):
+        a, b = turn_margins(base, R), turn_margins(moved, R)
+        assert b.handoff == pytest.approx(a.handoff - 0.22, abs=1e-12)
+        assert b.outer_wall == pytest.approx(a.outer_wall + 0.22, abs=1e-12)
+        assert b.top_wall == a.top_wall
+        assert b.corner < a.corner  # the corner is closer to F's arc
+    iv = turn_interval(moved)
+    assert turn_margins(moved, iv.R_L_min).worst >= -1e-9
+    assert turn_margins(moved, iv.R_L_max).worst >= -1e-9

@@ -20,6 +20,8 @@ CONES = 6
 #: Grid step [m] of the inflated-wall contour.
 CONTOUR_STEP = 0.02
 FORMATS = ("png", "svg")
+#: Salt of the element ids matplotlib writes into an SVG (its default is a random uuid4).
+SVG_SALT = "viscert"
 
 
 def _pyplot():
@@ -32,11 +34,16 @@ def _pyplot():
 
 
 def _save(fig: object, out_dir: Path, stem: str) -> list[Path]:
+    from matplotlib import rc_context
+
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for fmt in FORMATS:
         path = out_dir / f"{stem}.{fmt}"
-        fig.savefig(path, dpi=150, bbox_inches="tight")  # type: ignore[attr-defined]
+        # no date in the SVG, so the same trace gives the same bytes (as verify.region_plot)
+        metadata = {"Date": None} if fmt == "svg" else None
+        with rc_context({"svg.hashsalt": SVG_SALT}):  # fixed ids in the SVG, not uuid4
+            fig.savefig(path, dpi=150, bbox_inches="tight", metadata=metadata)  # type: ignore[attr-defined]
         paths.append(path)
     return paths
 

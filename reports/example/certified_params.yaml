@@ -4,17 +4,18 @@ viscert_follower:
     alpha: 0.5235987755982988
     cell_names: ["hall", "shaft"]
     cell_verdict: ["certified", "certified"]
-    cell_w_LM: [0.3, 0.09591894518797929]
+    cell_w_LM: [0.3, 0.09135245988442353]
     certified: true
+    eps_r: 0.03955165472985049
     gamma: 0.0
-    k1: 18.50038554465922
-    k2: 19.999999982251197
+    k1: 0.9999999999999759
+    k2: 1.1459155902702547
     law: "los"
-    map_digest: "sha256:e74c8b5b33263bdb9030c8f9d2c7dd3b5db399c5502e43e89836971ac5a633ac"
+    map_digest: "sha256:fe8cf3f604ed36a0ab9e2bd3b2545e2c17119ac33ec034caa89272c8a7f4f6cf"
     map_name: "L-corridor"
     r_0: 0.2
     r_d: 1.5
-    turn_R_L: [3.127640732621364]
+    turn_R_L: [3.2839838180553786]
     turn_index: [0]
     u_LM: 0.5
     verdict: "certified"
