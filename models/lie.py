@@ -19,6 +19,10 @@ from models.parameters import LawKind
 from models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
 
 
+#: Face coordinates that enter the parts polynomially and are worth collecting terms by.
+LINEAR_COORDINATES = ("frac", "rho")
+
+
 @dataclass(frozen=True)
 class AffineSplit:
     """hdot = c0 + k1 c1 + k2 c2 + b_u u_L + b_w w_L, each part free of k1, k2, u_L, w_L."""
@@ -75,6 +79,11 @@ def face_split(kind: LawKind, face: Face) -> AffineSplit:
             # Small enough to simplify, which cancels terms like r_d cos(phi) - (r_d + e)
             # cos(phi) that interval arithmetic would otherwise widen (dependency problem).
             part = sp.trigsimp(sp.expand(part))
+            # Group by the face's range-like coordinates: frac (D - r cos(phi)) keeps its sign
+            # in interval arithmetic, frac D - frac r cos(phi) does not (dependency problem).
+            linear = [v for v, _, _ in face.free if v.name in LINEAR_COORDINATES]
+            if linear:
+                part = sp.collect(part, linear)
         return part
 
     return AffineSplit(*(on_face(part) for part in polar_split(kind, face.h).parts()))

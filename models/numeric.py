@@ -84,23 +84,14 @@ def scenario_vector(scenario: Scenario) -> tuple[float, ...]:
 @cache
 def face_model(kind: LawKind, face: Face) -> FaceModel:
     """Generated numeric forms of the affine split of hdot on ``face``."""
-    split = face_split(kind, face)
-    args = tuple(v for v, _, _ in face.free) + s.SCENARIO
-    name = _casadi_name(face.name)
-    return FaceModel(
-        face=face,
-        split=split,
-        args=args,
-        parts=to_numpy(split.parts(), args),
-        casadi_parts=to_casadi(name, split.parts(), args),
-    )
+    return split_model(face, face_split(kind, face))
 
 
 @cache
 def split_model(face: Face, split: AffineSplit) -> FaceModel:
     """Numeric forms of an arbitrary affine split over the region ``face`` parametrises."""
     args = tuple(v for v, _, _ in face.free) + s.SCENARIO
-    name = _casadi_name("split_" + face.name)
+    name = _casadi_name(face.name)
     return FaceModel(
         face=face,
         split=split,

@@ -8,12 +8,14 @@ condition: the cuts of a finite sample describe a superset of the safe gain set.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from models.numeric import FaceModel, face_models, scenario_vector
 from models.parameters import Gains, Scenario
+from verify.certificate import Counterexample
 from verify.polygon import FloatArray
 from verify.robust import robust_margin
 
@@ -80,6 +82,17 @@ def cuts_at(scenario: Scenario, face: str, polar: dict[str, float]) -> Cuts:
             free = [np.array([polar[str(v)]]) for v in model.free]
             return Cuts(face_cuts(model, scenario, free), (face,))
     raise ValueError(f"face: got {face!r}, expected a face of dK")
+
+
+def counterexample_cut(scenario: Scenario, cex: Counterexample) -> Cuts:
+    """The cut of a counterexample's face point (its q converted back to polar)."""
+    x, y, beta = cex.q
+    polar = {
+        "rho": math.hypot(x, y),
+        "theta": math.atan2(y, x),
+        "phi": math.remainder(math.atan2(-y, -x) - beta, 2 * math.pi),
+    }
+    return cuts_at(scenario, cex.face, polar)
 
 
 def worst_margin(cuts: Cuts, gains: Gains) -> float:

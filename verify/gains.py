@@ -25,7 +25,7 @@ import numpy as np
 
 from models.parameters import Gains, Scenario
 from verify.certificate import Certificate, Verdict
-from verify.cuts import Cuts, cuts_at, sample_cuts
+from verify.cuts import Cuts, counterexample_cut, sample_cuts
 from verify.lp import LPStatus, solve_lp
 from verify.polygon import FloatArray, convex_hull, edges_as_halfplanes, nonredundant
 
@@ -123,13 +123,7 @@ class _Loop:
         cx = cert.counterexample
         if cx is None:
             return False
-        x, y, beta = cx.q
-        polar = {
-            "rho": math.hypot(x, y),
-            "theta": math.atan2(y, x),
-            "phi": math.remainder(math.atan2(-y, -x) - beta, 2 * math.pi),
-        }
-        new = cuts_at(self.scenario, cx.face, polar)
+        new = counterexample_cut(self.scenario, cx)
         self.cuts = self.cuts.extend(new)
         self.rows = np.vstack([self.rows, _normalised(new.rows)])
         return True

@@ -24,7 +24,7 @@ from models.numeric import face_model, split_model
 from models.parameters import Gains, Scenario
 from models.ultimate import attraction_shells, ultimate_faces
 from verify.certificate import Certificate, FaceResult, Verdict
-from verify.cuts import Cuts, cuts_at, model_cuts, sample_cuts
+from verify.cuts import Cuts, counterexample_cut, model_cuts, sample_cuts
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX
 from verify.lp import LPResult, LPStatus
 from verify.polygon import FloatArray
@@ -167,14 +167,8 @@ def tune(
         cx = cert.counterexample
         if cert.verdict is not Verdict.REFUTED or cx is None:
             break
-        x, y, beta = cx.q
-        polar = {
-            "rho": math.hypot(x, y),
-            "theta": math.atan2(y, x),
-            "phi": math.remainder(math.atan2(-y, -x) - beta, 2 * math.pi),
-        }
         key = "visibility (hdot < 0 on dK)"
-        groups[key] = groups[key].extend(cuts_at(scenario, cx.face, polar))
+        groups[key] = groups[key].extend(counterexample_cut(scenario, cx))
     actuators = []
     for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
         if limit is None:

@@ -28,8 +28,10 @@ from verify.robust import robust_margin
 SEARCH_GRID = 24
 #: Bisection steps of the sampled search.
 SEARCH_STEPS = 40
-#: Inflations of the sampled candidate tried, in order, before giving up.
-INFLATIONS: tuple[float, ...] = (1.02, 1.1, 1.3, 1.7)
+#: Inflations (of phi_u, then of the e_u needed for that phi_u) tried in order. e_u gets
+#: more room than phi_u: the attraction shells start at U's range faces, where the rate is
+#: about (inflation - 1) e_u k1 cos(phi_u), and a thin margin costs many boxes there.
+INFLATIONS: tuple[tuple[float, float], ...] = ((1.02, 1.1), (1.05, 1.3), (1.2, 1.7), (1.5, 2.5))
 #: Laws whose ultimate set is the (phi, e) box around the line of sight.
 SUPPORTED = (LawKind.LOS, LawKind.LOS_MEASURED)
 
@@ -129,7 +131,7 @@ def candidate(scenario: Scenario) -> tuple[float, float] | None:
 
 
 def certify_ultimate(
-    scenario: Scenario, *, max_boxes: int = 20000, progress: Callable[[str], None] | None = None
+    scenario: Scenario, *, max_boxes: int = 200_000, progress: Callable[[str], None] | None = None
 ) -> UltimateSet:
     """Find and certify U for ``scenario``; UNKNOWN when no candidate can be proved."""
     from verify.branch_and_bound import bound_face
@@ -147,23 +149,23 @@ def certify_ultimate(
     r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
     last: tuple[FaceResult, ...] = ()
     e_room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - 1e-6)
-    for inflation in INFLATIONS:
+    for phi_inflation, e_inflation in INFLATIONS:
         # The range faces get worse as phi_u grows (cos(phi) shrinks), so e_u is searched
         # again for the inflated phi_u before it is inflated itself.
-        phi_u = min(found[0] * inflation, alpha * (1 - 1e-6))
+        phi_u = min(found[0] * phi_inflation, alpha * (1 - 1e-6))
         e_needed = _bisect_smallest(
             lambda e, p=phi_u: _sampled_worst(scenario, p, e, ("U:e",)) < 0.0, e_room
         )
         if e_needed is None:
             break
-        e_u = min(e_needed * inflation, e_room)
+        e_u = min(e_needed * e_inflation, e_room)
         results = []
         for face in ultimate_faces(phi_u, e_u) + attraction_shells(phi_u, e_u):
             if progress:
                 progress(f"ultimate set: {face.name}")
-            results.append(
-                bound_face(face_model(scenario.law.kind, face), scenario, max_boxes=max_boxes)
-            )
+            # Only the sign matters here: no refinement towards a tight margin.
+            model = face_model(scenario.law.kind, face)
+            results.append(bound_face(model, scenario, max_boxes=max_boxes, margin_tol=math.inf))
         last = tuple(results)
         if all(r.verdict is Verdict.CERTIFIED for r in results):
             return UltimateSet(Verdict.CERTIFIED, phi_u, e_u, e_u, eps_paper, last)
