@@ -18,7 +18,6 @@ from models.closed_loop import cartesian_closed_loop, polar_closed_loop
 from models.parameters import LawKind
 from models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
 
-
 #: Face coordinates that enter the parts polynomially and are worth collecting terms by.
 LINEAR_COORDINATES = ("frac", "rho")
 

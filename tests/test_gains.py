@@ -23,7 +23,7 @@ CLOSED_FORM_RTOL = 5e-3
 K2_QUERY = 2.0
 
 
-def least_k1_closed_form(scenario, k2: float) -> float:  # noqa: ANN001
+def least_k1_closed_form(scenario, k2: float) -> float:
     """Line of sight: the least k1 from the front face (1-D in phi) and the collision face.
 
     Front face, worst case over theta and v_L:
@@ -54,7 +54,7 @@ def region():
     return gain_region(default_scenario(), k2=K2_QUERY)
 
 
-def test_k2_min_matches_the_side_face_closed_form(region) -> None:  # noqa: ANN001
+def test_k2_min_matches_the_side_face_closed_form(region) -> None:
     sc = default_scenario()
     exact = sc.leader.w_LM / sc.sensor.alpha
     assert region.k2_min is not None
@@ -62,27 +62,27 @@ def test_k2_min_matches_the_side_face_closed_form(region) -> None:  # noqa: ANN0
     assert region.k2_min_lower <= exact * (1 + 1e-9)
 
 
-def test_least_k1_matches_the_front_face_closed_form(region) -> None:  # noqa: ANN001
+def test_least_k1_matches_the_front_face_closed_form(region) -> None:
     exact = least_k1_closed_form(default_scenario(), K2_QUERY)
     assert region.k1_min is not None
     assert exact <= region.k1_min <= exact * (1 + CLOSED_FORM_RTOL)
     assert region.k1_min_lower <= exact * (1 + 1e-9)
 
 
-def test_just_below_the_least_k1_is_refuted(region) -> None:  # noqa: ANN001
+def test_just_below_the_least_k1_is_refuted(region) -> None:
     exact = least_k1_closed_form(default_scenario(), K2_QUERY)
     below = dataclasses.replace(default_scenario(), gains=Gains(exact * 0.99, K2_QUERY))
     assert certify(below, method="interval").verdict is Verdict.REFUTED
 
 
-def test_every_vertex_is_certified(region) -> None:  # noqa: ANN001
+def test_every_vertex_is_certified(region) -> None:
     assert len(region.vertices) >= 3
     for k1, k2 in region.vertices:
         sc = dataclasses.replace(default_scenario(), gains=Gains(k1, k2))
         assert certify(sc, method="interval").verdict is Verdict.CERTIFIED
 
 
-def test_halfplanes_describe_the_vertices(region) -> None:  # noqa: ANN001
+def test_halfplanes_describe_the_vertices(region) -> None:
     rows = np.array(region.halfplanes)
     for vertex in region.vertices:
         assert np.all(rows[:, :2] @ np.array(vertex) <= rows[:, 2] + 1e-9)
@@ -94,7 +94,7 @@ def test_halfplanes_describe_the_vertices(region) -> None:  # noqa: ANN001
 
 @settings(max_examples=6)
 @given(weights=st.lists(st.floats(0.01, 1.0), min_size=3, max_size=3))
-def test_convex_combinations_inside_are_certified(region, weights) -> None:  # noqa: ANN001
+def test_convex_combinations_inside_are_certified(region, weights) -> None:
     v = np.array(region.vertices)
     idx = [0, len(v) // 2, len(v) - 1]
     w = np.array(weights) / np.sum(weights)
@@ -105,7 +105,7 @@ def test_convex_combinations_inside_are_certified(region, weights) -> None:  # n
 
 @settings(max_examples=6)
 @given(k1=st.floats(0.05, 20.0), k2=st.floats(0.05, 20.0))
-def test_points_outside_the_sampled_boundary_are_refuted(region, k1, k2) -> None:  # noqa: ANN001
+def test_points_outside_the_sampled_boundary_are_refuted(region, k1, k2) -> None:
     outer = np.array(region.outer)
     # Stay clearly outside the sampled true boundary (the outer polygon of the cuts).
     if contains(outer, np.array([k1, k2]), atol=0.05):
