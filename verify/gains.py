@@ -27,7 +27,13 @@ from models.parameters import Gains, Scenario
 from verify.certificate import Certificate, Verdict
 from verify.cuts import Cuts, counterexample_cut, sample_cuts
 from verify.lp import LPStatus, solve_lp
-from verify.polygon import FloatArray, convex_hull, edges_as_halfplanes, nonredundant
+from verify.polygon import (
+    FloatArray,
+    convex_hull,
+    edges_as_halfplanes,
+    nonredundant,
+    tightest_per_direction,
+)
 
 DEFAULT_K1_MAX = 20.0
 DEFAULT_K2_MAX = 20.0
@@ -106,7 +112,7 @@ class _Loop:
 
     def _prune(self) -> None:
         """Drop redundant cuts (exactly, by duality around an interior point)."""
-        relaxed = _prune(self.rows)
+        relaxed = tightest_per_direction(self.rows)
         for _ in range(8):
             found = _chebyshev(relaxed, self.lo, self.hi)
             if found is None:
@@ -352,17 +358,6 @@ def _outer_polygon(loop: _Loop) -> tuple[tuple[float, float], ...]:
     from verify.polygon import box_polygon, intersect
 
     polygon = box_polygon((0.0, 0.0), (float(loop.hi[0]), float(loop.hi[1])))
-    rows = _prune(loop.rows)
+    rows = tightest_per_direction(loop.rows)
     poly = intersect(polygon, rows)
     return tuple((float(a), float(b)) for a, b in poly)
-
-
-def _prune(rows: FloatArray) -> FloatArray:
-    """Keep, per direction bin of the normal, the tightest cut (enough for a picture)."""
-    if len(rows) == 0:
-        return rows
-    angles = np.round(np.arctan2(rows[:, 1], rows[:, 0]) * 2000.0).astype(np.int64)
-    order = np.lexsort((rows[:, 2], angles))
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = angles[order][1:] != angles[order][:-1]
-    return rows[order][first]

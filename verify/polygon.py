@@ -110,3 +110,14 @@ def nonredundant(rows: FloatArray, interior: FloatArray) -> FloatArray:
         except QhullError:  # degenerate (collinear) dual points: keep them all
             pass
     return np.vstack([rows[cutting], kept])
+
+
+def tightest_per_direction(rows: FloatArray) -> FloatArray:
+    """Keep, per direction bin of the normal, the tightest cut: a relaxation (a superset)."""
+    if len(rows) == 0:
+        return rows
+    angles = np.round(np.arctan2(rows[:, 1], rows[:, 0]) * 2000.0).astype(np.int64)
+    order = np.lexsort((rows[:, 2], angles))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = angles[order][1:] != angles[order][:-1]
+    return rows[order][first]

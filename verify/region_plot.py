@@ -26,7 +26,7 @@ def plot_region(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.0, 4.8))
+    fig, ax = plt.subplots(figsize=(8.4, 4.8))
     if region.outer:
         outer = np.array(region.outer + region.outer[:1])
         ax.plot(outer[:, 0], outer[:, 1], "k--", lw=1.0, label="sampled true boundary")
@@ -50,7 +50,7 @@ def plot_region(
     ax.set_xlabel("k1 [1/s]")
     ax.set_ylabel("k2 [1/s]")
     ax.set_title(title or "certified gain region")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
     fig.tight_layout()
     base = Path(path)
     written = []

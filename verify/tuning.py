@@ -53,6 +53,8 @@ class TuneResult:
     constraints: tuple[str, ...]
     lp_margin: float
     rounds: int
+    #: Per constraint group, the gains its sampled cuts allow (a polygon; for plots).
+    allowed: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = ()
 
     @property
     def eps_r(self) -> float | None:
@@ -193,4 +195,17 @@ def tune(
         constraints=constraints,
         lp_margin=lp_margin,
         rounds=rounds,
+        allowed=tuple((name, _allowed_polygon(cuts, box)) for name, cuts in groups.items()),
     )
+
+
+def _allowed_polygon(cuts: Cuts, box: tuple[float, float]) -> tuple[tuple[float, float], ...]:
+    """The part of the box that a group's sampled cuts allow (outer estimate, for plots)."""
+    from verify.polygon import box_polygon, intersect, tightest_per_direction
+
+    rows = cuts.rows
+    norm = np.hypot(rows[:, 0], rows[:, 1])
+    keep = norm > 0.0
+    rows = tightest_per_direction(rows[keep] / norm[keep, None])
+    polygon = intersect(box_polygon((0.0, 0.0), box), rows)
+    return tuple((float(a), float(b)) for a, b in polygon)

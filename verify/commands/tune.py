@@ -29,6 +29,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     add("--k1-max", type=float, help="search box: largest k1 (default 20)")
     add("--k2-max", type=float, help="search box: largest k2 (default 20)")
     add(
+        "--plot",
+        metavar="FILE",
+        help="draw the certified region, the chosen gains and the constraints into "
+        "FILE.png and FILE.svg",
+    )
+    add(
         "--map",
         nargs="?",
         const="",

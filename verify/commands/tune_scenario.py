@@ -67,6 +67,28 @@ def report(result: Any) -> str:
     return "\n".join(lines)
 
 
+def plot_tuning(scenario: Any, result: Any, path: str, box: tuple[float, float]) -> None:
+    """The region figure with the chosen gains and each tuning constraint's boundary."""
+    from pathlib import Path
+
+    from verify.gains import gain_region
+    from verify.region_plot import plot_region
+
+    region = gain_region(scenario, k1_max=box[0], k2_max=box[1])
+    boundaries = {
+        name: list(polygon) + list(polygon[:1])
+        for name, polygon in result.allowed
+        if not name.startswith("visibility") and polygon
+    }
+    plot_region(
+        region,
+        Path(path),
+        title=f"tuned gains, law {scenario.law.kind.value}",
+        chosen=(result.k1, result.k2),
+        extra_boundaries=boundaries,
+    )
+
+
 def run_scenario(args: argparse.Namespace) -> int:
     from verify.commands.certify import StderrProgress
     from verify.tuning import tune
@@ -86,6 +108,8 @@ def run_scenario(args: argparse.Namespace) -> int:
     finally:
         if progress is not None:
             progress.close()
+    if args.plot:
+        plot_tuning(scenario, result, args.plot, (k1_max, k2_max))
     text = json.dumps(tune_json(result), sort_keys=True, indent=2)
     sys.stdout.write((text if args.json else report(result)) + "\n")
     return 0 if certified(result) else 3
