@@ -25,6 +25,7 @@ from models.parameters import (
 from models.visibility import Constraint, boundary_faces
 from verify import branch_and_bound as bb
 from verify.certificate import FaceResult, Verdict
+from verify.certify import certify
 from verify.margin_enclosure import enclose_float, face_programs
 from verify.robust import robust_margin
 
@@ -206,14 +207,14 @@ def test_float_proof_alone_never_certifies(monkeypatch: pytest.MonkeyPatch) -> N
 
 
 def test_certificate_names_the_arithmetic() -> None:
-    certificate = bb.certify_interval(_scenario(LawKind.LOS, 2.0, 0.8))
+    certificate = certify(_scenario(LawKind.LOS, 2.0, 0.8), method="interval")
     assert certificate.verdict is Verdict.CERTIFIED
     assert certificate.arithmetic == (
         "float64 intervals with outward rounding (search) "
         "+ arb ball re-check of every proved box (python-flint)"
     )
     assert certificate.margin == max(f.margin for f in certificate.faces) < 0.0
-    refuted = bb.certify_interval(_scenario(LawKind.LOS, 1.0, 2.0))
+    refuted = certify(_scenario(LawKind.LOS, 1.0, 2.0), method="interval")
     assert refuted.verdict is Verdict.REFUTED and refuted.counterexample is not None
 
 

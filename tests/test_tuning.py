@@ -106,11 +106,15 @@ def test_too_tight_actuator_limit_is_named() -> None:
         tune(default_scenario(), u_FM=0.6)
 
 
-def test_cli_tune_json(capsys) -> None:
-    assert main(["tune", "--u-fm", str(U_FM), "--w-fm", str(W_FM), "--json"]) == 0
+def test_cli_tune_json_and_plot(capsys, tmp_path) -> None:
+    plot = tmp_path / "tuned"
+    args = ["tune", "--u-fm", str(U_FM), "--w-fm", str(W_FM), "--json", "--plot", str(plot)]
+    assert main(args) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"k1", "k2", "margin", "eps_r", "certificate"} <= set(out)
     assert out["certificate"]["verdict"] == "certified"
+    assert (tmp_path / "tuned.png").stat().st_size > 0
+    assert (tmp_path / "tuned.svg").stat().st_size > 0
 
 
 def test_cli_tune_no_gains_exits_2(capsys) -> None:

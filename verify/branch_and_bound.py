@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from models.numeric import FaceModel, face_models, polar_to_cartesian, scenario_vector
+from models.numeric import FaceModel, polar_to_cartesian, scenario_vector
 from models.parameters import LeaderBounds, Scenario
-from verify.certificate import Certificate, Counterexample, FaceResult, Verdict
+from verify.certificate import Counterexample, FaceResult, Verdict
 from verify.interval_arb import float_lower, float_upper
 from verify.margin_enclosure import (
     FacePrograms,
@@ -350,39 +350,3 @@ def _unknown(model: FaceModel, search: _Search, start: float) -> FaceResult:
     )
     worst = max(r[0] for r in rows)
     return _result(model, Verdict.UNKNOWN, worst, search, start, note, unresolved=reported)
-
-
-def certify_interval(
-    scenario: Scenario,
-    *,
-    max_boxes: int = DEFAULT_MAX_BOXES,
-    min_width: float = DEFAULT_MIN_WIDTH,
-    margin_tol: float = DEFAULT_MARGIN_TOL,
-) -> Certificate:
-    """Run :func:`bound_face` on every face of dK and combine the verdicts.
-
-    CERTIFIED only if every face is; REFUTED if any face is (its counterexample is kept);
-    UNKNOWN otherwise. ``margin`` is the largest face margin.
-    """
-    faces = tuple(
-        bound_face(m, scenario, max_boxes=max_boxes, min_width=min_width, margin_tol=margin_tol)
-        for m in face_models(scenario.law.kind, scenario.include_collision)
-    )
-    refuted = [f for f in faces if f.verdict is Verdict.REFUTED]
-    if refuted:
-        verdict, reason = Verdict.REFUTED, f"hdot >= 0 on face {refuted[0].name}"
-    elif all(f.verdict is Verdict.CERTIFIED for f in faces):
-        verdict, reason = Verdict.CERTIFIED, "max hdot < 0 proved on every face"
-    else:
-        undecided = ", ".join(f.name for f in faces if f.verdict is Verdict.UNKNOWN)
-        verdict, reason = Verdict.UNKNOWN, f"undecided faces: {undecided}"
-    return Certificate(
-        verdict=verdict,
-        margin=max(f.margin for f in faces),
-        method=METHOD,
-        arithmetic=ARITHMETIC,
-        faces=faces,
-        scenario=scenario,
-        counterexample=refuted[0].counterexample if refuted else None,
-        reason=reason,
-    )
