@@ -6,10 +6,10 @@ viscert_follower:
     cell_verdict: ["certified", "certified"]
     cell_w_LM: [0.3, 0.09135245988442353]
     certified: true
-    eps_r: 0.03955165472985049
+    eps_r: 0.020209703927779002
     gamma: 0.0
-    k1: 0.9999999999999759
-    k2: 1.1459155902702547
+    k1: 0.9999999999999757
+    k2: 1.145915590270256
     law: "los"
     map_digest: "sha256:fe8cf3f604ed36a0ab9e2bd3b2545e2c17119ac33ec034caa89272c8a7f4f6cf"
     map_name: "L-corridor"
