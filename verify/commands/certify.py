@@ -173,12 +173,13 @@ class StderrProgress:
         self.tty = bool(getattr(stream, "isatty", lambda: False)())
         self.shown = False
 
-    def __call__(self, stage: str, count: int) -> None:
+    def __call__(self, stage: str, count: int | None = None) -> None:
         now = self.clock()
         if not (self.tty or now - self.start >= PROGRESS_AFTER) or now - self.last < PROGRESS_EVERY:
             return
         self.last = now
-        line = f"viscert: {now - self.start:6.1f} s  {stage}: {count}"
+        done = "" if count is None else f": {count}"
+        line = f"viscert: {now - self.start:6.1f} s  {stage}{done}"
         self.stream.write(f"\r{line:<72}" if self.tty else line + "\n")
         self.stream.flush()
         self.shown = True

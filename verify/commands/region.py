@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
             k1_max=k1_max,
             k2_max=k2_max,
             k2=args.k2_query,
-            progress=None if progress is None else (lambda stage: progress(stage, 0)),
+            progress=None if progress is None else (lambda stage: progress(stage)),
         )
     finally:
         if progress is not None:

@@ -103,7 +103,7 @@ def run_scenario(args: argparse.Namespace) -> int:
             k2_max=k2_max,
             u_FM=args.u_fm,
             w_FM=args.w_fm,
-            progress=None if progress is None else (lambda stage: progress(stage, 0)),
+            progress=None if progress is None else (lambda stage: progress(stage)),
         )
     finally:
         if progress is not None:
