@@ -24,7 +24,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         description="Compute a proved inner polygon of the safe gain set (every vertex "
         "certified; convexity covers the rest), k2_min, and with --k2 the least k1.",
     )
-    add_scenario_options(p, gains=False)
+    # Vertices are certified by the interval method; --method is not offered.
+    add_scenario_options(p, gains=False, method=False)
     add = p.add_argument
     add("--k2", dest="k2_query", type=float, help="report the least certified k1 at this k2")
     add("--k1-max", type=float, help="search box: largest k1 (default 20)")

@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 
 
-def add_scenario_options(p: argparse.ArgumentParser, *, gains: bool = True) -> None:
-    """Add the sensor, formation, leader, law and method options (and the gains) to ``p``."""
+def add_scenario_options(
+    p: argparse.ArgumentParser, *, gains: bool = True, method: bool = True
+) -> None:
+    """Add the sensor, formation, leader and law options (and the gains, the method) to ``p``."""
     add = p.add_argument
     add("--alpha-deg", type=float, help="half angle of view alpha [deg] (default 30)")
     add("--range", type=float, help="sensor range L_s [m] (default 4)")
@@ -30,8 +32,9 @@ def add_scenario_options(p: argparse.ArgumentParser, *, gains: bool = True) -> N
         "straight behind L [deg] (default 0)",
     )
     add("--no-collision", action="store_const", const=True, help="drop h3 = 2 r_0 - r <= 0")
-    add("--method", help="auto, sampling or interval (default auto)")
-    add("--grid", type=int, help="sampling points per face coordinate (default 512)")
-    add("--max-boxes", type=int, help="interval boxes per face (default 200000)")
+    if method:
+        add("--method", help="auto, sampling or interval (default auto)")
+        add("--grid", type=int, help="sampling points per face coordinate (default 512)")
+        add("--max-boxes", type=int, help="interval boxes per face (default 200000)")
     add("--config", metavar="FILE.toml", help="read the same keys from a TOML file")
     add("--json", action="store_true", help="print the JSON result alone on stdout")

@@ -22,7 +22,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         "ultimate-set limits, then re-certify them. Exit 0 certified, 3 not certified, "
         "2 bad input or no gains exist.",
     )
-    add_scenario_options(p)
+    # The gains are what tune chooses; re-certification always uses the interval method.
+    add_scenario_options(p, gains=False, method=False)
     add = p.add_argument
     add("--u-fm", type=float, help="follower speed limit |u_F| <= u_FM over K [m/s]")
     add("--w-fm", type=float, help="follower turn-rate limit |w_F| <= w_FM over K [rad/s]")
