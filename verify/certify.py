@@ -36,7 +36,7 @@ from verify.sampling import (
 )
 from verify.simulate import simulate_counterexample
 
-METHODS: tuple[str, ...] = ("auto", "sampling", "interval")
+METHODS: tuple[str, ...] = ("auto", "sampling", "interval", "sos")
 SAMPLING_ARITHMETIC = "float64 sampling (not a proof)"
 #: Box budget per face of the interval method.
 DEFAULT_MAX_BOXES = 200_000
@@ -67,7 +67,8 @@ def certify(
     Parameters
     ----------
     scenario : the parameter set; its law and ``include_collision`` select the faces.
-    method : "auto", "sampling" or "interval" (anything else: ParameterError "method").
+    method : "auto", "sampling", "interval" or "sos" (the line-of-sight law only; anything
+        else: ParameterError "method").
     grid : sampling points per free coordinate of a face (>= 2).
     max_boxes : box budget per face of the interval method (>= 1).
     random_points, seed : extra seeded random samples per face.
@@ -80,6 +81,11 @@ def certify(
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, int) or max_boxes < 1:
         raise ParameterError("max_boxes", max_boxes, "an integer >= 1")
     extra: dict[str, object] = {"requested_method": method}
+    if method == "sos":
+        from verify.sos import certify_sos
+
+        cert = certify_sos(scenario)
+        return dataclasses.replace(cert, extra={**cert.extra, **extra})
     sampled = None
     if method in ("auto", "sampling"):
         sampled = _by_sampling(scenario, grid, random_points, seed, progress, extra)

@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "verify.commands.region",
     "verify.commands.tune",
     "verify.commands.turn",
+    "verify.commands.check_sos",
 )
 
 EXIT_OK = 0

@@ -8,6 +8,7 @@ overriding the one before. Exit 0 certified, 1 refuted, 3 unknown, 2 bad input.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -20,7 +21,10 @@ from verify.commands.scenario_options import add_scenario_options
 FLOAT_KEYS = ("alpha_deg", "range", "rd", "r0", "u_lm", "w_lm", "k1", "k2", "gamma_deg")
 BOOL_KEYS = ("forward_only", "no_collision")
 INT_KEYS = ("grid", "max_boxes")
-CHOICE_KEYS = {"law": ("los", "fixed", "los-measured"), "method": ("auto", "sampling", "interval")}
+CHOICE_KEYS = {
+    "law": ("los", "fixed", "los-measured"),
+    "method": ("auto", "sampling", "interval", "sos"),
+}
 KEYS = (*FLOAT_KEYS, *BOOL_KEYS, *INT_KEYS, *CHOICE_KEYS)
 #: A field of the model's ParameterError -> the option it came from.
 FIELD_TO_KEY = {
@@ -49,6 +53,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         "Exit 0 certified, 1 refuted, 3 unknown, 2 bad input.",
     )
     add_scenario_options(p)
+    p.add_argument(
+        "--sos-file",
+        metavar="FILE",
+        help="with --method sos: write the certificate's multipliers to FILE "
+        "(re-check it with `viscert check-sos FILE`)",
+    )
     p.set_defaults(run=run)
 
 
@@ -195,7 +205,7 @@ def report(cert: Any) -> str:
     lines = [
         f"verdict:    {cert.verdict.value}",
         f"margin:     {cert.margin:.6g}  (max hdot over dK: "
-        + ("proved upper bound)" if cert.method == "interval" else "largest sample)"),
+        + ("proved upper bound)" if cert.method in ("interval", "sos") else "largest sample)"),
         f"method:     {cert.method} (requested {cert.extra.get('requested_method', '?')})",
         f"arithmetic: {cert.arithmetic}",
         f"reason:     {cert.reason}",
@@ -238,6 +248,9 @@ def run(args: argparse.Namespace) -> int:
     from verify.certificate import EXIT_STATUS
     from verify.certify import certify
 
+    sos_file = getattr(args, "sos_file", None)
+    if sos_file is not None:
+        return _certify_sos_to_file(scenario, sos_file, args.json, values["method"])
     progress = None if args.json else StderrProgress(sys.stderr)
     try:
         cert = certify(
@@ -251,4 +264,27 @@ def run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     sys.stdout.write((cert.dumps() if args.json else report(cert)) + "\n")
+    return EXIT_STATUS[cert.verdict]
+
+
+def _certify_sos_to_file(scenario: Any, path: str, as_json: bool, method: str) -> int:
+    """SOS certificate plus its multipliers file (written only once the result is known)."""
+    from models.errors import ParameterError
+    from verify.certificate import EXIT_STATUS
+    from verify.sos import certificate_of_run, sos_search
+    from verify.sos.certificate_file import dumps
+
+    if method != "sos":
+        raise ParameterError("sos_file", path, "to be used with --method sos")
+    run = sos_search(scenario, mode="margin")
+    base = certificate_of_run(scenario, run)
+    # The same certificate as `certify --method sos` gives (verify.certify adds this too).
+    cert = dataclasses.replace(base, extra={**base.extra, "requested_method": method})
+    if run.certificates:
+        try:
+            with open(path, "w", encoding="utf-8") as handle:
+                handle.write(dumps(scenario, run.degree, run.certificates))
+        except OSError as err:
+            raise ParameterError("sos_file", path, f"a writable path ({err.strerror})") from err
+    sys.stdout.write((cert.dumps() if as_json else report(cert)) + "\n")
     return EXIT_STATUS[cert.verdict]

@@ -9,6 +9,7 @@ least certifiable k1 at k2 = K), ``--k1-max``/``--k2-max`` (the search box), ``-
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -31,6 +32,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     add("--k1-max", type=float, help="search box: largest k1 (default 20)")
     add("--k2-max", type=float, help="search box: largest k2 (default 20)")
     add("--plot", metavar="FILE", help="draw the region into FILE.png and FILE.svg")
+    add(
+        "--method",
+        dest="region_method",
+        choices=("interval", "sos"),
+        default="interval",
+        help="certifier of the candidate gains: interval (default) or sos (line of sight only)",
+    )
     p.set_defaults(run=run)
 
 
@@ -103,7 +111,7 @@ def report(region: Any) -> str:
 def run(args: argparse.Namespace) -> int:
     from models.errors import ParameterError
     from verify.commands.certify import StderrProgress
-    from verify.gains import gain_region
+    from verify.gains import default_certifier, gain_region
 
     scenario = scenario_from(args)
     k1_max, k2_max = box_from(args)
@@ -111,13 +119,24 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("k2", args.k2_query, f"a number in (0, k2_max = {k2_max:g}]")
     progress = None if args.json else StderrProgress(sys.stderr)
     try:
+        certifier = default_certifier
+        if args.region_method == "sos":
+            from verify.sos import certify_sos
+
+            certifier = certify_sos
         region = gain_region(
             scenario,
             k1_max=k1_max,
             k2_max=k2_max,
             k2=args.k2_query,
+            certifier=certifier,
             progress=None if progress is None else (lambda stage: progress(stage)),
         )
+        if args.region_method == "sos" and args.k2_query is not None:
+            from verify.sos import least_k1_sos
+
+            # One SDP gives a tighter least k1 than backing off a cut-optimal point.
+            region = dataclasses.replace(region, k1_min=least_k1_sos(scenario, args.k2_query))
     finally:
         if progress is not None:
             progress.close()
