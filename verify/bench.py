@@ -104,17 +104,10 @@ def main() -> None:
         print(f"  {key:28s} {value:.4g}")
     print("== SOS (one SDP + exact check) next to the interval method, same questions ==")
     from verify.bench_sos import benchmark as sos_benchmark
+    from verify.bench_sos import report_lines
 
-    sos = sos_benchmark()
-    for question, rows in sos["sos"].items():
-        for r in rows:
-            print(
-                f"  sos {question:8s} degree {r['degree']}: {r['conditions']} conditions, largest "
-                f"Gram {max(r['gram_sizes'])}, SDP {r['sdp_s']:.2f} s, exact check "
-                f"{r['exact_check_s']:.2f} s, verified {r['verified']}, k1 {r['k1']}"
-            )
-    for question, r in sos["interval"].items():
-        print(f"  interval {question:8s} {r['total_s']:.2f} s  {r}")
+    for line in report_lines(sos_benchmark()):
+        print("  " + line)
 
 
 if __name__ == "__main__":

@@ -62,15 +62,21 @@ def benchmark() -> dict[str, Any]:
     return out
 
 
-if __name__ == "__main__":
-    result = benchmark()
+def report_lines(result: dict[str, Any]) -> list[str]:
+    """Readable lines of :func:`benchmark`'s result (used here and by ``make bench``)."""
+    lines = []
     for question, rows in result["sos"].items():
         for r in rows:
-            print(
+            lines.append(
                 f"sos {question:8s} degree {r['degree']}: {r['conditions']} conditions, Gram sizes "
                 f"{r['gram_sizes']}, SDP {r['sdp_s']:.2f} s (Clarabel {r['solver_s']:.2f} s, "
                 f"{r['sdp_status']}), exact check "
                 f"{r['exact_check_s']:.2f} s, verified {r['verified']}, k1 {r['k1']}"
             )
     for question, r in result["interval"].items():
-        print(f"interval {question:8s}: {r}")
+        lines.append(f"interval {question:8s}: {r}")
+    return lines
+
+
+if __name__ == "__main__":
+    print("\n".join(report_lines(benchmark())))
