@@ -219,6 +219,9 @@ def report(cert: Any) -> str:
         )
     if cert.method == "interval":
         lines += [f"  {f.name}: {f.note}" for f in cert.faces if f.verdict.value == "unknown"]
+    for f in cert.faces:
+        if f.verdict.value == "unknown" and f.unresolved:
+            lines += ["", f"undecided on {f.name}: {f.note}"]
     cex = cert.counterexample
     if cex is not None:
         lines += [
