@@ -83,6 +83,12 @@ def face_split(kind: LawKind, face: Face) -> AffineSplit:
             linear = [v for v, _, _ in face.free if v.name in LINEAR_COORDINATES]
             if linear:
                 part = sp.collect(part, linear)
+                # Inside sign() too: a sign whose argument keeps its sign over a box makes
+                # the box smooth, and only smooth boxes get the tight mean-value form.
+                part = part.replace(
+                    lambda e: isinstance(e, sp.sign),
+                    lambda e: sp.sign(sp.collect(sp.expand(e.args[0]), linear)),
+                )
         return part
 
     return AffineSplit(*(on_face(part) for part in polar_split(kind, face.h).parts()))
