@@ -142,3 +142,28 @@ def test_cli_region_empty_exits_2(capsys) -> None:
 def test_cli_region_bad_box_exits_2(capsys) -> None:
     assert main(["region", "--k1-max", "-1"]) == 2
     assert "k1_max" in capsys.readouterr().err
+
+
+def test_region_figure_is_byte_reproducible(tmp_path) -> None:
+    from verify.gains import GainRegion
+    from verify.region_plot import plot_region
+
+    region = GainRegion(
+        vertices=((1.0, 1.0), (4.0, 1.0), (4.0, 4.0)),
+        halfplanes=(),
+        k2_min=1.0,
+        k2_min_lower=0.9,
+        k1_min=None,
+        k1_min_lower=None,
+        k2_query=None,
+        box=(5.0, 5.0),
+        points=(),
+        empty_reason="",
+        rounds=0,
+        cuts=0,
+        seconds=0.0,
+        outer=((0.5, 0.9), (5.0, 0.9), (5.0, 5.0)),
+    )
+    first = plot_region(region, tmp_path / "a", chosen=(2.0, 2.0))
+    second = plot_region(region, tmp_path / "b", chosen=(2.0, 2.0))
+    assert first[1].read_bytes() == second[1].read_bytes()

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from verify.gains import GainRegion
+from verify.mission_plots import SVG_SALT
 
 #: Margin around the search box, so points on its edge stay whole.
 PLOT_PAD = 0.03
@@ -57,7 +58,9 @@ def plot_region(
     for suffix in (".png", ".svg"):
         out = base.with_suffix(suffix)
         out.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out, dpi=120, metadata={"Date": None} if suffix == ".svg" else None)
+        # No date and fixed element ids: the same region gives the same file.
+        with matplotlib.rc_context({"svg.hashsalt": SVG_SALT}):
+            fig.savefig(out, dpi=120, metadata={"Date": None} if suffix == ".svg" else None)
         written.append(out)
     plt.close(fig)
     return written
