@@ -23,7 +23,6 @@ path, e.g. ``cells[1].x_min_m: got 3.0, expected ...``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache, cached_property
 
@@ -343,7 +342,7 @@ def _check_plan(m: CellMap) -> None:
 
 def _check_start(m: CellMap) -> None:
     """Both robots in free space, L in the first cell, the start in K with a clear view."""
-    from models.numeric import scenario_vector
+    from models.numeric import constraint_values, leader_frame, scenario_vector
 
     L, F = m.start_leader, m.start_follower
     for who, pose in (("leader", L), ("follower", F)):
@@ -355,11 +354,8 @@ def _check_start(m: CellMap) -> None:
             )
     if not m.plan_cells[0].contains(L.x, L.y):
         raise ParameterError("start.leader", (L.x, L.y), f"a position in '{m.plan_cells[0].name}'")
-    c, s = math.cos(L.theta), math.sin(L.theta)
-    x, y = c * (F.x - L.x) + s * (F.y - L.y), -s * (F.x - L.x) + c * (F.y - L.y)  # (2)
-    h = [
-        float(v) for v in visibility_values()(x, y, F.theta - L.theta, *scenario_vector(m.scenario))
-    ]
+    q = leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)  # (2)
+    h = [float(v) for v in constraint_values()(*q, *scenario_vector(m.scenario))]
     if max(h) > 0.0:
         got = ", ".join(f"h{k + 1} = {v:.3g}" for k, v in enumerate(h))
         raise ParameterError("start.follower", got, "a start in K (h1, h2, h3 <= 0): L in view")
@@ -368,21 +364,6 @@ def _check_start(m: CellMap) -> None:
 
 
 @cache
-def visibility_values() -> Callable[..., tuple[FloatArray, ...]]:
-    """(h1, h2, h3) of (9) and the collision constraint as f(x, y, beta, *scenario).
-
-    Generated from :func:`models.visibility.cartesian_constraints` (the three constraints of
-    K only; models.numeric.constraint_values would do if it keeps returning just those).
-    """
-    from models import symbols as s
-    from models.codegen import to_numpy
-    from models.visibility import Constraint, cartesian_constraints
-
-    h = cartesian_constraints()
-    keys = (Constraint.H1, Constraint.H2, Constraint.H3)
-    return to_numpy([h[c] for c in keys], (*s.CARTESIAN_STATE, *s.SCENARIO))
-
-
 def exit_frame_extent(cell: Cell, face: Face) -> tuple[float, float]:
     """(depth of the cell behind its exit face, largest lateral distance from the midpoint)."""
     (mx, my), (nx, ny) = face.midpoint, face.normal

@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable, Sequence
 
 import casadi as ca
+import mpmath  # sympy's own dependency
 import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
@@ -26,6 +27,16 @@ def numpy_wrap(a: FloatArray) -> FloatArray:
 
 
 NUMPY_MODULES: list[object] = [{"wrap": numpy_wrap, "sign": np.sign}, "numpy"]
+
+
+def mpmath_wrap(a: mpmath.mpf) -> mpmath.mpf:
+    """wrap(a) into (-pi, pi] for mpmath numbers."""
+    two_pi = 2 * mpmath.pi
+    return mpmath.pi - mpmath.fmod(mpmath.fmod(mpmath.pi - a, two_pi) + two_pi, two_pi)
+
+
+#: lambdify modules for multi-precision evaluation (falsifier re-checks near 0).
+MPMATH_MODULES: list[object] = [{"wrap": mpmath_wrap, "sign": mpmath.sign}, "mpmath"]
 
 
 def to_numpy(

@@ -131,6 +131,20 @@ def constraint_values() -> Callable[..., tuple[FloatArray, ...]]:
     )
 
 
+@cache
+def leader_frame() -> Callable[..., tuple[FloatArray, ...]]:
+    """(2), (6): F's state (x, y, beta) in L's frame from the two global poses.
+
+    f(x_L, y_L, theta_L, x_F, y_F, theta_F), generated from
+    :func:`models.kinematics.rotation_minus`; takes floats or arrays alike.
+    """
+    from models.kinematics import rotation_minus
+
+    xL, yL, thL, xF, yF, thF = sp.symbols("x_L y_L theta_L x_F y_F theta_F", real=True)
+    r = rotation_minus(thL) * sp.Matrix([xF - xL, yF - yL])
+    return sp.lambdify([xL, yL, thL, xF, yF, thF], (r[0], r[1], thF - thL), modules="numpy")
+
+
 def polar_to_cartesian(
     rho: FloatArray, theta: FloatArray, phi: FloatArray
 ) -> tuple[FloatArray, ...]:

@@ -28,12 +28,12 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from models import symbols as s
-from models.cellmap import CellMap, visibility_values
+from models.cellmap import CellMap
 from models.closed_loop import cartesian_closed_loop
 from models.codegen import FloatArray
 from models.kinematics import relative_dynamics
 from models.leader_plan import EXIT_CAPTURE, LeaderPlan, corner_turn_rate, leader_plan
-from models.numeric import scenario_vector
+from models.numeric import constraint_values, leader_frame, scenario_vector
 from models.parameters import LawKind, Scenario
 
 RTOL = 1e-8
@@ -202,9 +202,8 @@ class _Mission:
 
     def relative(self, z: FloatArray) -> tuple[float, float, float]:
         """(2): F's position in L's frame and beta = theta_F - theta_L."""
-        c, sn = math.cos(z[2]), math.sin(z[2])
-        dx, dy = z[3] - z[0], z[4] - z[1]
-        return c * dx + sn * dy, -sn * dx + c * dy, z[5] - z[2]
+        x, y, beta = leader_frame()(*z[:6])
+        return float(x), float(y), float(beta)
 
     def leader_input(self, z: FloatArray, mode: _Mode) -> tuple[float, float]:
         u = self.plan.u_L
@@ -422,7 +421,7 @@ def _trace(
         a, b = sim.inputs(zz, m)
         v_L.append(a), v_F.append(b), rel.append(sim.relative(zz))
     x, y, beta = np.array(rel).T
-    h1, h2, h3 = visibility_values()(x, y, beta, *scenario_vector(scenario))
+    h1, h2, h3 = constraint_values()(x, y, beta, *scenario_vector(scenario))
     cm = sim.map
     return MissionTrace(
         t=t,

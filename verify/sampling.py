@@ -25,7 +25,7 @@ import numpy as np
 import sympy as sp
 
 from models import symbols as s
-from models.codegen import FloatArray
+from models.codegen import MPMATH_MODULES, FloatArray
 from models.numeric import FaceModel, face_models, polar_to_cartesian, scenario_vector
 from models.parameters import LawKind, Scenario
 from verify.certificate import Counterexample
@@ -237,17 +237,10 @@ def model_for(scenario: Scenario, face: str) -> FaceModel:
     raise ValueError(f"face: got {face!r}, expected a face of dK")
 
 
-def _mp_wrap(a: mpmath.mpf) -> mpmath.mpf:
-    return mpmath.pi - mpmath.fmod(
-        mpmath.fmod(mpmath.pi - a, 2 * mpmath.pi) + 2 * mpmath.pi, 2 * mpmath.pi
-    )
-
-
 @cache
 def _mp_parts(kind: LawKind, include_collision: bool, face: str) -> Callable[..., list[object]]:
     model = next(m for m in face_models(kind, include_collision) if m.face.name == face)
-    modules = [{"wrap": _mp_wrap, "sign": mpmath.sign}, "mpmath"]
-    return sp.lambdify(list(model.args), list(model.split.parts()), modules=modules)
+    return sp.lambdify(list(model.args), list(model.split.parts()), modules=MPMATH_MODULES)
 
 
 def checked_margin(scenario: Scenario, face: str, free: Sequence[float]) -> mpmath.mpf:
@@ -260,11 +253,9 @@ def checked_margin(scenario: Scenario, face: str, free: Sequence[float]) -> mpma
     fn = _mp_parts(scenario.law.kind, scenario.include_collision, face)
     with mpmath.workdps(CHECK_DIGITS):
         values = [mpmath.mpf(v) for v in (*free, *scenario_vector(scenario))]
-        c0, c1, c2, b_u, b_w = fn(*values)
-        lead = scenario.leader
-        u_term = max(b_u, 0) if lead.forward_only else abs(b_u)
+        parts = tuple(fn(*values))
         k1, k2 = mpmath.mpf(scenario.gains.k1), mpmath.mpf(scenario.gains.k2)
-        return c0 + k1 * c1 + k2 * c2 + mpmath.mpf(lead.u_LM) * u_term + lead.w_LM * abs(b_w)
+        return robust_margin(parts, k1, k2, scenario.leader)
 
 
 def to_counterexample(scenario: Scenario, sample: FaceSample) -> Counterexample:

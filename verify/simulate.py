@@ -19,11 +19,10 @@ import numpy as np
 from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
-from models import symbols as s
-from models.codegen import FloatArray, to_numpy
-from models.numeric import closed_loop_rhs, scenario_vector
+from models.codegen import FloatArray
+from models.numeric import closed_loop_rhs, constraint_values, scenario_vector
 from models.parameters import Scenario
-from models.visibility import Constraint, cartesian_constraints
+from models.visibility import Constraint
 from verify.certificate import Counterexample
 
 #: How far past the boundary (h_k > LEAVE_TOL) counts as having left K: far above the
@@ -47,9 +46,10 @@ MAX_EVALUATIONS = 5_000
 
 @cache
 def constraint_function(name: str) -> Callable[..., tuple[FloatArray, ...]]:
-    """h_k (by its certificate name) in Cartesian form as f(x, y, beta, *scenario)."""
-    h = cartesian_constraints()[Constraint(name)]
-    return to_numpy([h], (*s.CARTESIAN_STATE, *s.SCENARIO))
+    """h_k (by its certificate name: h1, h2, h3) as f(x, y, beta, *scenario) -> (h_k,)."""
+    index = ("h1", "h2", "h3").index(Constraint(name).value)
+    values = constraint_values()
+    return lambda *args: (values(*args)[index],)
 
 
 def simulate_counterexample(

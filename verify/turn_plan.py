@@ -24,6 +24,7 @@ import numpy as np
 from models.cellmap import CellMap
 from models.errors import ParameterError
 from models.leader_plan import EXIT_CAPTURE, is_corner
+from models.numeric import leader_frame
 from models.turning import TurnGeometry, TurnInterval, turn_interval
 from verify.mission import MissionTrace
 from verify.params_io import TurnPlan
@@ -127,7 +128,7 @@ def exit_offsets(
         i = start + int(crossed[0])
         xl, yl, th = trace.leader[i]
         xf, yf, _ = trace.follower[i]
-        y_f = -math.sin(th) * (xf - xl) + math.cos(th) * (yf - yl)  # (2)
+        _, y_f, _ = leader_frame()(xl, yl, th, xf, yf, 0.0)  # (2)
         if k in turn_at:
             out[k] = (abs(y_f), abs(-ny * (xl - mx) + nx * (yl - my)))
         start = i + 1
