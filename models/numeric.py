@@ -24,6 +24,9 @@ from models.lie import AffineSplit, face_split
 from models.parameters import LawKind, Scenario
 from models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
 
+#: Ulps each face bound is moved outward (a libm cos/division error is below 2 ulps).
+BOUND_ULPS = 4
+
 
 @dataclass(frozen=True)
 class FaceModel:
@@ -41,11 +44,19 @@ class FaceModel:
         return tuple(v for v, _, _ in self.face.free)
 
     def bounds(self, scenario: Scenario) -> tuple[tuple[float, float], ...]:
-        """Numeric (lo, hi) of every free coordinate for ``scenario``."""
+        """Numeric (lo, hi) of every free coordinate for ``scenario``, rounded outward.
+
+        The bounds are computed in floating point (pi, L_s cos(alpha), ...), so each is moved
+        a few ulps outward: the boxes then cover the whole face, which soundness needs
+        (tests/test_model.py checks it against 50-digit values).
+        """
         flat = _bounds_function(self.face)(*scenario_vector(scenario))
-        return tuple(
-            (float(flat[2 * i]), float(flat[2 * i + 1])) for i in range(len(self.face.free))
-        )
+        out = []
+        for i, (_, lo_expr, hi_expr) in enumerate(self.face.free):
+            lo = _outward(float(flat[2 * i]), lo_expr, -np.inf)
+            hi = _outward(float(flat[2 * i + 1]), hi_expr, np.inf)
+            out.append((lo, hi))
+        return tuple(out)
 
     def point(self, free_values: FloatArray, scenario: Scenario) -> dict[str, float]:
         """The polar state (rho, theta, phi) of a face point."""
@@ -53,6 +64,19 @@ class FaceModel:
         values.update(dict(zip(self.free, (float(v) for v in free_values), strict=True)))
         state = self.face.point({v: values[v] for v in self.free})
         return {str(k): float(sp.sympify(state[k]).subs(values)) for k in s.POLAR_STATE}
+
+
+def _outward(value: float, expr: sp.Expr, direction: float) -> float:
+    """``value`` moved BOUND_ULPS towards ``direction`` unless ``expr`` is exactly it.
+
+    A bound that is an exactly representable number (0, 1) carries no rounding error and
+    stays as it is (rho >= 0 stays rho >= 0); any computed bound is widened.
+    """
+    if expr.is_Rational and sp.Rational(value) == expr:
+        return value
+    for _ in range(BOUND_ULPS):
+        value = float(np.nextafter(value, direction))
+    return value
 
 
 def _casadi_name(label: str) -> str:

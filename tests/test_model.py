@@ -578,3 +578,19 @@ def test_constraint_values_are_h1_h2_h3() -> None:
         2 * scenario.formation.r_0 - 2.0,
     ]
     assert_allclose(at, expected, rtol=CODEGEN_RTOL, atol=CODEGEN_ATOL)
+
+
+def test_face_bounds_cover_the_exact_face() -> None:
+    """FaceModel.bounds rounds outward: every box search covers the whole face (soundness)."""
+    from models.numeric import scenario_subs
+
+    for kind in LawKind:
+        base = default_scenario()
+        for scenario in (base, Scenario(base.formation, base.leader, base.gains, base.law, False)):
+            exact = {k: sp.Float(v, 50) for k, v in scenario_subs(scenario).items()}
+            for model in face_models(kind, scenario.include_collision):
+                for (lo, hi), (_, lo_expr, hi_expr) in zip(
+                    model.bounds(scenario), model.face.free, strict=True
+                ):
+                    assert sp.Float(lo, 50) <= lo_expr.subs(exact).evalf(50)
+                    assert sp.Float(hi, 50) >= hi_expr.subs(exact).evalf(50)
