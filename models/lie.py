@@ -16,7 +16,7 @@ import sympy as sp
 from models import symbols as s
 from models.closed_loop import cartesian_closed_loop, polar_closed_loop
 from models.parameters import LawKind
-from models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
+from models.visibility import Constraint, Face, cartesian_constraints
 
 #: Face coordinates that enter the parts polynomially and are worth collecting terms by.
 LINEAR_COORDINATES = ("frac", "rho")
@@ -107,8 +107,3 @@ def cartesian_hdot(kind: LawKind, constraint: Constraint) -> sp.Expr:
 def jacobian_form(kind: LawKind) -> sp.Matrix:
     """(14): J_h(q) qdot for h = (h1, h2), both rows negative at a corner."""
     return sp.Matrix([cartesian_hdot(kind, c) for c in (Constraint.H1, Constraint.H2)])
-
-
-def all_face_splits(kind: LawKind, include_collision: bool = True) -> dict[str, AffineSplit]:
-    """The affine split on every face of dK, by face name."""
-    return {f.name: face_split(kind, f) for f in boundary_faces(include_collision)}

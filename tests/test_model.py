@@ -594,3 +594,26 @@ def test_face_bounds_cover_the_exact_face() -> None:
                 ):
                     assert sp.Float(lo, 50) <= lo_expr.subs(exact).evalf(50)
                     assert sp.Float(hi, 50) >= hi_expr.subs(exact).evalf(50)
+
+
+@pytest.mark.parametrize("kind", [LawKind.LOS, LawKind.LOS_MEASURED])
+def test_jacobian_form_at_a_corner_equals_both_corner_faces(kind: LawKind) -> None:
+    """(14): at the corner phi = alpha, r = L_s both rows of J_h qdot equal the corner faces."""
+    from models.lie import jacobian_form
+    from models.visibility import boundary_faces
+
+    scenario = default_scenario()
+    vec = scenario_vector(scenario)
+    rows = to_numpy(list(jacobian_form(kind)), (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+    faces = {f.name: f for f in boundary_faces()}
+    models = {m.face.name: m for m in face_models(kind)}
+    rng = np.random.default_rng(11)
+    for theta in rng.uniform(-np.pi, np.pi, 6):
+        u_L, w_L = rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3)
+        x, y, beta = polar_to_cartesian(scenario.sensor.L_s, theta, scenario.sensor.alpha)
+        got = [float(v) for v in rows(x, y, beta, u_L, w_L, *vec)]
+        for row, name in ((0, "corner+front:h1"), (1, "corner+front:h2")):
+            assert faces[name].constraint.value == f"h{row + 1}"
+            c0, c1, c2, b_u, b_w = (float(v) for v in models[name].parts(theta, *vec))
+            want = c0 + scenario.gains.k1 * c1 + scenario.gains.k2 * c2 + b_u * u_L + b_w * w_L
+            assert_allclose(got[row], want, rtol=1e-9, atol=1e-9)

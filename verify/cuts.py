@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.numeric import FaceModel, face_models, scenario_vector
-from models.parameters import Gains, Scenario
+from models.parameters import Scenario
 from verify.certificate import Counterexample
 from verify.polygon import FloatArray
 from verify.robust import robust_margin
@@ -93,9 +93,3 @@ def counterexample_cut(scenario: Scenario, cex: Counterexample) -> Cuts:
         "phi": math.remainder(math.atan2(-y, -x) - beta, 2 * math.pi),
     }
     return cuts_at(scenario, cex.face, polar)
-
-
-def worst_margin(cuts: Cuts, gains: Gains) -> float:
-    """The largest sampled worst-case hdot at ``gains`` (a falsifier, not a proof)."""
-    k = np.array([gains.k1, gains.k2])
-    return float(np.max(cuts.rows[:, :2] @ k - cuts.rows[:, 2]))
