@@ -78,6 +78,16 @@ def polar_rates(qdot: sp.Matrix) -> sp.Matrix:
     return sp.Matrix([rho_dot, theta_dot, phi_dot])
 
 
+def polar_of_cartesian() -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+    """(rho, theta, phi) of the Cartesian state (x, y, beta): the definitions behind
+    :func:`polar_rates` (theta: direction of F from L; phi: bearing of L in F's frame)."""
+    return (
+        sp.sqrt(s.x**2 + s.y**2),
+        sp.atan2(s.y, s.x),
+        s.wrap(sp.atan2(-s.y, -s.x) - s.beta),
+    )
+
+
 def cartesian_in_polar() -> dict[sp.Symbol, sp.Expr]:
     """The substitution (x, y, beta) -> polar state; beta = theta + pi - phi."""
     return {

@@ -169,6 +169,15 @@ def leader_frame() -> Callable[..., tuple[FloatArray, ...]]:
     return sp.lambdify([xL, yL, thL, xF, yF, thF], (r[0], r[1], thF - thL), modules="numpy")
 
 
+@cache
+def cartesian_to_polar() -> Callable[..., tuple[FloatArray, ...]]:
+    """(rho, theta, phi) of F's state (x, y, beta) in L's frame, generated from
+    :func:`models.kinematics.polar_of_cartesian` (theta in (-pi, pi], phi wrapped)."""
+    from models.kinematics import polar_of_cartesian
+
+    return to_numpy(polar_of_cartesian(), s.CARTESIAN_STATE)
+
+
 def polar_to_cartesian(
     rho: FloatArray, theta: FloatArray, phi: FloatArray
 ) -> tuple[FloatArray, ...]:

@@ -33,13 +33,15 @@ from verify.params_io import (
     ros_parameters,
     write_params,
 )
-from verify.turn_plan import SOURCE_MAP, SOURCE_NONE, corner_geometry
+from verify.turn_plan import SOURCE_MAP, SOURCE_NONE, SOURCE_PROVED, corner_geometry
 
 #: k2 below the closed-form floor w_LM / alpha of the LOS side faces, for every cell.
 BAD_K2 = 0.1
 #: Factor taking R_L well beyond the sound interval's upper end (L then meets the outer wall;
-#: just above it the replay is still clear: the interval is conservative for Y = 0.35 m).
+#: just above it the replay is still clear: the interval is conservative for the proved Y).
 BAD_R_L_FACTOR = 1.25
+#: A stated follower-offset bound [m] for the default corner (feasible up to ~0.49 m).
+STATED_Y = 0.35
 TURN_KEYS = ("R_Fw", "R_L_min", "R_L_max", "R_L")
 CELL_KEYS = ("k1", "k2", "w_LM", "verdict")
 
@@ -163,28 +165,55 @@ def test_cli_default_map_json_and_byte_identical_files(
         assert first == second
 
 
-def test_plan_is_certified_only_under_the_stated_offset(plan: MissionPlan) -> None:
+def test_offset_is_proved_without_an_assumption(plan: MissionPlan) -> None:
+    """The default map states no Y: the corner's Y is the bound proved by reachability, the
+    replay's offset lies under it, and it leaves the corner feasible."""
     m, turn = default_map(), plan.turns[0]
-    assert m.follower_offset is not None
-    assert turn.offset_source == SOURCE_MAP
-    assert turn.interval.geometry.offset == m.follower_offset
-    assert "certified under the stated follower-offset bound Y <= 0.35 m" in plan.reason
-    assert turn.replay_offset is not None and turn.replay_offset <= m.follower_offset
+    assert m.follower_offset is None
+    assert turn.offset_source == SOURCE_PROVED
+    assert turn.proved_offset is not None
+    assert turn.interval.geometry.offset == turn.proved_offset
+    assert turn.replay_offset is not None and turn.replay_offset <= turn.proved_offset
+    assert turn.proved_offset < turn.interval.geometry.width / 2
+    assert "proved by box reachability" in plan.reason
     data = plan_json(plan)["turns"][0]
-    assert data["follower_offset_source"] == "assumed (map)"
+    assert data["follower_offset_source"] == SOURCE_PROVED
+    assert data["follower_offset_proved"] == turn.proved_offset
     assert data["follower_offset_measured"] == turn.replay_offset
 
 
-def test_no_stated_offset_leaves_the_turn_infeasible(plan: MissionPlan) -> None:
-    """Without Y the corner has no safe R_L (F anywhere in the cell): exit 1, with the hint."""
+def test_plan_is_certified_only_under_the_stated_offset(plan: MissionPlan) -> None:
+    """A stated Y (map key) wins over the proof, is named in the verdict, and the proof is
+    still reported beside it."""
     import dataclasses
 
-    m = dataclasses.replace(default_map(), follower_offset=None)
-    bad = check_mission(m, gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    m = dataclasses.replace(default_map(), follower_offset=STATED_Y)
+    stated = check_mission(m, gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    turn = stated.turns[0]
+    assert stated.verdict is Verdict.CERTIFIED, stated.reason
+    assert turn.offset_source == SOURCE_MAP and turn.interval.geometry.offset == STATED_Y
+    assert f"certified under the stated follower-offset bound Y <= {STATED_Y:g} m" in stated.reason
+    assert turn.proved_offset == plan.turns[0].proved_offset
+    assert plan_json(stated)["turns"][0]["follower_offset_source"] == "assumed (map)"
+
+
+def test_without_a_bound_the_turn_is_infeasible(
+    plan: MissionPlan, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """No stated Y and no proof (F anywhere in the cell): no safe R_L, exit 1, with the hint."""
+    import verify.mission_tune as mission_tune
+    from verify.turn_plan import OffsetProof
+
+    monkeypatch.setattr(
+        mission_tune,
+        "prove_offsets",
+        lambda cellmap, *_a, **_k: {0: OffsetProof(None, "disabled by the test")},
+    )
+    bad = check_mission(default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
     turn = bad.turns[0]
     assert bad.verdict is Verdict.REFUTED and turn.offset_source == SOURCE_NONE
     assert not turn.feasible and turn.interval.feasible_offset is not None
-    assert default_map().follower_offset < turn.interval.feasible_offset  # room in the map
+    assert plan.turns[0].proved_offset < turn.interval.feasible_offset  # the proof has room
     assert f"Y <= {turn.interval.feasible_offset:.4g} m" in bad.reason
 
 
@@ -204,7 +233,7 @@ def test_turn_model_is_the_geometry_the_leader_flies(plan: MissionPlan) -> None:
     E. (The old model put the arc start at the face: d = 0, off by r_0 + EXIT_CAPTURE.)"""
     m = default_map()
     geom = plan.turns[0].interval.geometry
-    assert geom == corner_geometry(m, 0, m.follower_offset)
+    assert geom == corner_geometry(m, 0, plan.turns[0].proved_offset)
     face = m.exit_face(0)
     (mx, my), (nx, ny) = face.midpoint, face.normal
 

@@ -5,8 +5,12 @@ What is certified, and from what:
 * **Turns** (18)-(19): R_L per corner is the midpoint of the sound interval of
   :func:`models.turning.turn_interval` for the follower offset bound Y of
   :mod:`verify.turn_plan`: ``--follower-offset``, else the map's ``plan.follower_offset_m``
-  (both stated assumptions), else w/2 (no assumption). The replay's |y_F(t*)| is reported
-  beside Y and must not exceed it (else: REFUTED, assumption violated).
+  (both stated assumptions), else the bound proved by box reachability of the closed loop
+  from the start poses (:func:`verify.turn_plan.prove_offsets`; it depends on the gains and,
+  for later corners, on the earlier R_L, so plan -> replay -> proof is repeated until the
+  proved bounds are the ones planned with), else w/2. The replay's |y_F(t*)| is reported
+  beside Y and must not exceed it (a stated Y: REFUTED, assumption violated; a proved Y: a
+  contradiction, UNKNOWN).
 * **Leader bounds per cell**: u_LM is the map's; w_LM(cell) is the largest of the (17) turn
   rate sampled along the leader's own (deterministic) plan in that cell times
   ``LEADER_MARGIN`` (sampled, not proved), u_L / R_L of every corner arc touching the cell
@@ -37,7 +41,17 @@ from verify.certificate import Certificate, Verdict
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX, GainRegion
 from verify.mission import MissionTrace
 from verify.params_io import CellPlan, MissionPlan, TurnPlan, plan_json
-from verify.turn_plan import SOURCE_NONE, corners, plan_turns, replay_radius, with_replay
+from verify.turn_plan import (
+    SOURCE_NONE,
+    SOURCE_PROVED,
+    OffsetProof,
+    corners,
+    plan_turns,
+    prove_offsets,
+    replay_radius,
+    stated_offset,
+    with_replay,
+)
 
 #: Factor on the sampled in-cell (17) turn rate of the leader (a stated margin, not a proof).
 LEADER_MARGIN = 1.25
@@ -47,6 +61,8 @@ SAMPLE_DT = 0.01
 ARC_ATOL = 1e-12
 #: Relative slack on the actuator limits in the replay check (float noise only).
 LIMIT_RTOL = 1e-9
+#: Rounds of plan -> replay -> offset proof before the proved bounds must have settled.
+OFFSET_ROUNDS = 4
 
 Progress = Callable[[str], None]
 
@@ -89,17 +105,21 @@ def _settle(
     turns: list[TurnPlan],
     choose_gains: Callable[[float], Gains] | None,
     say: Progress,
-) -> tuple[list[TurnPlan], list[dict[str, float]], Gains, MissionTrace]:
+    tuned: tuple[Gains, float] | None = None,
+) -> tuple[list[TurnPlan], list[dict[str, float]], tuple[Gains, float], MissionTrace]:
     """Replay with the turns' R_L until the gains cover the worst cell's w_LM.
 
-    ``choose_gains(w_LM)`` is called whenever the worst cell's w_LM grows (None: keep the
-    map's gains). The leader's plan does not depend on F, so this takes two replays at most.
+    ``choose_gains(w_LM)`` is called whenever the worst cell's w_LM grows beyond the w_LM
+    the gains were chosen for (``tuned``; None: the map's gains, never re-chosen when
+    ``choose_gains`` is None). The leader's plan does not depend on F, so this takes two
+    replays at most. Returns the turns with the replay's offsets, the w_LM sources per
+    cell, (gains, the w_LM they were chosen for) and the replay.
     """
     from verify.mission import simulate_mission
 
-    gains = cellmap.scenario.gains
+    default = -math.inf if choose_gains is not None else math.inf
+    gains, tuned_for = tuned or (cellmap.scenario.gains, default)
     R_L = {t.index: replay_radius(cellmap, t) for t in turns}
-    tuned_for = -math.inf if choose_gains is not None else math.inf
     for round_ in range(3):
         say(f"replay {round_ + 1}: R_L = {', '.join(f'{r:.4g}' for r in R_L.values()) or '-'}")
         scenario = dataclasses.replace(cellmap.scenario, gains=gains)
@@ -109,8 +129,36 @@ def _settle(
         if choose_gains is not None and worst > tuned_for:
             tuned_for, gains = worst, choose_gains(worst)
             continue
-        return with_replay(turns, trace, cellmap), sources, gains, trace
+        return with_replay(turns, trace, cellmap), sources, (gains, tuned_for), trace
     raise RuntimeError("the leader's rates did not settle (is the replay deterministic?)")
+
+
+def _prove(cellmap: CellMap, gains: Gains, trace: MissionTrace, say: Progress) -> dict:
+    """The follower offsets proved for ``gains`` along ``trace``'s leader plan."""
+    say("proving the follower offsets at the corners (box reachability)")
+    scenario = dataclasses.replace(cellmap.scenario, gains=gains)
+    return prove_offsets(cellmap, scenario, trace, margin=LEADER_MARGIN, progress=say)
+
+
+def _with_proofs(turns: list[TurnPlan], proved: Mapping[int, OffsetProof]) -> list[TurnPlan]:
+    return [
+        dataclasses.replace(
+            t,
+            proved_offset=proved[t.index].value,
+            proved_offset_reason=proved[t.index].reason,
+        )
+        for t in turns
+    ]
+
+
+def _covered(turns: list[TurnPlan], proved: Mapping[int, OffsetProof]) -> bool:
+    """Whether every turn planned with a proved Y used one at least the final proved bound."""
+    for t in turns:
+        if t.offset_source == SOURCE_PROVED:
+            bound = proved[t.index].value
+            if bound is None or bound > t.interval.geometry.offset:
+                return False
+    return True
 
 
 def tune_mission(
@@ -134,19 +182,37 @@ def tune_mission(
     results: dict[float, TuneResult] = {}
 
     def choose(w_LM: float) -> Gains:
-        say(f"tuning the gains for the worst cell: w_LM = {w_LM:.4g} rad/s")
-        scenario = _cell_scenario(cellmap.scenario, w_LM, cellmap.scenario.gains)
-        results[w_LM] = tune(
-            scenario,
-            k1_max=k1_max,
-            k2_max=k2_max,
-            u_FM=cellmap.u_FM,
-            w_FM=cellmap.w_FM,
-            progress=say,
-        )
+        if w_LM not in results:
+            say(f"tuning the gains for the worst cell: w_LM = {w_LM:.4g} rad/s")
+            scenario = _cell_scenario(cellmap.scenario, w_LM, cellmap.scenario.gains)
+            results[w_LM] = tune(
+                scenario,
+                k1_max=k1_max,
+                k2_max=k2_max,
+                u_FM=cellmap.u_FM,
+                w_FM=cellmap.w_FM,
+                progress=say,
+            )
         return Gains(results[w_LM].k1, results[w_LM].k2)
 
-    turns, sources, gains, trace = _settle(cellmap, turns, choose, say)
+    stated = stated_offset(cellmap, follower_offset)[0] is not None
+    planned: dict[int, OffsetProof] = {}
+    tuned_state: tuple[Gains, float] | None = None
+    for _ in range(OFFSET_ROUNDS):
+        turns = plan_turns(cellmap, follower_offset, None, planned)
+        turns, sources, tuned_state, trace = _settle(cellmap, turns, choose, say, tuned_state)
+        gains = tuned_state[0]
+        proved = _prove(cellmap, gains, trace, say)
+        nothing = not planned and all(p.value is None for p in proved.values())
+        if stated or proved == planned or nothing:
+            break
+        planned = proved
+    if not _covered(turns, proved):  # did not settle: plan without the proofs (sound)
+        say("the proved follower offsets did not settle; planning with Y = w/2")
+        turns = plan_turns(cellmap, follower_offset, None, None)
+        turns, sources, tuned_state, trace = _settle(cellmap, turns, choose, say, tuned_state)
+        gains = tuned_state[0]
+    turns = _with_proofs(turns, proved)
     w_tuned, tuned = max(results.items())
     cells = _certify_cells(
         cellmap, sources, {w_tuned: tuned.certificate}, gains, (k1_max, k2_max), say
@@ -182,6 +248,9 @@ def check_mission(
     say = progress or (lambda _msg: None)
     cm = dataclasses.replace(cellmap, scenario=dataclasses.replace(cellmap.scenario, gains=gains))
     turns, sources, _, trace = _settle(cm, turns, None, say)
+    proved = _prove(cm, gains, trace, say)  # the replay does not depend on Y: R_L is given
+    turns = with_replay(plan_turns(cm, follower_offset, R_L, proved), trace, cm)
+    turns = _with_proofs(turns, proved)
     cells = _certify_cells(cm, sources, {}, gains, (DEFAULT_K1_MAX, DEFAULT_K2_MAX), say)
     return _assemble(
         cm, map_digest, gains, (None, "not searched (given gains)"), turns, cells, trace
@@ -244,13 +313,28 @@ def replay_problems(
     ):
         if limit is not None and value > limit * (1 + LIMIT_RTOL):
             problems.append(f"follower |{name}| = {value:.4g} above the actuator limit {limit:g}")
+    for t in turns:
+        if t.proved_offset is not None and (
+            t.replay_offset is None or t.replay_offset > t.proved_offset
+        ):
+            measured = "not reached" if t.replay_offset is None else f"{t.replay_offset:.4g} m"
+            problems.append(
+                f"turn {t.index}: replay |y_F(t*)| = {measured} above the proved bound"
+                f" {t.proved_offset:.4g} m"
+            )
     return problems
 
 
 def offset_violations(turns: list[TurnPlan]) -> list[str]:
-    """Turns whose replay offset |y_F(t*)| exceeds the bound Y the interval assumes."""
+    """Turns whose replay offset |y_F(t*)| exceeds the bound Y the interval assumes.
+
+    A proved Y is checked in :func:`replay_problems` instead (exceeding it is a bug, not a
+    violated assumption).
+    """
     out = []
     for t in turns:
+        if t.offset_source == SOURCE_PROVED:
+            continue
         Y = t.interval.geometry.offset
         if t.replay_offset is None or t.replay_offset > Y:
             measured = "not reached" if t.replay_offset is None else f"{t.replay_offset:.4g} m"
@@ -304,7 +388,14 @@ def _assemble(
         reason = "BUG: the replay contradicts the certified plan: " + "; ".join(problems)
     else:
         verdict, reason = Verdict.CERTIFIED, "every cell certified, every turn feasible"
-        stated = [t for t in turns if t.offset_source != SOURCE_NONE]
+        proved = [t for t in turns if t.offset_source == SOURCE_PROVED]
+        if proved:
+            Y = max(t.interval.geometry.offset for t in proved)
+            reason += (
+                f"; follower offset Y <= {Y:.4g} m proved by box reachability from the start"
+                f" poses (leader w_L sampled x {LEADER_MARGIN:g})"
+            )
+        stated = [t for t in turns if t.offset_source not in (SOURCE_NONE, SOURCE_PROVED)]
         if stated:
             Y = max(t.interval.geometry.offset for t in stated)
             reason += (

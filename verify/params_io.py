@@ -41,14 +41,17 @@ class TurnPlan:
     from_cell: str
     to_cell: str
     interval: TurnInterval
-    #: Where Y comes from: "assumed (--follower-offset)", "assumed (map)" or "anywhere in
-    #: the cell (w/2)" (see :mod:`verify.turn_plan`).
+    #: Where Y comes from: "assumed (--follower-offset)", "assumed (map)", "proved
+    #: (reachability)" or "anywhere in the cell (w/2)" (see :mod:`verify.turn_plan`).
     offset_source: str
     R_L: float | None
     #: |y_F| (measured, never used as a bound) and the leader's lateral offset from the face
     #: midpoint at t* in the replay.
     replay_offset: float | None = None
     replay_leader_offset: float | None = None
+    #: The bound of |y_F(t*)| the mission certifier proved (None: none) and how, or why not.
+    proved_offset: float | None = None
+    proved_offset_reason: str = ""
 
     @property
     def feasible(self) -> bool:
@@ -136,6 +139,8 @@ def turn_json(turn: TurnPlan) -> dict[str, Any]:
         "follower_offset": geom.offset,
         "follower_offset_source": turn.offset_source,
         "follower_offset_measured": _num(turn.replay_offset),
+        "follower_offset_proved": _num(turn.proved_offset),
+        "follower_offset_proof": turn.proved_offset_reason,
         "handover": geom.handover,
         "feasible": iv.feasible,
         "feasible_offset": _num(iv.feasible_offset),

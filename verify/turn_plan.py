@@ -2,10 +2,12 @@
 
 Y, the bound on the follower's lateral offset |y_F| in L's frame when L starts a turn, is
 taken (in this order) from ``--follower-offset``, from the map's ``plan.follower_offset_m``,
-else Y = w/2 (F anywhere in the cell: no assumption). A stated Y is an *assumption*: the
-plan is certified under it only, and the deterministic replay must not exceed it
-(:func:`verify.mission_tune.replay_problems`). The replay's offset is measured, never used
-as a bound.
+from what the mission certifier *proved* (:func:`prove_offsets`: box reachability of the
+closed loop from the start poses, :mod:`verify.offset_reach`), else Y = w/2 (F anywhere in
+the cell). A stated Y is an *assumption*: the plan is certified under it only, and the
+deterministic replay must not exceed it (:func:`verify.mission_tune.offset_violations`).
+The proved Y is computed and reported in every case. The replay's offset is measured, never
+used as a bound.
 
 The turn model of :mod:`models.turning` is built for the geometry the leader flies: L starts
 its arc ``EXIT_CAPTURE`` before the physical exit face (:mod:`models.leader_plan`), which is
@@ -17,24 +19,54 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
 from models.cellmap import CellMap
 from models.errors import ParameterError
 from models.leader_plan import EXIT_CAPTURE, is_corner
-from models.numeric import leader_frame
+from models.numeric import cartesian_to_polar, leader_frame, scenario_vector
+from models.parameters import Scenario
 from models.turning import TurnGeometry, TurnInterval, turn_interval
 from verify.mission import MissionTrace
+from verify.offset_reach import leader_schedule, reach
 from verify.params_io import TurnPlan
 
 #: Where Y comes from (the ``follower_offset_source`` of the JSON).
 SOURCE_CLI = "assumed (--follower-offset)"
 SOURCE_MAP = "assumed (map)"
+SOURCE_PROVED = "proved (reachability)"
 SOURCE_NONE = "anywhere in the cell (w/2)"
 #: Slack [m] when locating the exit event in the samples.
 EVENT_TOL = 1e-9
+#: Half width of the start box of the reach around the start poses' polar state: far above
+#: the rounding of (2) and of the polar conversion.
+START_PAD = 1e-9
+
+
+@dataclass(frozen=True)
+class ExitEvent:
+    """L crossing its hand-over line before corner k's exit face, located in the samples.
+
+    The event lies in [t_before, t_after] (consecutive samples); the offsets are those of
+    the sample at t_after: |y_F| in L's frame, and L's lateral offset from the face midpoint.
+    """
+
+    index: int
+    t_before: float
+    t_after: float
+    follower_offset: float
+    leader_offset: float
+
+
+@dataclass(frozen=True)
+class OffsetProof:
+    """A proved bound of |y_F(t*)| at one corner (``value``, None if none) and how or why not."""
+
+    value: float | None
+    reason: str
 
 
 def stated_offset(cellmap: CellMap, follower_offset: float | None) -> tuple[float | None, str]:
@@ -100,23 +132,43 @@ def replay_radius(cellmap: CellMap, turn: TurnPlan) -> float:
 
 
 def plan_turns(
-    cellmap: CellMap, follower_offset: float | None, given: Mapping[int, float] | None = None
+    cellmap: CellMap,
+    follower_offset: float | None,
+    given: Mapping[int, float] | None = None,
+    proved: Mapping[int, OffsetProof] | None = None,
 ) -> list[TurnPlan]:
-    """Each corner's interval for the stated Y and its R_L (``given``, else the midpoint)."""
-    offset, source = stated_offset(cellmap, follower_offset)
+    """Each corner's interval for its Y (module docstring) and its R_L (``given``, else the
+    midpoint of the interval)."""
+    stated, stated_source = stated_offset(cellmap, follower_offset)
+    proved = proved or {}
     turns = []
     for k in corners(cellmap):
+        proof = proved.get(k, OffsetProof(None, "not attempted"))
+        if stated is not None:
+            offset, source = stated, stated_source
+        elif proof.value is not None:
+            offset, source = proof.value, SOURCE_PROVED
+        else:
+            offset, source = None, SOURCE_NONE
         interval = turn_interval(corner_geometry(cellmap, k, offset))
         R_L = midpoint(interval) if given is None else given[k]
         names = (cellmap.plan_cells[k].name, cellmap.plan_cells[k + 1].name)
-        turns.append(TurnPlan(k, *names, interval, source, R_L))
+        turns.append(
+            TurnPlan(
+                k,
+                *names,
+                interval,
+                source,
+                R_L,
+                proved_offset=proof.value,
+                proved_offset_reason=proof.reason,
+            )
+        )
     return turns
 
 
-def exit_offsets(
-    trace: MissionTrace, cellmap: CellMap, turn_at: list[int]
-) -> dict[int, tuple[float, float]]:
-    """(|y_F| in L's frame, L's lateral offset from the face midpoint) at each exit event t*."""
+def exit_events(trace: MissionTrace, cellmap: CellMap, turn_at: list[int]) -> dict[int, ExitEvent]:
+    """The replay's exit event t* of each corner in ``turn_at`` (absent: never reached)."""
     out, start = {}, 0
     for k in range(max(turn_at, default=-1) + 1):
         face = cellmap.exit_face(k)
@@ -130,19 +182,66 @@ def exit_offsets(
         xf, yf, _ = trace.follower[i]
         _, y_f, _ = leader_frame()(xl, yl, th, xf, yf, 0.0)  # (2)
         if k in turn_at:
-            out[k] = (abs(y_f), abs(-ny * (xl - mx) + nx * (yl - my)))
+            lateral = abs(-ny * (xl - mx) + nx * (yl - my))
+            t_before, t_after = float(trace.t[max(i - 1, 0)]), float(trace.t[i])
+            out[k] = ExitEvent(k, t_before, t_after, abs(y_f), lateral)
         start = i + 1
+    return out
+
+
+def prove_offsets(
+    cellmap: CellMap,
+    scenario: Scenario,
+    trace: MissionTrace,
+    *,
+    margin: float,
+    progress: Callable[[str], None] | None = None,
+) -> dict[int, OffsetProof]:
+    """Proved bounds of |y_F(t*)| per corner for ``scenario``'s law and gains.
+
+    One box tube (:func:`verify.offset_reach.reach`) from the map's start poses under the
+    replay's leader schedule with w_L widened by ``margin``; each corner's bound covers the
+    samples around its event. A corner the replay never reaches, or the tube does not reach
+    (``failure``), gets no bound.
+    """
+    at = corners(cellmap)
+    events = exit_events(trace, cellmap, at)
+    missing = {k: OffsetProof(None, "the replay never reaches this corner") for k in at}
+    if not events:
+        return missing
+    L, F = cellmap.start_leader, cellmap.start_follower
+    centre = np.array(cartesian_to_polar()(*leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)))
+    schedule = leader_schedule(trace.t, trace.leader_inputs, margin=margin)
+    t_end = min(max(e.t_after for e in events.values()), float(schedule.edges[-1]))
+    tube = reach(
+        scenario.law.kind,
+        scenario_vector(scenario),
+        (centre - START_PAD, centre + START_PAD),
+        schedule,
+        t_end,
+        progress=progress,
+    )
+    how = f"box reachability from the start poses; leader w_L sampled x {margin:g} (stated margin)"
+    out = dict(missing)
+    for k, event in events.items():
+        value = tube.lateral_bound(event.t_before, event.t_after)
+        out[k] = OffsetProof(value, how) if value is not None else OffsetProof(
+            None, f"reach failed: {tube.failure}"
+        )
     return out
 
 
 def with_replay(turns: list[TurnPlan], trace: MissionTrace, cellmap: CellMap) -> list[TurnPlan]:
     """The turns with the replay's measured offsets at t* beside the stated bound."""
-    measured = exit_offsets(trace, cellmap, [t.index for t in turns])
-    return [
-        dataclasses.replace(
-            t,
-            replay_offset=measured.get(t.index, (None, None))[0],
-            replay_leader_offset=measured.get(t.index, (None, None))[1],
+    measured = exit_events(trace, cellmap, [t.index for t in turns])
+    out = []
+    for t in turns:
+        event = measured.get(t.index)
+        out.append(
+            dataclasses.replace(
+                t,
+                replay_offset=None if event is None else event.follower_offset,
+                replay_leader_offset=None if event is None else event.leader_offset,
+            )
         )
-        for t in turns
-    ]
+    return out
