@@ -1,4 +1,5 @@
-"""Figures of a mission: the paths in the map (the paper's Fig. 6) and h_k over time (Fig. 7).
+"""Figures of a mission: the paths in the map (the paper's Fig. 6), h_k over time (Fig. 7) and
+the follower offset |y_F|: its proved bound along the box tube beside the replay's.
 
 matplotlib is imported inside the functions, with the Agg backend, so importing this module
 costs nothing and no display is needed.
@@ -14,6 +15,7 @@ import numpy as np
 from models.cellmap import CellMap
 from models.parameters import Scenario
 from verify.mission import MissionTrace
+from verify.params_io import MissionPlan
 
 #: Cones of view drawn along the follower's path in Fig. 6.
 CONES = 6
@@ -144,6 +146,39 @@ def plot_constraints(
     ax.set_ylabel("h_k")
     ax.set_title("Visibility constraints (Fig. 7)")
     ax.legend(fontsize=8)
+    paths = _save(fig, Path(out_dir), stem)
+    plt.close(fig)
+    return paths
+
+
+def plot_offset(plan: MissionPlan, out_dir: str | Path, *, stem: str) -> list[Path]:
+    """The proved bound of |y_F| along the box tube, the replay's |y_F| and each corner's Y."""
+    from models.numeric import leader_frame
+
+    tube = plan.offset_tube
+    if tube is None:
+        return []
+    plt = _pyplot()
+    tr = plan.trace
+    _, y_f, _ = leader_frame()(*tr.leader.T, *tr.follower.T)  # (2)
+    bound = [tube.lateral_bound(t, t) for t in tube.t]
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(tube.t, bound, label="proved bound of |y_F| (box tube)")
+    ax.plot(tr.t, np.abs(y_f), label="replay |y_F|")
+    for t in plan.turns:
+        ax.axhline(t.interval.geometry.offset, color="k", linestyle=":", linewidth=0.8)
+        ax.annotate(
+            f"Y used at turn {t.index}: {t.interval.geometry.offset:.3g} m ({t.offset_source})",
+            (tube.t[0], t.interval.geometry.offset),
+            fontsize=7,
+            va="bottom",
+        )
+    ax.axvline(tube.t[-1], color="grey", linewidth=0.8, label="end of the tube: last corner's t*")
+    ax.set_yscale("log")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("|y_F| [m] (F's offset in L's frame)")
+    ax.set_title("Follower offset: proved tube up to the last corner, and the replay")
+    ax.legend(fontsize=8, loc="upper right")
     paths = _save(fig, Path(out_dir), stem)
     plt.close(fig)
     return paths

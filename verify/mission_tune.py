@@ -224,7 +224,7 @@ def tune_mission(
         if tuned.eps_r is not None
         else (ultimate.reason if ultimate is not None else "law without an ultimate-set template"),
     )
-    return _assemble(cellmap, map_digest, gains, eps, turns, cells, trace)
+    return _assemble(cellmap, map_digest, gains, eps, turns, cells, trace, proved)
 
 
 def check_mission(
@@ -253,7 +253,7 @@ def check_mission(
     turns = _with_proofs(turns, proved)
     cells = _certify_cells(cm, sources, {}, gains, (DEFAULT_K1_MAX, DEFAULT_K2_MAX), say)
     return _assemble(
-        cm, map_digest, gains, (None, "not searched (given gains)"), turns, cells, trace
+        cm, map_digest, gains, (None, "not searched (given gains)"), turns, cells, trace, proved
     )
 
 
@@ -350,6 +350,7 @@ def _assemble(
     turns: list[TurnPlan],
     cells: list[CellPlan],
     trace: MissionTrace,
+    proofs: Mapping[int, OffsetProof],
 ) -> MissionPlan:
     """The plan verdict: safe turns AND certified cells, then the replay must agree."""
     bad_turns = [t for t in turns if not t.safe]
@@ -421,6 +422,7 @@ def _assemble(
         trace=trace,
         u_FM=cellmap.u_FM,
         w_FM=cellmap.w_FM,
+        offset_tube=next((p.tube for p in proofs.values() if p.tube is not None), None),
     )
 
 

@@ -24,6 +24,7 @@ from models.turning import TurnInterval
 from verify.certificate import Certificate, Verdict
 from verify.gains import GainRegion
 from verify.mission import MissionTrace
+from verify.offset_reach import Reach
 
 JSON_NAME = "certified_params.json"
 YAML_NAME = "certified_params.yaml"
@@ -115,6 +116,8 @@ class MissionPlan:
     #: The map's actuator limits of F (tuned for, and checked over the replay).
     u_FM: float | None = None
     w_FM: float | None = None
+    #: The box tube behind the proved follower offsets (None: none was computed).
+    offset_tube: Reach | None = field(default=None, repr=False, compare=False)
 
     @property
     def R_L(self) -> dict[int, float]:

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
 
 REPORT_NAME = "report.md"
 REGION_STEM = "gain_region"
+OFFSET_STEM = "follower_offset"
 Table = tuple[tuple[str, ...], list[tuple[str, ...]]]
 
 
@@ -37,6 +38,7 @@ def plan_tables(plan: MissionPlan) -> tuple[Table, Table]:
         "side",
         "Y [m]",
         "Y from",
+        "Y proved",
         "replay |y_F|",
         "R_Fw",
         "R_L_min",
@@ -59,6 +61,7 @@ def plan_tables(plan: MissionPlan) -> tuple[Table, Table]:
                 t.side,
                 _f(iv.geometry.offset),
                 t.offset_source,
+                _f(t.proved_offset),
                 _f(t.replay_offset),
                 _f(iv.R_Fw),
                 _f(iv.R_L_min),
@@ -160,9 +163,12 @@ ASSUMPTIONS = """\
   the safe gain set), then certified per cell with the interval method.
 - R_L: the midpoint of the sound interval of models.turning for the follower offset bound Y
   shown, with L starting its arc r_0 + EXIT_CAPTURE before the face of the inflated next cell
-  (the hand-over of models.leader_plan). "assumed (map)" / "assumed (--follower-offset)": Y
-  is a stated ASSUMPTION, not proved; the plan is certified under it only, and the replay's
-  |y_F(t*)| (shown beside it, measured) must not exceed it. "anywhere in the cell": Y = w/2.
+  (the hand-over of models.leader_plan). "proved (reachability)": Y is the bound of a box
+  tube of the closed loop from the start poses (verify.offset_reach; leader w_L per 0.2 s
+  window sampled x {margin}, the same stated margin). "assumed (map)" / "assumed
+  (--follower-offset)": Y is a stated ASSUMPTION, not proved; the plan is certified under it
+  only. Either way the replay's |y_F(t*)| (shown, measured) must not exceed it.
+  "anywhere in the cell": Y = w/2.
 - The turn model is the paper's trailer model (F at r_d behind L, on the circle of C).
 - Actuator limits u_FM, w_FM of the map: the gains are tuned for them over K (worst cell);
   the replay's max |u_F|, |w_F| are checked against them.
@@ -171,13 +177,15 @@ ASSUMPTIONS = """\
 
 def write_report(plan: MissionPlan, cellmap: CellMap, out_dir: str | Path) -> list[Path]:
     """``report.md`` with the tables, the summary and the figures; returns the paths written."""
-    from verify.mission_plots import mission_figures
+    from verify.mission_plots import mission_figures, plot_offset
     from verify.mission_tune import LEADER_MARGIN, SAMPLE_DT
     from verify.region_plot import plot_region
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = mission_figures(plan.trace, cellmap, plan.scenario, out)
+    if plan.offset_tube is not None and plan.turns:
+        written += plot_offset(plan, out, stem=OFFSET_STEM)
     worst = max(plan.cells, key=lambda c: c.w_LM)
     if worst.region is not None and not worst.region.empty:
         written += plot_region(
@@ -200,6 +208,13 @@ def write_report(plan: MissionPlan, cellmap: CellMap, out_dir: str | Path) -> li
         "![constraints](mission_constraints.png)",
         "",
     ]
+    if any(p.stem == OFFSET_STEM for p in written):
+        md += [
+            "## Follower offset: proved tube and replay",
+            "",
+            f"![offset]({OFFSET_STEM}.png)",
+            "",
+        ]
     if any(p.stem == REGION_STEM for p in written):
         md += [
             f"## Gain region of the worst cell '{worst.name}'",

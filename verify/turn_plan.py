@@ -31,7 +31,7 @@ from models.numeric import cartesian_to_polar, leader_frame, scenario_vector
 from models.parameters import Scenario
 from models.turning import TurnGeometry, TurnInterval, turn_interval
 from verify.mission import MissionTrace
-from verify.offset_reach import leader_schedule, reach
+from verify.offset_reach import Reach, leader_schedule, reach
 from verify.params_io import TurnPlan
 
 #: Where Y comes from (the ``follower_offset_source`` of the JSON).
@@ -67,6 +67,8 @@ class OffsetProof:
 
     value: float | None
     reason: str
+    #: The tube the bound was read from (not part of the proof's identity).
+    tube: Reach | None = dataclasses.field(default=None, repr=False, compare=False)
 
 
 def stated_offset(cellmap: CellMap, follower_offset: float | None) -> tuple[float | None, str]:
@@ -225,9 +227,10 @@ def prove_offsets(
     out = dict(missing)
     for k, event in events.items():
         value = tube.lateral_bound(event.t_before, event.t_after)
-        out[k] = OffsetProof(value, how) if value is not None else OffsetProof(
-            None, f"reach failed: {tube.failure}"
-        )
+        if value is not None:
+            out[k] = OffsetProof(value, how, tube)
+        else:
+            out[k] = OffsetProof(None, f"reach failed: {tube.failure}", tube)
     return out
 
 

@@ -4,18 +4,18 @@ viscert_follower:
     alpha: 0.5235987755982988
     cell_names: ["hall", "shaft"]
     cell_verdict: ["certified", "certified"]
-    cell_w_LM: [0.3, 0.09135245988442353]
+    cell_w_LM: [0.3, 0.10086048477851896]
     certified: true
     eps_r: 0.020209703927779002
     gamma: 0.0
-    k1: 0.9999999999999757
-    k2: 1.145915590270256
+    k1: 0.9999999999999755
+    k2: 1.145915590270264
     law: "los"
-    map_digest: "sha256:fe8cf3f604ed36a0ab9e2bd3b2545e2c17119ac33ec034caa89272c8a7f4f6cf"
+    map_digest: "sha256:01750358af72374c9cbc490772812e89289b2be0d63aa0501fa6c5efc9d9eb4d"
     map_name: "L-corridor"
     r_0: 0.2
     r_d: 1.5
-    turn_R_L: [3.2839838180553786]
+    turn_R_L: [3.402520743496115]
     turn_index: [0]
     u_LM: 0.5
     verdict: "certified"
