@@ -262,3 +262,33 @@ def test_replay_respects_the_actuator_limits(plan: MissionPlan) -> None:
     tight = dataclasses.replace(m, u_FM=plan.trace.max_follower_speed / 2)
     problems = replay_problems(plan.trace, tight, list(plan.cells), list(plan.turns))
     assert any("actuator limit" in p for p in problems)
+
+
+def test_report_shows_the_offset_tube(plan: MissionPlan, tmp_path: Path) -> None:
+    """The report draws the proved |y_F| bound (it is the tube's, at the corner's event)."""
+    from verify.report import OFFSET_STEM, write_report
+
+    written = write_report(plan, default_map(), tmp_path)
+    assert tmp_path / f"{OFFSET_STEM}.png" in written
+    assert f"![offset]({OFFSET_STEM}.png)" in (tmp_path / "report.md").read_text(encoding="utf-8")
+    tube = plan.offset_tube
+    assert tube is not None and tube.failure is None
+    assert tube.lateral_bound(tube.t[-1], tube.t[-1]) <= plan.turns[0].proved_offset
+
+
+def test_given_gains_beyond_the_actuator_limit_are_refuted_over_K(plan: MissionPlan) -> None:
+    """check_mission proves the actuator limits over K (not only in the replay): with
+    u_FM below max u_F = k1 (L_s - r_d) + u_LM (at the corner of K) the plan is refuted."""
+    import dataclasses
+
+    m = default_map()
+    sc = plan.scenario
+    peak = plan.k1 * (sc.sensor.L_s - sc.formation.r_d) + sc.leader.u_LM  # closed form over K
+    assert all(a.verdict is Verdict.CERTIFIED for a in plan.actuators) and len(plan.actuators) == 4
+    tight = dataclasses.replace(m, u_FM=0.9 * peak)
+    bad = check_mission(tight, gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    assert bad.verdict is Verdict.REFUTED
+    assert bad.reason.startswith(f"actuator limit +u_F <= {0.9 * peak:g} over K: refuted")
+    loose = dataclasses.replace(m, u_FM=1.01 * peak)
+    ok = check_mission(loose, gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    assert ok.verdict is Verdict.CERTIFIED, ok.reason

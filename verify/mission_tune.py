@@ -37,7 +37,7 @@ import numpy as np
 from models.cellmap import CellMap
 from models.errors import ParameterError
 from models.parameters import Gains, LeaderBounds, Scenario
-from verify.certificate import Certificate, Verdict
+from verify.certificate import Certificate, FaceResult, Verdict
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX, GainRegion
 from verify.mission import MissionTrace
 from verify.params_io import CellPlan, MissionPlan, TurnPlan, plan_json
@@ -224,7 +224,8 @@ def tune_mission(
         if tuned.eps_r is not None
         else (ultimate.reason if ultimate is not None else "law without an ultimate-set template"),
     )
-    return _assemble(cellmap, map_digest, gains, eps, turns, cells, trace, proved)
+    actuators = results[tuned_state[1]].actuators
+    return _assemble(cellmap, map_digest, gains, eps, turns, cells, trace, proved, actuators)
 
 
 def check_mission(
@@ -252,9 +253,12 @@ def check_mission(
     turns = with_replay(plan_turns(cm, follower_offset, R_L, proved), trace, cm)
     turns = _with_proofs(turns, proved)
     cells = _certify_cells(cm, sources, {}, gains, (DEFAULT_K1_MAX, DEFAULT_K2_MAX), say)
-    return _assemble(
-        cm, map_digest, gains, (None, "not searched (given gains)"), turns, cells, trace, proved
-    )
+    from verify.tuning import prove_actuator_limits
+
+    worst = _cell_scenario(cm.scenario, max(c.w_LM for c in cells), gains)
+    actuators = prove_actuator_limits(worst, cm.u_FM, cm.w_FM, progress=say)
+    eps = (None, "not searched (given gains)")
+    return _assemble(cm, map_digest, gains, eps, turns, cells, trace, proved, actuators)
 
 
 def _certify_cells(
@@ -351,11 +355,14 @@ def _assemble(
     cells: list[CellPlan],
     trace: MissionTrace,
     proofs: Mapping[int, OffsetProof],
+    actuators: tuple[FaceResult, ...],
 ) -> MissionPlan:
-    """The plan verdict: safe turns AND certified cells, then the replay must agree."""
+    """The plan verdict: safe turns AND certified cells AND the actuator limits proved over K
+    (for the worst cell's leader box), then the replay must agree."""
     bad_turns = [t for t in turns if not t.safe]
     bad_cells = [c for c in cells if c.verdict is not Verdict.CERTIFIED]
     refuted = [c for c in bad_cells if c.verdict is Verdict.REFUTED]
+    bad_limits = [a for a in actuators if a.verdict is not Verdict.CERTIFIED]
     problems = replay_problems(trace, cellmap, cells, turns)
     violated = offset_violations(turns)
     if bad_turns:
@@ -382,6 +389,13 @@ def _assemble(
         )
     elif bad_cells:
         verdict, reason = Verdict.UNKNOWN, f"cell '{bad_cells[0].name}' not decided"
+    elif bad_limits:
+        verdict = (
+            Verdict.REFUTED
+            if any(a.verdict is Verdict.REFUTED for a in bad_limits)
+            else Verdict.UNKNOWN
+        )
+        reason = f"actuator limit {bad_limits[0].name} over K: {bad_limits[0].verdict.value}"
     elif violated:
         verdict, reason = Verdict.REFUTED, "assumption violated: " + "; ".join(violated)
     elif problems:
@@ -423,6 +437,7 @@ def _assemble(
         u_FM=cellmap.u_FM,
         w_FM=cellmap.w_FM,
         offset_tube=next((p.tube for p in proofs.values() if p.tube is not None), None),
+        actuators=actuators,
     )
 
 

@@ -21,7 +21,7 @@ from typing import Any
 
 from models.parameters import Scenario
 from models.turning import TurnInterval
-from verify.certificate import Certificate, Verdict
+from verify.certificate import Certificate, FaceResult, Verdict
 from verify.gains import GainRegion
 from verify.mission import MissionTrace
 from verify.offset_reach import Reach
@@ -116,6 +116,8 @@ class MissionPlan:
     #: The map's actuator limits of F (tuned for, and checked over the replay).
     u_FM: float | None = None
     w_FM: float | None = None
+    #: Proofs of the actuator limits over K for the worst cell (empty: no limits in the map).
+    actuators: tuple[FaceResult, ...] = ()
     #: The box tube behind the proved follower offsets (None: none was computed).
     offset_tube: Reach | None = field(default=None, repr=False, compare=False)
 
@@ -225,6 +227,11 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "cells": [cell_json(c, plan.k1, plan.k2) for c in plan.cells],
         "replay": {k: (_num(v) if isinstance(v, float) else v) for k, v in plan.replay.items()},
         "replay_problems": list(plan.replay_problems),
+        # margin: the proved upper bound of max(+-u_F - u_FM) (or w_F) over K; < 0: the limit holds.
+        "actuators": [
+            {"name": a.name, "verdict": a.verdict.value, "margin": _num(a.margin)}
+            for a in plan.actuators
+        ],
     }
 
 

@@ -142,7 +142,6 @@ def tune(
     progress: Callable[[str], None] | None = None,
 ) -> TuneResult:
     """Gains maximising the proved margin; raises ParameterError when none exist."""
-    from verify.branch_and_bound import bound_face
     from verify.certify import certify
 
     for name, value in (("u_FM", u_FM), ("w_FM", w_FM)):
@@ -171,17 +170,7 @@ def tune(
             break
         key = "visibility (hdot < 0 on dK)"
         groups[key] = groups[key].extend(counterexample_cut(scenario, cx))
-    actuators = []
-    for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
-        if limit is None:
-            continue
-        for sign in (1, -1):
-            say(f"proving |{which}| <= {limit:g}")
-            region = dataclasses.replace(
-                K_REGION, name=f"{'+' if sign > 0 else '-'}{which} <= {limit:g}"
-            )
-            model = split_model(region, limit_split(scenario.law.kind, which, sign, limit))
-            actuators.append(bound_face(model, candidate))
+    actuators = prove_actuator_limits(candidate, u_FM, w_FM, progress=say)
     say("certifying the ultimate set")
     ultimate = certify_ultimate(candidate)
     constraints = tuple(groups)
@@ -191,12 +180,41 @@ def tune(
         margin=cert.margin,
         certificate=cert,
         ultimate=ultimate,
-        actuators=tuple(actuators),
+        actuators=actuators,
         constraints=constraints,
         lp_margin=lp_margin,
         rounds=rounds,
         allowed=tuple((name, _allowed_polygon(cuts, box)) for name, cuts in groups.items()),
     )
+
+
+def prove_actuator_limits(
+    scenario: Scenario,
+    u_FM: float | None,
+    w_FM: float | None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[FaceResult, ...]:
+    """Interval B&B proofs of +-u_F <= u_FM and +-w_F <= w_FM over all of K (None: no limit).
+
+    Each result is CERTIFIED only if the bound holds for every state of K and every leader
+    input of ``scenario``'s box, with ``scenario``'s gains.
+    """
+    from verify.branch_and_bound import bound_face
+
+    say = progress or (lambda _msg: None)
+    out = []
+    for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
+        if limit is None:
+            continue
+        for sign in (1, -1):
+            say(f"proving |{which}| <= {limit:g}")
+            region = dataclasses.replace(
+                K_REGION, name=f"{'+' if sign > 0 else '-'}{which} <= {limit:g}"
+            )
+            model = split_model(region, limit_split(scenario.law.kind, which, sign, limit))
+            out.append(bound_face(model, scenario))
+    return tuple(out)
 
 
 def _allowed_polygon(cuts: Cuts, box: tuple[float, float]) -> tuple[tuple[float, float], ...]:
