@@ -617,3 +617,26 @@ def test_jacobian_form_at_a_corner_equals_both_corner_faces(kind: LawKind) -> No
             c0, c1, c2, b_u, b_w = (float(v) for v in models[name].parts(theta, *vec))
             want = c0 + scenario.gains.k1 * c1 + scenario.gains.k2 * c2 + b_u * u_L + b_w * w_L
             assert_allclose(got[row], want, rtol=1e-9, atol=1e-9)
+
+
+def test_polar_rates_are_the_derivatives_of_the_polar_definitions() -> None:
+    """polar_rates (hand-simplified gradients) equals d/dt of polar_of_cartesian along any
+    Cartesian rate, symbolically; the generated cartesian_to_polar inverts polar_to_cartesian."""
+    from models.kinematics import polar_of_cartesian, polar_rates
+    from models.numeric import cartesian_to_polar, polar_to_cartesian
+
+    qdot = sp.Matrix(sp.symbols("xdot ydot betadot", real=True))
+    state = sp.Matrix(s.CARTESIAN_STATE)
+    # wrap() has derivative 1 where it is continuous: differentiate its argument.
+    defs = [d.args[0] if isinstance(d, s.wrap) else d for d in polar_of_cartesian()]
+    for rate, definition in zip(polar_rates(qdot), defs, strict=True):
+        chain = (sp.Matrix([definition]).jacobian(state) * qdot)[0]
+        assert sp.simplify(rate - chain) == 0
+    rng = np.random.default_rng(7)
+    rho = rng.uniform(0.1, 5.0, 200)
+    theta = rng.uniform(-np.pi, np.pi, 200)
+    phi = rng.uniform(-1.5, 1.5, 200)
+    back = cartesian_to_polar()(*polar_to_cartesian(rho, theta, phi))
+    assert_allclose(back[0], rho, rtol=1e-13)
+    assert_allclose(numpy_wrap(back[1] - theta), 0.0, atol=1e-12)
+    assert_allclose(numpy_wrap(back[2] - phi), 0.0, atol=1e-12)
