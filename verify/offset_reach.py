@@ -5,21 +5,10 @@ leader's line of travel when L reaches the exit face. Certifying K (or the ultim
 does not bound it: the line-of-sight law regulates rho and phi, not theta (where F is around
 L). This module proves it for the mission's own start poses and leader plan.
 
-Method (Müller's theorem for differential inequalities): boxes B(t) = [lo(t), hi(t)] of the
-polar state (rho, theta, phi) of :func:`models.closed_loop.polar_closed_loop`, piecewise
-linear in t with step h, such that on [t_n, t_n + h]
-
-    lo_i'  <=  min { f_i(x, v_L) : x in B(tau), x_i = lo_i(tau), v_L in V(tau) }
-    hi_i'  >=  max { f_i(x, v_L) : x in B(tau), x_i = hi_i(tau), v_L in V(tau) },
-
-then every solution starting in B(0) stays in B(t) (a solution leaving through face i would
-have to cross lo_i with a smaller slope). Each step encloses those faces by interval
-arithmetic (outward rounded, :mod:`verify.interval`) over *slabs*: the tube hull of the step
-with coordinate i confined to where lo_i(tau) can be, checked a posteriori (the slab guessed
-must contain the slope found, else it is widened and the step redone). Slopes carry a strict
-slack ``STRICT_SLACK``. sign() switches of the law (12a) enter as their Filippov set [-1, 1]
-*including* the switching surface itself (F slides on rho = r_d), via
-:class:`FilippovIntervals`.
+Method: the box tube of :mod:`verify.face_lifting` (Müller's theorem, faces enclosed by
+outward-rounded interval arithmetic, sign() switches as their Filippov set -- F slides on
+rho = r_d) on the polar state (rho, theta, phi) of
+:func:`models.closed_loop.polar_closed_loop`.
 
 V(tau), the leader's inputs, come from :func:`leader_schedule`: per window of the
 deterministic plan, the hull of the sampled (u_L, w_L) (with one neighbouring sample on each
@@ -43,8 +32,11 @@ from numpy.typing import NDArray
 from models import symbols as s
 from models.closed_loop import polar_closed_loop
 from models.parameters import LawKind
-from verify.interval import Interval, NumpyIntervals, point
-from verify.interval_codegen import Program, compile_program, run
+from verify.face_lifting import FilippovIntervals, lift
+from verify.interval import Interval, NumpyIntervals
+from verify.interval_codegen import Program, compile_program
+
+__all__ = ["FilippovIntervals", "LeaderSchedule", "Reach", "leader_schedule", "reach"]
 
 FloatArray = NDArray[np.float64]
 
@@ -54,30 +46,8 @@ REACH_STEP = 0.02
 SCHEDULE_WINDOW = 0.2
 #: Absolute widening [rad/s] of every window's w_L range (on top of the relative margin).
 W_FLOOR = 1e-3
-#: Strict slack on every face slope [state units / s] (Müller needs strict inequalities).
-STRICT_SLACK = 1e-9
-#: Pieces per free coordinate when a face slab is enclosed (tighter than one box).
-SLAB_SPLITS = 2
-#: Re-tries of one step with a widened slab guess before the reach gives up.
-MAX_SLAB_TRIES = 16
-#: Relative and absolute widening of a slab guess that was too narrow.
-GUESS_GROWTH, GUESS_FLOOR = 0.5, 1e-6
 
 Progress = Callable[[str], None]
-
-
-class FilippovIntervals(NumpyIntervals):
-    """:class:`NumpyIntervals` whose sign() is [-1, 1] wherever the box touches 0.
-
-    The plain backend gives sign([0, e]) = [0, 1]: right for a function value, but a
-    Filippov solution *on* the switching surface may use any value of the hull.
-    """
-
-    @staticmethod
-    def sign(a: Interval) -> tuple[Interval, NDArray[np.bool_]]:
-        lo = np.where(a.lo > 0.0, 1.0, -1.0)
-        hi = np.where(a.hi < 0.0, -1.0, 1.0)
-        return Interval(lo, hi), (a.lo > 0.0) | (a.hi < 0.0)
 
 
 @dataclass(frozen=True)
@@ -170,118 +140,6 @@ class Reach:
         return float(max(abs(float(y.lo)), abs(float(y.hi))))
 
 
-def _slabs(
-    tube_lo: FloatArray, tube_hi: FloatArray, faces: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Boxes (lo, hi) of shape (6 * SLAB_SPLITS**2, 3): face slabs of the tube, subdivided.
-
-    ``faces[f] = (start, end)`` of coordinate f // 2 on face f (even: lower, odd: upper).
-    """
-    pieces = np.linspace(0.0, 1.0, SLAB_SPLITS + 1)
-    box_lo, box_hi = [], []
-    for f in range(6):
-        i = f // 2
-        others = [j for j in range(3) if j != i]
-        for a in range(SLAB_SPLITS):
-            for b in range(SLAB_SPLITS):
-                blo, bhi = tube_lo.copy(), tube_hi.copy()
-                for j, k in zip(others, (a, b), strict=True):
-                    width = tube_hi[j] - tube_lo[j]
-                    blo[j] = tube_lo[j] + pieces[k] * width if k else tube_lo[j]
-                    last = k + 1 == SLAB_SPLITS
-                    bhi[j] = tube_hi[j] if last else tube_lo[j] + pieces[k + 1] * width
-                blo[i], bhi[i] = faces[f]
-                box_lo.append(blo)
-                box_hi.append(bhi)
-    return np.array(box_lo), np.array(box_hi)
-
-
-def _face_slopes(
-    program: Program,
-    params: Sequence[float],
-    box_lo: FloatArray,
-    box_hi: FloatArray,
-    u: tuple[float, float],
-    w: tuple[float, float],
-) -> tuple[FloatArray, FloatArray]:
-    """(min f_i over the lower slabs of i, max f_i over the upper slabs of i), i = 0, 1, 2."""
-    n = box_lo.shape[0]
-    state = [Interval(box_lo[:, j], box_hi[:, j]) for j in range(3)]
-    ones = np.ones(n)
-    v_L = [Interval(ones * u[0], ones * u[1]), Interval(ones * w[0], ones * w[1])]
-    consts = [point(ones * p) for p in params]
-    rates, _ = run(program, FilippovIntervals, [*state, *v_L, *consts])
-    per_face = box_lo.shape[0] // 6
-    lower, upper = np.empty(3), np.empty(3)
-    for i in range(3):
-        lows = rates[i].lo[(2 * i) * per_face : (2 * i + 1) * per_face]
-        highs = rates[i].hi[(2 * i + 1) * per_face : (2 * i + 2) * per_face]
-        lower[i] = -np.inf if np.isnan(lows).any() else lows.min()
-        upper[i] = np.inf if np.isnan(highs).any() else highs.max()
-    return lower, upper
-
-
-def _face_ranges(
-    lo: FloatArray, hi: FloatArray, h: float, guess: tuple[FloatArray, ...]
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(tube_lo, tube_hi, faces) for slope guesses (a_lo, b_lo, a_hi, b_hi), outward rounded.
-
-    ``faces[f]`` is where coordinate f // 2 of face f can be during the step (even f: the
-    lower face, odd f: the upper one).
-    """
-    a_lo, b_lo, a_hi, b_hi = guess
-    faces = np.empty((6, 2))
-    faces[0::2, 0], faces[0::2, 1] = _down(lo + h * a_lo), _up(lo + h * b_lo)
-    faces[1::2, 0], faces[1::2, 1] = _down(hi + h * a_hi), _up(hi + h * b_hi)
-    return faces[0::2, 0], faces[1::2, 1], faces
-
-
-def _step(
-    program: Program,
-    params: Sequence[float],
-    lo: FloatArray,
-    hi: FloatArray,
-    h: float,
-    u: tuple[float, float],
-    w: tuple[float, float],
-) -> tuple[FloatArray, FloatArray] | None:
-    """The boxes' ends after one step of h (module docstring); None if no slab guess held.
-
-    The accepted slopes satisfy a <= s <= b of the guess whose slabs were enclosed, so the
-    faces' paths stay inside those slabs; the strict slack (far above one ulp of the state
-    per step) also covers the rounding of lo + h s.
-    """
-    zero = np.zeros(3)
-    m, M = _face_slopes(program, params, *_slabs(*_face_ranges(lo, hi, 0.0, (zero,) * 4)), u, w)
-    # First guess of the slope ranges [a, b] (a <= 0 <= b) of the lower and upper faces.
-    a_lo = np.minimum(m, 0.0) - GUESS_GROWTH * np.abs(m) - GUESS_FLOOR
-    b_lo = np.maximum(m, 0.0) + GUESS_FLOOR
-    a_hi = np.minimum(M, 0.0) - GUESS_FLOOR
-    b_hi = np.maximum(M, 0.0) + GUESS_GROWTH * np.abs(M) + GUESS_FLOOR
-    for _ in range(MAX_SLAB_TRIES):
-        guess = (a_lo, b_lo, a_hi, b_hi)
-        if not np.all(np.isfinite(guess)):
-            return None
-        m, M = _face_slopes(program, params, *_slabs(*_face_ranges(lo, hi, h, guess)), u, w)
-        s_lo = np.minimum(m - STRICT_SLACK, b_lo)
-        s_hi = np.maximum(M + STRICT_SLACK, a_hi)
-        ok_lo, ok_hi = s_lo >= a_lo, s_hi <= b_hi
-        if ok_lo.all() and ok_hi.all():
-            new_lo, new_hi = _down(lo + h * s_lo), _up(hi + h * s_hi)
-            return (new_lo, new_hi) if np.all(new_lo <= new_hi) else None
-        a_lo = np.where(ok_lo, a_lo, s_lo - GUESS_GROWTH * np.abs(s_lo) - GUESS_FLOOR)
-        b_hi = np.where(ok_hi, b_hi, s_hi + GUESS_GROWTH * np.abs(s_hi) + GUESS_FLOOR)
-    return None
-
-
-def _down(x: FloatArray) -> FloatArray:
-    return np.nextafter(x, -np.inf)
-
-
-def _up(x: FloatArray) -> FloatArray:
-    return np.nextafter(x, np.inf)
-
-
 def reach(
     kind: LawKind,
     params: Sequence[float],
@@ -308,7 +166,7 @@ def reach(
     for n in range(n_steps):
         t0 = n * step
         u, w = schedule.at(t0, t0 + step)
-        nxt = _step(program, params, lo, hi, step, u, w)
+        nxt = lift(program, lo, hi, step, [u, w, *((p, p) for p in params)])
         if nxt is None:
             failure = f"no consistent slab at t = {t0:.3f} s"
             break
