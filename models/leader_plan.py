@@ -35,6 +35,7 @@ from functools import cache
 import numpy as np
 import sympy as sp
 
+from models import symbols as s
 from models.cellmap import CellMap, Face
 from models.codegen import FloatArray, to_numpy
 from models.dipolar import dipolar_field
@@ -70,6 +71,68 @@ def leader_field_exprs() -> tuple[sp.Matrix, sp.Expr, sp.Expr]:
     )
     _, w_L = leader_law(theta_L, varphi, varphi_dot, k_L, u_const)
     return field, varphi, w_L
+
+
+# Exit-face coordinates of L (a along p, b along the face, from the field centre) and its
+# heading error e = theta_L - varphi_L.
+a_face, b_face, e_head = sp.symbols("a_face b_face e_head", real=True)
+FACE_STATE: tuple[sp.Symbol, ...] = (a_face, b_face, e_head)
+FACE_ARGS: tuple[sp.Symbol, ...] = (*FACE_STATE, u_const, k_L)
+
+
+@cache
+def face_frame_law() -> tuple[sp.Matrix, sp.Expr]:
+    """((a, b, e) rates, w_L) of L under (17) in exit-face coordinates, symbolic.
+
+    The field centre at the origin, p = +a; L's heading theta_L = varphi_L + e. By (17b)
+    e' = w_L - varphidot_L = -k_L e: the law cancels varphidot by construction (a test checks
+    the identity numerically), so the heading error decays exactly as e0 exp(-k_L t). Valid
+    for |e| < pi (wrap is the identity) and (a, b) != 0 (the field's centre).
+    """
+    _, varphi, w_L = leader_field_exprs()
+    sub = {c_x: 0, c_y: 0, psi_p: 0, X: a_face, Y: b_face}
+    theta = varphi.subs(sub) + e_head
+    w = w_L.subs(sub).subs(theta_L, theta)
+    w = w.replace(lambda x: isinstance(x, s.wrap), lambda x: x.args[0])
+
+    def tidy(expr: sp.Expr) -> sp.Expr:  # factored coefficients: tight interval enclosures
+        trig = [sp.sin(e_head), sp.cos(e_head)]
+        return sp.collect(sp.expand(sp.expand_trig(expr)), trig, sp.factor)
+
+    rates = sp.Matrix([tidy(u_const * sp.cos(theta)), tidy(u_const * sp.sin(theta)), -k_L * e_head])
+    w = tidy(w)
+    return rates, w
+
+
+# Approach coordinates: L at (a, b) = -rho_L (cos psi_L, sin psi_L) from the field centre
+# (psi_L = 0: straight behind the exit midpoint, on the axis).
+rho_L = sp.Symbol("rho_L", positive=True)
+psi_L = sp.Symbol("psi_L", real=True)
+APPROACH_STATE: tuple[sp.Symbol, ...] = (rho_L, psi_L, e_head)
+APPROACH_ARGS: tuple[sp.Symbol, ...] = (*APPROACH_STATE, u_const, k_L)
+
+
+def approach_to_face() -> dict[sp.Symbol, sp.Expr]:
+    """The substitution (a, b) -> approach coordinates."""
+    return {a_face: -rho_L * sp.cos(psi_L), b_face: -rho_L * sp.sin(psi_L)}
+
+
+@cache
+def approach_frame_law() -> tuple[sp.Matrix, sp.Expr]:
+    """((rho_L, psi_L, e) rates, w_L) of :func:`face_frame_law` in approach coordinates.
+
+    The field (10) is homogeneous, so rho_L' and rho_L psi_L' depend on (psi_L, e) only:
+    the form that keeps interval enclosures tight as L nears the centre, where the
+    Cartesian form's terms of order 1/|r1| cancel.
+    """
+    rates, w = face_frame_law()
+    sub = approach_to_face()
+    a, b = sub[a_face], sub[b_face]
+    da, db = rates[0].subs(sub), rates[1].subs(sub)
+    rho_dot = sp.trigsimp(sp.factor((a * da + b * db) / rho_L))
+    psi_dot = sp.trigsimp(sp.factor((a * db - b * da) / rho_L**2))
+    turn = sp.trigsimp(sp.factor((w + k_L * e_head).subs(sub)))  # (17b) without -k_L e
+    return sp.Matrix([rho_dot, psi_dot, -k_L * e_head]), -k_L * e_head + turn
 
 
 def _scalar_wrap(a: float) -> float:

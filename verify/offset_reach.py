@@ -62,7 +62,7 @@ class LeaderSchedule:
         """((u_lo, u_hi), (w_lo, w_hi)) over every window meeting [t0, t1]."""
         first = max(int(np.searchsorted(self.edges, t0, side="right")) - 1, 0)
         last = min(int(np.searchsorted(self.edges, t1, side="left")), len(self.u))
-        if first >= len(self.u) or last <= first:
+        if t0 < self.edges[0] or t1 > self.edges[-1] or last <= first:
             raise ValueError(f"time: got [{t0}, {t1}], expected inside [0, {self.edges[-1]}]")
         u, w = self.u[first:last], self.w[first:last]
         return (float(u[:, 0].min()), float(u[:, 1].max())), (
@@ -140,6 +140,12 @@ class Reach:
         return float(max(abs(float(y.lo)), abs(float(y.hi))))
 
 
+def _in_domain(lo: FloatArray, hi: FloatArray) -> bool:
+    """rho > 0 and |phi| < pi/2 on the whole box (lo, hi are linear between steps, so the
+    ends of a step bound it)."""
+    return bool(lo[0] > 0.0 and max(abs(lo[2]), abs(hi[2])) < 0.5 * np.pi)
+
+
 def reach(
     kind: LawKind,
     params: Sequence[float],
@@ -161,22 +167,27 @@ def reach(
     program = polar_program(kind)
     lo, hi = (np.asarray(b, dtype=np.float64) for b in start)
     times, los, his = [0.0], [lo], [hi]
-    n_steps = int(np.ceil(t_end / step))
-    failure = None
-    for n in range(n_steps):
-        t0 = n * step
-        u, w = schedule.at(t0, t0 + step)
-        nxt = lift(program, lo, hi, step, [u, w, *((p, p) for p in params)])
+    failure = None if _in_domain(lo, hi) else "the start box is outside the polar model's domain"
+    t, n = 0.0, 0
+    while failure is None and t < t_end:
+        h = min(step, t_end - t)  # the last step ends at t_end exactly
+        try:
+            u, w = schedule.at(t, t + h)
+        except ValueError:
+            failure = f"the leader schedule ends at t = {schedule.edges[-1]:.3f} s"
+            break
+        nxt = lift(program, lo, hi, h, [u, w, *((p, p) for p in params)])
         if nxt is None:
-            failure = f"no consistent slab at t = {t0:.3f} s"
+            failure = f"no consistent slab at t = {t:.3f} s"
             break
         lo, hi = nxt
-        if lo[0] <= 0.0 or max(abs(lo[2]), abs(hi[2])) >= 0.5 * np.pi:
-            failure = f"left the polar model's domain at t = {t0 + step:.3f} s"
+        t, n = t + h, n + 1
+        if not _in_domain(lo, hi):
+            failure = f"left the polar model's domain at t = {t:.3f} s"
             break
-        times.append(t0 + step)
+        times.append(t)
         los.append(lo)
         his.append(hi)
-        if progress is not None and (n + 1) % 500 == 0:
-            progress(f"offset reach: t = {t0 + step:.1f} / {t_end:.1f} s")
+        if progress is not None and n % 500 == 0:
+            progress(f"offset reach: t = {t:.1f} / {t_end:.1f} s")
     return Reach(np.array(times), np.array(los), np.array(his), failure)
