@@ -74,14 +74,20 @@ def test_replay_with_certified_parameters_is_safe(plan: MissionPlan) -> None:
 
 
 def test_cell_bounds_cover_the_leader_and_include_the_turn(plan: MissionPlan) -> None:
-    """Every sampled leader rate lies under its cell's bound; arcs give u_L / R_L exactly."""
+    """Every sampled leader rate lies under its cell's proved bound (the leader tube; no
+    sampling margin is used); arcs give u_L / R_L exactly."""
     m = default_map()
     arc = m.u_L / plan.turns[0].R_L
-    for cell, src in zip(plan.cells, leader_rates(plan.trace, m, plan.R_L), strict=True):
-        assert cell.w_LM >= LEADER_MARGIN * src["field_sampled"]
+    assert plan.leader_tube is not None and plan.leader_tube.failure is None
+    sources = leader_rates(plan.trace, m, plan.R_L, plan.leader_tube)
+    for cell, src in zip(plan.cells, sources, strict=True):
+        assert "field_bound" not in src  # the sampled x LEADER_MARGIN fallback is not used
+        assert src["field_proved"] >= src["field_sampled"] > 0.0
         assert cell.w_LM >= arc
         assert cell.w_LM == max(v for k, v in src.items() if k != "field_sampled")
     assert max(c.w_LM for c in plan.cells) >= plan.trace.max_leader_turn_rate
+    fallback = leader_rates(plan.trace, m, plan.R_L)  # without the tube: the stated margin
+    assert all(f["field_bound"] == LEADER_MARGIN * f["field_sampled"] for f in fallback)
     # the worst cell's region is the intersection: its k2_min is the largest
     regions = [c.region for c in plan.cells]
     worst = max(plan.cells, key=lambda c: c.w_LM).region
@@ -292,3 +298,22 @@ def test_given_gains_beyond_the_actuator_limit_are_refuted_over_K(plan: MissionP
     loose = dataclasses.replace(m, u_FM=1.01 * peak)
     ok = check_mission(loose, gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
     assert ok.verdict is Verdict.CERTIFIED, ok.reason
+
+
+def test_without_the_leader_tube_the_sampled_margin_is_stated(
+    plan: MissionPlan, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """If the leader tube fails, the per-cell rates fall back to sampled x LEADER_MARGIN and
+    the verdict says so (never silently); the offset proof then uses the sampled schedule."""
+    import verify.mission_tune as mission_tune
+    from verify.leader_reach import LeaderTube
+
+    assert "leader rates proved (leader tube)" in plan.reason
+    failed = LeaderTube((), {}, "disabled by the test")
+    monkeypatch.setattr(mission_tune, "_cached_tube", lambda *_a: failed)
+    fallback = check_mission(default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    assert f"sampled x {LEADER_MARGIN:g} (stated margin" in fallback.reason
+    assert all("field_bound" in c.w_sources for c in fallback.cells)
+    turn = fallback.turns[0]
+    assert "sampled" in turn.proved_offset_reason
+    assert turn.proved_offset is not None and turn.replay_offset <= turn.proved_offset

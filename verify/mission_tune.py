@@ -12,10 +12,10 @@ What is certified, and from what:
   beside Y and must not exceed it (a stated Y: REFUTED, assumption violated; a proved Y: a
   contradiction, UNKNOWN).
 * **Leader bounds per cell**: u_LM is the map's; w_LM(cell) is the largest of the (17) turn
-  rate sampled along the leader's own (deterministic) plan in that cell times
-  ``LEADER_MARGIN`` (sampled, not proved), u_L / R_L of every corner arc touching the cell
-  (exact), and the rate w_LM of the map of the lambda_1 point turn before the exit face
-  (exact; see :mod:`models.leader_plan`).
+  rate over the proved leader tube of the cell's field phase (:mod:`verify.leader_reach`;
+  if that tube fails: the rate sampled along the replay times ``LEADER_MARGIN``, a stated
+  margin), u_L / R_L of every corner arc touching the cell (exact), and the rate w_LM of
+  the map of the lambda_1 point turn before the exit face (exact).
 * **Gains**: a larger leader box only shrinks the safe gain set, so the intersection of the
   per-cell regions is the worst cell's; :func:`verify.tuning.tune` is run once for it and the
   chosen (k1, k2) are certified for every cell with its own bounds (interval method).
@@ -29,6 +29,7 @@ What is certified, and from what:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Mapping
 
@@ -39,6 +40,7 @@ from models.errors import ParameterError
 from models.parameters import Gains, LeaderBounds, Scenario
 from verify.certificate import Certificate, FaceResult, Verdict
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX, GainRegion
+from verify.leader_reach import LeaderTube, leader_tube
 from verify.mission import MissionTrace
 from verify.params_io import CellPlan, MissionPlan, TurnPlan, plan_json
 from verify.turn_plan import (
@@ -68,9 +70,17 @@ Progress = Callable[[str], None]
 
 
 def leader_rates(
-    trace: MissionTrace, cellmap: CellMap, R_L: Mapping[int, float]
+    trace: MissionTrace,
+    cellmap: CellMap,
+    R_L: Mapping[int, float],
+    tube: LeaderTube | None = None,
 ) -> list[dict[str, float]]:
-    """Per cell of the sequence: the sources of its w_LM (see the module docstring)."""
+    """Per cell of the sequence: the sources of its w_LM (see the module docstring).
+
+    The field's rate is ``field_proved`` where the leader tube enclosed that cell's field
+    phase, else the sampled maximum times LEADER_MARGIN (``field_bound``, a stated margin);
+    ``field_sampled`` is always reported and never used as a bound.
+    """
     u, w = trace.leader_inputs[:, 0], np.abs(trace.leader_inputs[:, 1])
     arcs = [cellmap.u_L / r for r in R_L.values()]
     on_arc = np.zeros(w.shape, dtype=bool)
@@ -81,7 +91,12 @@ def leader_rates(
     for j, cell in enumerate(cellmap.plan_cells):
         inside = field_samples & cell.contains(trace.leader[:, 0], trace.leader[:, 1])
         sampled = float(w[inside].max()) if inside.any() else 0.0
-        sources = {"field_sampled": sampled, "field_bound": LEADER_MARGIN * sampled}
+        proved = None if tube is None else tube.field_bound(j)
+        sources = {"field_sampled": sampled}
+        if proved is not None:
+            sources["field_proved"] = proved
+        else:
+            sources["field_bound"] = LEADER_MARGIN * sampled
         touching = [cellmap.u_L / r for k, r in R_L.items() if j in (k, k + 1)]
         if touching:
             sources["corner_arc"] = max(touching)
@@ -106,14 +121,16 @@ def _settle(
     choose_gains: Callable[[float], Gains] | None,
     say: Progress,
     tuned: tuple[Gains, float] | None = None,
-) -> tuple[list[TurnPlan], list[dict[str, float]], tuple[Gains, float], MissionTrace]:
+) -> tuple[
+    list[TurnPlan], list[dict[str, float]], tuple[Gains, float], MissionTrace, LeaderTube
+]:
     """Replay with the turns' R_L until the gains cover the worst cell's w_LM.
 
     ``choose_gains(w_LM)`` is called whenever the worst cell's w_LM grows beyond the w_LM
     the gains were chosen for (``tuned``; None: the map's gains, never re-chosen when
     ``choose_gains`` is None). The leader's plan does not depend on F, so this takes two
     replays at most. Returns the turns with the replay's offsets, the w_LM sources per
-    cell, (gains, the w_LM they were chosen for) and the replay.
+    cell, (gains, the w_LM they were chosen for), the replay and the leader tube.
     """
     from verify.mission import simulate_mission
 
@@ -124,20 +141,36 @@ def _settle(
         say(f"replay {round_ + 1}: R_L = {', '.join(f'{r:.4g}' for r in R_L.values()) or '-'}")
         scenario = dataclasses.replace(cellmap.scenario, gains=gains)
         trace = simulate_mission(cellmap, scenario, R_L=R_L, sample_dt=SAMPLE_DT)
-        sources = leader_rates(trace, cellmap, R_L)
+        tube = _leader_tube(cellmap, R_L, say)
+        sources = leader_rates(trace, cellmap, R_L, tube)
         worst = max(_bound(src) for src in sources)
         if choose_gains is not None and worst > tuned_for:
             tuned_for, gains = worst, choose_gains(worst)
             continue
-        return with_replay(turns, trace, cellmap), sources, (gains, tuned_for), trace
+        return with_replay(turns, trace, cellmap), sources, (gains, tuned_for), trace, tube
     raise RuntimeError("the leader's rates did not settle (is the replay deterministic?)")
 
 
-def _prove(cellmap: CellMap, gains: Gains, trace: MissionTrace, say: Progress) -> dict:
-    """The follower offsets proved for ``gains`` along ``trace``'s leader plan."""
+def _leader_tube(cellmap: CellMap, R_L: Mapping[int, float], say: Progress) -> LeaderTube:
+    """The proved leader tube for these radii (the leader's plan does not depend on F)."""
+    say("enclosing the leader's plan (leader tube)")
+    return _cached_tube(cellmap, tuple(sorted(R_L.items())))
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_tube(cellmap: CellMap, radii: tuple[tuple[int, float], ...]) -> LeaderTube:
+    return leader_tube(cellmap, dict(radii))
+
+
+def _prove(
+    cellmap: CellMap, gains: Gains, trace: MissionTrace, tube: LeaderTube, say: Progress
+) -> dict:
+    """The follower offsets proved for ``gains`` along the leader's plan."""
     say("proving the follower offsets at the corners (box reachability)")
     scenario = dataclasses.replace(cellmap.scenario, gains=gains)
-    return prove_offsets(cellmap, scenario, trace, margin=LEADER_MARGIN, progress=say)
+    return prove_offsets(
+        cellmap, scenario, trace, margin=LEADER_MARGIN, leader=tube, progress=say
+    )
 
 
 def _with_proofs(turns: list[TurnPlan], proved: Mapping[int, OffsetProof]) -> list[TurnPlan]:
@@ -200,9 +233,11 @@ def tune_mission(
     tuned_state: tuple[Gains, float] | None = None
     for _ in range(OFFSET_ROUNDS):
         turns = plan_turns(cellmap, follower_offset, None, planned)
-        turns, sources, tuned_state, trace = _settle(cellmap, turns, choose, say, tuned_state)
+        turns, sources, tuned_state, trace, tube = _settle(
+            cellmap, turns, choose, say, tuned_state
+        )
         gains = tuned_state[0]
-        proved = _prove(cellmap, gains, trace, say)
+        proved = _prove(cellmap, gains, trace, tube, say)
         nothing = not planned and all(p.value is None for p in proved.values())
         if stated or proved == planned or nothing:
             break
@@ -210,7 +245,9 @@ def tune_mission(
     if not _covered(turns, proved):  # did not settle: plan without the proofs (sound)
         say("the proved follower offsets did not settle; planning with Y = w/2")
         turns = plan_turns(cellmap, follower_offset, None, None)
-        turns, sources, tuned_state, trace = _settle(cellmap, turns, choose, say, tuned_state)
+        turns, sources, tuned_state, trace, tube = _settle(
+            cellmap, turns, choose, say, tuned_state
+        )
         gains = tuned_state[0]
     turns = _with_proofs(turns, proved)
     w_tuned, tuned = max(results.items())
@@ -225,7 +262,9 @@ def tune_mission(
         else (ultimate.reason if ultimate is not None else "law without an ultimate-set template"),
     )
     actuators = results[tuned_state[1]].actuators
-    return _assemble(cellmap, map_digest, gains, eps, turns, cells, trace, proved, actuators)
+    return _assemble(
+        cellmap, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube
+    )
 
 
 def check_mission(
@@ -248,8 +287,8 @@ def check_mission(
     turns = plan_turns(cellmap, follower_offset, R_L)
     say = progress or (lambda _msg: None)
     cm = dataclasses.replace(cellmap, scenario=dataclasses.replace(cellmap.scenario, gains=gains))
-    turns, sources, _, trace = _settle(cm, turns, None, say)
-    proved = _prove(cm, gains, trace, say)  # the replay does not depend on Y: R_L is given
+    turns, sources, _, trace, tube = _settle(cm, turns, None, say)
+    proved = _prove(cm, gains, trace, tube, say)  # the replay does not depend on Y: R_L given
     turns = with_replay(plan_turns(cm, follower_offset, R_L, proved), trace, cm)
     turns = _with_proofs(turns, proved)
     cells = _certify_cells(cm, sources, {}, gains, (DEFAULT_K1_MAX, DEFAULT_K2_MAX), say)
@@ -258,7 +297,7 @@ def check_mission(
     worst = _cell_scenario(cm.scenario, max(c.w_LM for c in cells), gains)
     actuators = prove_actuator_limits(worst, cm.u_FM, cm.w_FM, progress=say)
     eps = (None, "not searched (given gains)")
-    return _assemble(cm, map_digest, gains, eps, turns, cells, trace, proved, actuators)
+    return _assemble(cm, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube)
 
 
 def _certify_cells(
@@ -317,6 +356,13 @@ def replay_problems(
     ):
         if limit is not None and value > limit * (1 + LIMIT_RTOL):
             problems.append(f"follower |{name}| = {value:.4g} above the actuator limit {limit:g}")
+    for c in cells:
+        proved = c.w_sources.get("field_proved")
+        if proved is not None and c.w_sources["field_sampled"] > proved:
+            problems.append(
+                f"cell '{c.name}': replay's field rate {c.w_sources['field_sampled']:.4g}"
+                f" above the proved {proved:.4g}"
+            )
     for t in turns:
         if t.proved_offset is not None and (
             t.replay_offset is None or t.replay_offset > t.proved_offset
@@ -356,6 +402,7 @@ def _assemble(
     trace: MissionTrace,
     proofs: Mapping[int, OffsetProof],
     actuators: tuple[FaceResult, ...],
+    tube: LeaderTube,
 ) -> MissionPlan:
     """The plan verdict: safe turns AND certified cells AND the actuator limits proved over K
     (for the worst cell's leader box), then the replay must agree."""
@@ -403,12 +450,19 @@ def _assemble(
         reason = "BUG: the replay contradicts the certified plan: " + "; ".join(problems)
     else:
         verdict, reason = Verdict.CERTIFIED, "every cell certified, every turn feasible"
+        if tube.failure is None:
+            reason += "; leader rates proved (leader tube)"
+        else:
+            reason += (
+                f"; leader field rates sampled x {LEADER_MARGIN:g} (stated margin: the leader"
+                f" tube failed: {tube.failure})"
+            )
         proved = [t for t in turns if t.offset_source == SOURCE_PROVED]
         if proved:
             Y = max(t.interval.geometry.offset for t in proved)
             reason += (
                 f"; follower offset Y <= {Y:.4g} m proved by box reachability from the start"
-                f" poses (leader w_L sampled x {LEADER_MARGIN:g})"
+                " poses"
             )
         stated = [t for t in turns if t.offset_source not in (SOURCE_NONE, SOURCE_PROVED)]
         if stated:
@@ -438,6 +492,7 @@ def _assemble(
         w_FM=cellmap.w_FM,
         offset_tube=next((p.tube for p in proofs.values() if p.tube is not None), None),
         actuators=actuators,
+        leader_tube=tube,
     )
 
 

@@ -23,6 +23,7 @@ from models.parameters import Scenario
 from models.turning import TurnInterval
 from verify.certificate import Certificate, FaceResult, Verdict
 from verify.gains import GainRegion
+from verify.leader_reach import LeaderTube
 from verify.mission import MissionTrace
 from verify.offset_reach import Reach
 
@@ -118,6 +119,8 @@ class MissionPlan:
     w_FM: float | None = None
     #: Proofs of the actuator limits over K for the worst cell (empty: no limits in the map).
     actuators: tuple[FaceResult, ...] = ()
+    #: The proved tube of the leader's plan behind the per-cell w_LM and the offset proofs.
+    leader_tube: LeaderTube | None = field(default=None, repr=False, compare=False)
     #: The box tube behind the proved follower offsets (None: none was computed).
     offset_tube: Reach | None = field(default=None, repr=False, compare=False)
 

@@ -86,11 +86,14 @@ def plan_tables(plan: MissionPlan) -> tuple[Table, Table]:
     cells = []
     for c in plan.cells:
         src = c.w_sources
-        parts = [f"(17) {_f(src['field_sampled'])} x {LEADER_MARGIN:g}"]
+        if "field_proved" in src:
+            parts = [f"(17) proved {_f(src['field_proved'])} (sampled {_f(src['field_sampled'])})"]
+        else:
+            parts = [f"(17) {_f(src['field_sampled'])} x {LEADER_MARGIN:g} (sampled)"]
         parts += [
             f"{k.replace('_', ' ')} {_f(v)}"
             for k, v in src.items()
-            if k not in ("field_sampled", "field_bound")
+            if k not in ("field_sampled", "field_bound", "field_proved")
         ]
         region = c.region
         cells.append(
@@ -155,17 +158,19 @@ def text_tables(plan: MissionPlan) -> str:
 
 ASSUMPTIONS = """\
 - Leader speed: u_L = const of the map <= u_LM (17a); u_LM is the map's (the follower law
-  (12a) uses it). Leader turn rate per cell: the largest of the (17) rate sampled every
-  {dt} s along the leader's own plan times {margin} (sampled: a stated margin, not a proof),
-  u_L / R_L of each corner arc touching the cell (exact) and the lambda_1 point turn at the
-  map's w_LM before the exit face (exact).
+  (12a) uses it). Leader turn rate per cell: the largest of the (17) rate over the
+  *proved* leader tube of the cell's field phase (verify.leader_reach: the leader's plan
+  enclosed by box tubes, phase by phase; "field proved"), u_L / R_L of each corner arc
+  touching the cell (exact) and the lambda_1 point turn at the map's w_LM before the exit
+  face (exact). Only if the leader tube fails: the (17) rate sampled every {dt} s along the
+  plan times {margin} (a stated margin, not a proof; the verdict says so).
 - One gain pair for all cells: tuned for the worst cell (a larger leader box only shrinks
   the safe gain set), then certified per cell with the interval method.
 - R_L: the midpoint of the sound interval of models.turning for the follower offset bound Y
   shown, with L starting its arc r_0 + EXIT_CAPTURE before the face of the inflated next cell
   (the hand-over of models.leader_plan). "proved (reachability)": Y is the bound of a box
-  tube of the closed loop from the start poses (verify.offset_reach; leader w_L per 0.2 s
-  window sampled x {margin}, the same stated margin). "assumed (map)" / "assumed
+  tube of the closed loop from the start poses (verify.offset_reach) with the leader's
+  inputs per 0.2 s window from the leader tube. "assumed (map)" / "assumed
   (--follower-offset)": Y is a stated ASSUMPTION, not proved; the plan is certified under it
   only. Either way the replay's |y_F(t*)| (shown, measured) must not exceed it.
   "anywhere in the cell": Y = w/2.

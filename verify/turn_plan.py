@@ -30,8 +30,9 @@ from models.leader_plan import EXIT_CAPTURE, is_corner
 from models.numeric import cartesian_to_polar, leader_frame, scenario_vector
 from models.parameters import Scenario
 from models.turning import TurnGeometry, TurnInterval, turn_interval
+from verify.leader_reach import LeaderTube
 from verify.mission import MissionTrace
-from verify.offset_reach import Reach, leader_schedule, reach
+from verify.offset_reach import SCHEDULE_WINDOW, Reach, leader_schedule, reach
 from verify.params_io import TurnPlan
 
 #: Where Y comes from (the ``follower_offset_source`` of the JSON).
@@ -197,24 +198,36 @@ def prove_offsets(
     trace: MissionTrace,
     *,
     margin: float,
+    leader: LeaderTube | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict[int, OffsetProof]:
     """Proved bounds of |y_F(t*)| per corner for ``scenario``'s law and gains.
 
-    One box tube (:func:`verify.offset_reach.reach`) from the map's start poses under the
-    replay's leader schedule with w_L widened by ``margin``; each corner's bound covers the
-    samples around its event. A corner the replay never reaches, or the tube does not reach
-    (``failure``), gets no bound.
+    One box tube (:func:`verify.offset_reach.reach`) from the map's start poses. The leader's
+    inputs and the exit events t* come from the proved ``leader`` tube when it enclosed the
+    whole plan; otherwise from the replay (w_L sampled and widened by ``margin``, a stated
+    margin; t* between two samples). A corner that is not reached gets no bound.
     """
     at = corners(cellmap)
-    events = exit_events(trace, cellmap, at)
-    missing = {k: OffsetProof(None, "the replay never reaches this corner") for k in at}
-    if not events:
+    missing = {k: OffsetProof(None, "the leader never reaches this corner") for k in at}
+    if leader is not None and leader.failure is None:
+        events = {k: leader.exits[k] for k in at if k in leader.exits}
+        t_end = max((hi for _, hi in events.values()), default=0.0)
+        schedule = leader.schedule(t_end, SCHEDULE_WINDOW) if events else None
+        how = "box reachability from the start poses; leader inputs from the proved leader tube"
+    else:
+        replayed = exit_events(trace, cellmap, at)
+        events = {k: (e.t_before, e.t_after) for k, e in replayed.items()}
+        schedule = leader_schedule(trace.t, trace.leader_inputs, margin=margin)
+        t_end = min(max((hi for _, hi in events.values()), default=0.0), float(schedule.edges[-1]))
+        how = (
+            "box reachability from the start poses; leader w_L sampled x"
+            f" {margin:g} (stated margin: the leader tube failed)"
+        )
+    if not events or schedule is None:
         return missing
     L, F = cellmap.start_leader, cellmap.start_follower
     centre = np.array(cartesian_to_polar()(*leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)))
-    schedule = leader_schedule(trace.t, trace.leader_inputs, margin=margin)
-    t_end = min(max(e.t_after for e in events.values()), float(schedule.edges[-1]))
     tube = reach(
         scenario.law.kind,
         scenario_vector(scenario),
@@ -223,10 +236,9 @@ def prove_offsets(
         t_end,
         progress=progress,
     )
-    how = f"box reachability from the start poses; leader w_L sampled x {margin:g} (stated margin)"
     out = dict(missing)
-    for k, event in events.items():
-        value = tube.lateral_bound(event.t_before, event.t_after)
+    for k, (t0, t1) in events.items():
+        value = tube.lateral_bound(t0, t1)
         if value is not None:
             out[k] = OffsetProof(value, how, tube)
         else:
