@@ -169,12 +169,18 @@ class LeaderTube:
         return max(ws) if ws else None
 
     def schedule(self, t_end: float, window: float) -> LeaderSchedule | None:
-        """Windows of [0, t_end] with the hull of (u_L, w_L) of every span active in each."""
-        covered = max((s.end[1] for s in self.spans), default=0.0)
-        if not self.spans or (covered < t_end and self.failure is not None):
+        """Windows of [0, t_end] with the hull of (u_L, w_L) of every span active in each;
+        None if the tube does not enclose the leader up to ``t_end``."""
+        if not self.spans:
+            return None
+        # After a failure the next phase may start at the last span's earliest end.
+        last = self.spans[-1]
+        covered = last.end[0] if self.failure is not None else last.end[1]
+        if t_end > covered or t_end <= 0.0:
             return None
         n = max(math.ceil(t_end / window), 1)
-        edges = window * np.arange(n + 1, dtype=np.float64)
+        edges = np.minimum(window * np.arange(n + 1, dtype=np.float64), t_end)
+        edges[-1] = t_end  # claims nothing beyond t_end
         u = np.tile([math.inf, -math.inf], (n, 1))
         w = np.tile([math.inf, -math.inf], (n, 1))
         for span in self.spans:

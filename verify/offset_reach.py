@@ -61,7 +61,7 @@ class LeaderSchedule:
     def at(self, t0: float, t1: float) -> tuple[tuple[float, float], tuple[float, float]]:
         """((u_lo, u_hi), (w_lo, w_hi)) over every window meeting [t0, t1]."""
         first = max(int(np.searchsorted(self.edges, t0, side="right")) - 1, 0)
-        last = min(int(np.searchsorted(self.edges, t1, side="left")), len(self.u))
+        last = min(max(int(np.searchsorted(self.edges, t1, side="left")), first + 1), len(self.u))
         if t0 < self.edges[0] or t1 > self.edges[-1] or last <= first:
             raise ValueError(f"time: got [{t0}, {t1}], expected inside [0, {self.edges[-1]}]")
         u, w = self.u[first:last], self.w[first:last]

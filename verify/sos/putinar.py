@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import enum
 import itertools
+import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -42,6 +43,16 @@ class SDPStatus(enum.Enum):
     UNKNOWN = "unknown"
 
 
+#: Clarabel settings tried in turn until one ends with a clean "optimal" (the default
+#: first). The least-k1 programs sit where the interior-point iterates become ill
+#: conditioned; a larger static regularisation of the KKT system lets them finish. A
+#: setting changes only how the SDP is solved: every answer still goes through the exact
+#: check, and no status other than "optimal" is ever used.
+SOLVER_ATTEMPTS: tuple[dict[str, float], ...] = (
+    {},
+    {"static_regularization_constant": 1e-7},
+    {"static_regularization_constant": 1e-6},
+)
 #: cvxpy status -> ours. "optimal_inaccurate" and anything else are UNKNOWN on purpose.
 STATUS = {"optimal": SDPStatus.OPTIMAL, "infeasible": SDPStatus.INFEASIBLE}
 
@@ -230,13 +241,17 @@ def solve(
     else:
         raise ValueError(f"mode: got {mode!r}, expected margin, least_k1 or best")
     problem = cp.Problem(objective, cons)
-    try:
-        problem.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError:
-        return SDPResult(
-            SDPStatus.UNKNOWN, None, None, (), time.perf_counter() - start, tuple(sizes)
-        )
-    status = STATUS.get(problem.status, SDPStatus.UNKNOWN)
+    status = SDPStatus.UNKNOWN
+    for settings in SOLVER_ATTEMPTS:
+        try:
+            with warnings.catch_warnings():  # an inaccurate attempt is retried, not reported
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=cp.CLARABEL, **settings)
+        except cp.error.SolverError:
+            continue
+        status = STATUS.get(problem.status, SDPStatus.UNKNOWN)
+        if status in (SDPStatus.OPTIMAL, SDPStatus.INFEASIBLE):
+            break
     seconds = time.perf_counter() - start
     solver_s = float(getattr(problem.solver_stats, "solve_time", None) or 0.0)
     if status is not SDPStatus.OPTIMAL:
