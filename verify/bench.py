@@ -3,7 +3,8 @@
 Machines are noisy, so the figures that matter are ratios against a baseline timed here:
 - interval certificate vs. the sampling falsifier on the same scenario (issue 3);
 - the certified gain region (CEGIS) vs. a naive grid of certificates over the same box
-  (issue 4), and the tuning time with its number of CEGIS rounds.
+  (issue 4), and the tuning time with its number of CEGIS rounds;
+- the proved leader and follower-offset tubes vs. one replay of the mission (issue 6).
 """
 
 from __future__ import annotations
@@ -102,6 +103,11 @@ def main() -> None:
     print("== tuning (u_FM = 3, w_FM = 3) ==")
     for key, value in tuning().items():
         print(f"  {key:28s} {value:.4g}")
+    print("== mission proofs next to one replay of the built-in corridor ==")
+    from verify.bench_mission import benchmark as mission_benchmark
+
+    for key, value in mission_benchmark().items():
+        print(f"  {key:32s} {value:.4g}")
     print("== SOS (one SDP + exact check) next to the interval method, same questions ==")
     from verify.bench_sos import benchmark as sos_benchmark
     from verify.bench_sos import report_lines

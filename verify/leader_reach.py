@@ -65,7 +65,9 @@ Times = tuple[float, float]
 
 #: Largest and smallest step [s] of the field tubes, and the step as a fraction of the time
 #: L needs to reach the field centre (rho_L / u_L).
-LEADER_STEP, MIN_STEP, STEP_FRACTION = 0.05, 1e-3, 0.2
+LEADER_STEP, MIN_STEP, STEP_FRACTION = 0.05, 5e-4, 0.2
+#: Largest heading change [rad] of one step while L turns onto its field.
+HEADING_STEP = 2e-3
 #: Half width of the start box around the start pose in face coordinates (rounding of the
 #: transform is far below it).
 START_PAD = 1e-9
@@ -241,8 +243,11 @@ class _Builder:
         first: int | None = None
         cross_lo, cross_hi = np.full(3, math.inf), np.full(3, -math.inf)
         while local < MAX_FIELD_TIME:
-            # Steps shrink with rho_L (psi_L' ~ u / rho_L): a fixed fraction of the way left.
-            h = min(LEADER_STEP, max(MIN_STEP, STEP_FRACTION * float(lo[0]) / self.u))
+            # Steps shrink with rho_L (psi_L' ~ u / rho_L: a fixed fraction of the way left) and
+            # while the heading turns fast (|e'| = k_L |e|: the first-order slab error).
+            turning = self.k * max(abs(float(lo[2])), abs(float(hi[2])))
+            h = min(LEADER_STEP, STEP_FRACTION * float(lo[0]) / self.u)
+            h = max(MIN_STEP, min(h, HEADING_STEP / turning if turning > 0.0 else h))
             consts = [(self.u, self.u), (self.k, self.k)]
             nxt = lift(_programs()["rates"], lo, hi, h, consts)
             if nxt is None:

@@ -4,7 +4,7 @@ viscert_follower:
     alpha: 0.5235987755982988
     cell_names: ["hall", "shaft"]
     cell_verdict: ["certified", "certified"]
-    cell_w_LM: [0.3, 0.08776333498000526]
+    cell_w_LM: [0.3, 0.08775913612028824]
     certified: true
     eps_r: 0.020209703927779002
     gamma: 0.0
