@@ -45,6 +45,15 @@ def cartesian_constraints() -> dict[Constraint, sp.Expr]:
     }
 
 
+def polar_constraints() -> dict[Constraint, sp.Expr]:
+    """(9) and h3 in the polar state (rho, theta, phi): :func:`cartesian_constraints` with
+    the definitions of :func:`models.kinematics.polar_of_cartesian` replaced by their names."""
+    from models.kinematics import polar_of_cartesian
+
+    rho, _, phi = polar_of_cartesian()
+    return {c: h.xreplace({rho: s.rho, phi: s.phi}) for c, h in cartesian_constraints().items()}
+
+
 @dataclass(frozen=True)
 class Face:
     """A piece of dK on which the constraint ``constraint`` is active.

@@ -108,6 +108,9 @@ def test_gains_below_the_region_are_refuted_and_fail_in_simulation(plan: Mission
     assert all(c.verdict is Verdict.REFUTED for c in bad.cells)
     assert bad.trace.max_h > 0.0  # L leaves the cone of view
     assert any("h_k" in p for p in bad.replay_problems)
+    # The whole-mission tube check cannot prove what the replay refutes.
+    assert bad.clearance is not None and bad.clearance.verdict is not Verdict.CERTIFIED
+    assert bad.clearance.h_max >= bad.trace.max_h
 
 
 def test_turn_radius_outside_the_interval_is_flagged_and_collides(plan: MissionPlan) -> None:
@@ -118,6 +121,10 @@ def test_turn_radius_outside_the_interval_is_flagged_and_collides(plan: MissionP
     assert not bad.turns[0].safe and "outside the safe interval" in bad.reason
     assert bad.trace.min_wall_clearance < 0.0  # L meets the outer wall of the shaft
     assert any("collision" in p for p in bad.replay_problems)
+    # The whole-mission tube check cannot prove what the replay refutes.
+    assert bad.clearance is not None and bad.clearance.verdict is not Verdict.CERTIFIED
+    walls = min(bad.clearance.leader_clearance, bad.clearance.follower_clearance)
+    assert walls <= bad.trace.min_wall_clearance < 0.0
 
 
 def test_json_keys_per_turn_and_cell(plan: MissionPlan) -> None:

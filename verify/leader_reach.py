@@ -77,6 +77,8 @@ TIME_RTOL, TIME_ATOL = 1e-12, 1e-12
 MAX_FIELD_TIME = 1000.0
 #: Pieces per coordinate when w_L is enclosed over a step's hull box.
 W_SPLITS = 2
+#: Pieces of a corner arc's sweep, each with its own pose box.
+ARC_PIECES = 128
 
 Progress = Callable[[str], None]
 I = NumpyIntervals  # noqa: E741 -- the interval operations, read like a module
@@ -143,6 +145,8 @@ class Span:
 
     ``u``, ``w``: enclosures of (u_L, w_L) over the phase. A field span also has ``steps``:
     rows (t0, t1, w_lo, w_hi), w_L over local times [t0, t1] after its (uncertain) start.
+    ``poses``: rows (t0, t1, x_lo, y_lo, theta_lo, x_hi, y_hi, theta_hi), a box holding L's
+    global pose at every local time in [t0, t1].
     """
 
     kind: str
@@ -152,6 +156,14 @@ class Span:
     u: tuple[float, float]
     w: tuple[float, float]
     steps: FloatArray | None = field(default=None, repr=False)
+    poses: FloatArray = field(default_factory=lambda: np.zeros((0, 8)), repr=False)
+
+    def pose_boxes(self) -> FloatArray:
+        """The ``poses`` rows in absolute time: (t_lo, t_hi, box...) with the start's spread."""
+        out = self.poses.copy()
+        out[:, 0] += self.start[0]
+        out[:, 1] += self.start[1]
+        return out
 
 
 @dataclass(frozen=True)
@@ -204,6 +216,42 @@ class LeaderTube:
         return LeaderSchedule(edges, u, w)
 
 
+def _eval_many(
+    program: Program, lo: FloatArray, hi: FloatArray, consts: tuple[float, ...]
+) -> list[FloatArray]:
+    """Enclosures of the outputs over many boxes (rows of lo, hi): [lo_0, ..., hi_0, ...]."""
+    n = lo.shape[0]
+    args = [Interval(lo[:, j].copy(), hi[:, j].copy()) for j in range(lo.shape[1])]
+    args += [Interval(np.full(n, c), np.full(n, c)) for c in consts]
+    out, _ = run(program, FilippovIntervals, args)
+    return [o.lo for o in out] + [o.hi for o in out]
+
+
+def _arc_pieces(
+    pose: Box, theta0: Interval, sweep: Interval, s: float, R: float, u: float
+) -> FloatArray:
+    """Pose boxes of the arc in ARC_PIECES pieces of its sweep, with their local times.
+
+    On the arc P(theta) = P0 + s R (sin theta - sin theta0, cos theta0 - cos theta), theta =
+    theta0 + s f sweep for the fraction f of the sweep done, reached at local time f sweep R/u.
+    """
+    rows = []
+    x0 = Interval(np.float64(pose[0][0]), np.float64(pose[1][0]))
+    y0 = Interval(np.float64(pose[0][1]), np.float64(pose[1][1]))
+    sR = Interval(np.float64(s * R), np.float64(s * R))
+    for j in range(ARC_PIECES):
+        f = Interval(np.float64(j / ARC_PIECES), np.float64((j + 1) / ARC_PIECES))
+        turn = I.mul(I.mul(Interval(np.float64(s), np.float64(s)), f), sweep)
+        th = I.add(theta0, turn)
+        x = I.add(x0, I.mul(sR, I.add(I.sin(th), I.neg(I.sin(theta0)))))
+        y = I.add(y0, I.mul(sR, I.add(I.cos(theta0), I.neg(I.cos(th)))))
+        t0 = float(f.lo) * float(sweep.lo) * R / u
+        t1 = float(f.hi) * float(sweep.hi) * R / u
+        t0, t1 = t0 * (1 - TIME_RTOL) - TIME_ATOL, t1 * (1 + TIME_RTOL) + TIME_ATOL
+        rows.append([t0, t1, x.lo, y.lo, th.lo, x.hi, y.hi, th.hi])
+    return np.array(rows, dtype=np.float64)
+
+
 def _axial(box: Box) -> tuple[float, float]:
     """Enclosure of rho_L cos(psi_L) = -a (the distance before the centre) over the box."""
     rho = Interval(np.float64(box[0][0]), np.float64(box[1][0]))
@@ -239,7 +287,7 @@ class _Builder:
         legs = self.plan.legs
         last = k == len(legs) - 1
         lo, hi = start
-        steps, n, local = [], 0, 0.0
+        steps, hulls, n, local = [], [], 0, 0.0
         first: int | None = None
         cross_lo, cross_hi = np.full(3, math.inf), np.full(3, -math.inf)
         while local < MAX_FIELD_TIME:
@@ -258,6 +306,7 @@ class _Builder:
             if hull[0][0] <= 0.0:
                 return f"the tube reaches the field centre of leg {k}"
             steps.append((local, local + h, *_w_over(hull, self.u, self.k)))
+            hulls.append((local, local + h, *hull[0], *hull[1]))
             if last:  # the goal circle rho_L = goal_stop
                 if hull[0][0] <= self.plan.goal_stop and first is None:
                     first = local
@@ -279,7 +328,13 @@ class _Builder:
         t_event = _widen(t0, (first, local))
         rows = np.array(steps)
         w_span = (float(rows[:, 2].min()), float(rows[:, 3].max()))
-        self.spans.append(Span("field", k, t0, t_event, (self.u, self.u), w_span, rows))
+        boxes = np.array(hulls)
+        poses = _eval_many(
+            _programs()["to_global"], boxes[:, 2:5], boxes[:, 5:8], self.centre(legs[k])
+        )
+        pose_rows = np.column_stack([boxes[:, :2], *poses])
+        span = Span("field", k, t0, t_event, (self.u, self.u), w_span, rows, pose_rows)
+        self.spans.append(span)
         self.complete.add(k)
         return (cross_lo, cross_hi), t_event
 
@@ -299,9 +354,15 @@ class _Builder:
             gamma = math.asin(self.r_d / R)
             duration = gamma / self.w_LM
             t_end = _widen(t, (duration, duration))
-            self.spans.append(Span("point turn", k, t, t_end, (0.0, 0.0), (s * self.w_LM,) * 2))
-            theta = I.add(theta, Interval(np.float64(s * gamma), np.float64(s * gamma)))
-            theta = I.add(theta, Interval(np.float64(-1e-15), np.float64(1e-15)))  # gamma rounding
+            turned = I.add(theta, Interval(np.float64(s * gamma), np.float64(s * gamma)))
+            turned = I.add(turned, Interval(np.float64(-1e-15), np.float64(1e-15)))  # rounding
+            heading = (float(min(theta.lo, turned.lo)), float(max(theta.hi, turned.hi)))
+            row = [0.0, duration * (1 + TIME_RTOL) + TIME_ATOL]
+            row += [pose[0][0], pose[0][1], heading[0], pose[1][0], pose[1][1], heading[1]]
+            spin = (s * self.w_LM,) * 2
+            span = Span("point turn", k, t, t_end, (0.0, 0.0), spin, None, np.array([row]))
+            self.spans.append(span)
+            theta = turned
             t = t_end
         target = nxt.direction
         sweep = I.mul(
@@ -314,7 +375,9 @@ class _Builder:
             return f"corner {k}: the arc's sweep angle is undecided"
         duration = (float(sweep.lo) * R / self.u, float(sweep.hi) * R / self.u)
         t_E = _widen(t, duration)
-        self.spans.append(Span("arc", k, t, t_E, (self.u, self.u), (s * self.u / R,) * 2))
+        arc_poses = _arc_pieces(pose, theta, sweep, s, R, self.u)
+        rate = (s * self.u / R,) * 2
+        self.spans.append(Span("arc", k, t, t_E, (self.u, self.u), rate, None, arc_poses))
         # P_E = P + s R (sin th_E - sin th0, cos th0 - cos th_E), th_E = the next normal exactly.
         sR = Interval(np.float64(s * R), np.float64(s * R))
         sin_e = I.sin(Interval(np.float64(target), np.float64(target)))

@@ -42,12 +42,15 @@ from verify.certificate import Certificate, FaceResult, Verdict
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX, GainRegion
 from verify.leader_reach import LeaderTube, leader_tube
 from verify.mission import MissionTrace
+from verify.mission_tube import ClearanceProof, prove_clearance
 from verify.params_io import CellPlan, MissionPlan, TurnPlan, plan_json
 from verify.turn_plan import (
     SOURCE_NONE,
     SOURCE_PROVED,
+    FollowerTube,
     OffsetProof,
     corners,
+    follower_tube,
     plan_turns,
     prove_offsets,
     replay_radius,
@@ -121,9 +124,7 @@ def _settle(
     choose_gains: Callable[[float], Gains] | None,
     say: Progress,
     tuned: tuple[Gains, float] | None = None,
-) -> tuple[
-    list[TurnPlan], list[dict[str, float]], tuple[Gains, float], MissionTrace, LeaderTube
-]:
+) -> tuple[list[TurnPlan], list[dict[str, float]], tuple[Gains, float], MissionTrace, LeaderTube]:
     """Replay with the turns' R_L until the gains cover the worst cell's w_LM.
 
     ``choose_gains(w_LM)`` is called whenever the worst cell's w_LM grows beyond the w_LM
@@ -164,13 +165,23 @@ def _cached_tube(cellmap: CellMap, radii: tuple[tuple[int, float], ...]) -> Lead
 
 def _prove(
     cellmap: CellMap, gains: Gains, trace: MissionTrace, tube: LeaderTube, say: Progress
-) -> dict:
-    """The follower offsets proved for ``gains`` along the leader's plan."""
+) -> tuple[dict[int, OffsetProof], FollowerTube]:
+    """The follower's tube for ``gains`` along the leader's plan, and the offsets it proves."""
     say("proving the follower offsets at the corners (box reachability)")
     scenario = dataclasses.replace(cellmap.scenario, gains=gains)
-    return prove_offsets(
+    follower = follower_tube(
         cellmap, scenario, trace, margin=LEADER_MARGIN, leader=tube, progress=say
     )
+    return prove_offsets(cellmap, follower), follower
+
+
+def _clearance(
+    cellmap: CellMap, gains: Gains, tube: LeaderTube, follower: FollowerTube, say: Progress
+) -> ClearanceProof:
+    """Walls, sight and view over the whole mission from the two tubes."""
+    say("proving clearance and line of sight over the mission (tubes)")
+    scenario = dataclasses.replace(cellmap.scenario, gains=gains)
+    return prove_clearance(cellmap, scenario, tube, follower.tube)
 
 
 def _with_proofs(turns: list[TurnPlan], proved: Mapping[int, OffsetProof]) -> list[TurnPlan]:
@@ -233,11 +244,9 @@ def tune_mission(
     tuned_state: tuple[Gains, float] | None = None
     for _ in range(OFFSET_ROUNDS):
         turns = plan_turns(cellmap, follower_offset, None, planned)
-        turns, sources, tuned_state, trace, tube = _settle(
-            cellmap, turns, choose, say, tuned_state
-        )
+        turns, sources, tuned_state, trace, tube = _settle(cellmap, turns, choose, say, tuned_state)
         gains = tuned_state[0]
-        proved = _prove(cellmap, gains, trace, tube, say)
+        proved, follower = _prove(cellmap, gains, trace, tube, say)
         nothing = not planned and all(p.value is None for p in proved.values())
         if stated or proved == planned or nothing:
             break
@@ -245,9 +254,7 @@ def tune_mission(
     if not _covered(turns, proved):  # did not settle: plan without the proofs (sound)
         say("the proved follower offsets did not settle; planning with Y = w/2")
         turns = plan_turns(cellmap, follower_offset, None, None)
-        turns, sources, tuned_state, trace, tube = _settle(
-            cellmap, turns, choose, say, tuned_state
-        )
+        turns, sources, tuned_state, trace, tube = _settle(cellmap, turns, choose, say, tuned_state)
         gains = tuned_state[0]
     turns = _with_proofs(turns, proved)
     w_tuned, tuned = max(results.items())
@@ -262,8 +269,9 @@ def tune_mission(
         else (ultimate.reason if ultimate is not None else "law without an ultimate-set template"),
     )
     actuators = results[tuned_state[1]].actuators
+    clearance = _clearance(cellmap, gains, tube, follower, say)
     return _assemble(
-        cellmap, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube
+        cellmap, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube, clearance
     )
 
 
@@ -288,7 +296,7 @@ def check_mission(
     say = progress or (lambda _msg: None)
     cm = dataclasses.replace(cellmap, scenario=dataclasses.replace(cellmap.scenario, gains=gains))
     turns, sources, _, trace, tube = _settle(cm, turns, None, say)
-    proved = _prove(cm, gains, trace, tube, say)  # the replay does not depend on Y: R_L given
+    proved, follower = _prove(cm, gains, trace, tube, say)  # R_L is given: Y does not matter
     turns = with_replay(plan_turns(cm, follower_offset, R_L, proved), trace, cm)
     turns = _with_proofs(turns, proved)
     cells = _certify_cells(cm, sources, {}, gains, (DEFAULT_K1_MAX, DEFAULT_K2_MAX), say)
@@ -297,7 +305,10 @@ def check_mission(
     worst = _cell_scenario(cm.scenario, max(c.w_LM for c in cells), gains)
     actuators = prove_actuator_limits(worst, cm.u_FM, cm.w_FM, progress=say)
     eps = (None, "not searched (given gains)")
-    return _assemble(cm, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube)
+    clearance = _clearance(cm, gains, tube, follower, say)
+    return _assemble(
+        cm, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube, clearance
+    )
 
 
 def _certify_cells(
@@ -403,6 +414,7 @@ def _assemble(
     proofs: Mapping[int, OffsetProof],
     actuators: tuple[FaceResult, ...],
     tube: LeaderTube,
+    clearance: ClearanceProof,
 ) -> MissionPlan:
     """The plan verdict: safe turns AND certified cells AND the actuator limits proved over K
     (for the worst cell's leader box), then the replay must agree."""
@@ -457,12 +469,19 @@ def _assemble(
                 f"; leader field rates sampled x {LEADER_MARGIN:g} (stated margin: the leader"
                 f" tube failed: {tube.failure})"
             )
+        if clearance.verdict is Verdict.CERTIFIED:
+            walls = min(clearance.leader_clearance, clearance.follower_clearance)
+            reason += (
+                "; wall clearance, line of sight and view proved over the whole mission by the"
+                f" tubes (clearance >= {walls:.3g} m)"
+            )
+        else:
+            reason += f"; whole-mission tube check: {clearance.reason}"
         proved = [t for t in turns if t.offset_source == SOURCE_PROVED]
         if proved:
             Y = max(t.interval.geometry.offset for t in proved)
             reason += (
-                f"; follower offset Y <= {Y:.4g} m proved by box reachability from the start"
-                " poses"
+                f"; follower offset Y <= {Y:.4g} m proved by box reachability from the start poses"
             )
         stated = [t for t in turns if t.offset_source not in (SOURCE_NONE, SOURCE_PROVED)]
         if stated:
@@ -493,6 +512,7 @@ def _assemble(
         offset_tube=next((p.tube for p in proofs.values() if p.tube is not None), None),
         actuators=actuators,
         leader_tube=tube,
+        clearance=clearance,
     )
 
 

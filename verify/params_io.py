@@ -25,6 +25,7 @@ from verify.certificate import Certificate, FaceResult, Verdict
 from verify.gains import GainRegion
 from verify.leader_reach import LeaderTube
 from verify.mission import MissionTrace
+from verify.mission_tube import ClearanceProof
 from verify.offset_reach import Reach
 
 JSON_NAME = "certified_params.json"
@@ -121,6 +122,8 @@ class MissionPlan:
     actuators: tuple[FaceResult, ...] = ()
     #: The proved tube of the leader's plan behind the per-cell w_LM and the offset proofs.
     leader_tube: LeaderTube | None = field(default=None, repr=False, compare=False)
+    #: Walls, sight and view checked over the whole mission on the two tubes.
+    clearance: ClearanceProof | None = None
     #: The box tube behind the proved follower offsets (None: none was computed).
     offset_tube: Reach | None = field(default=None, repr=False, compare=False)
 
@@ -231,6 +234,7 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "replay": {k: (_num(v) if isinstance(v, float) else v) for k, v in plan.replay.items()},
         "replay_problems": list(plan.replay_problems),
         # margin: the proved upper bound of max(+-u_F - u_FM) (or w_F) over K; < 0: the limit holds.
+        "clearance_proof": None if plan.clearance is None else plan.clearance.to_json(),
         "actuators": [
             {"name": a.name, "verdict": a.verdict.value, "margin": _num(a.margin)}
             for a in plan.actuators

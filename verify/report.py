@@ -126,6 +126,17 @@ def _markdown(table: Table) -> list[str]:
     return [row(head), "|" + "---|" * len(head), *(row(r) for r in rows)]
 
 
+def _tube_lines(plan: MissionPlan) -> list[str]:
+    c = plan.clearance
+    if c is None:
+        return []
+    return [
+        f"tubes ({c.verdict.value}): wall clearance >= {_f(c.leader_clearance)} m (L),"
+        f" {_f(c.follower_clearance)} m (F); line of sight clear by >= {_f(c.sight_clearance)}"
+        f" m; max h_k <= {_f(c.h_max)}; up to t = {_f(c.until)} s"
+    ]
+
+
 def summary_lines(plan: MissionPlan) -> list[str]:
     """The plan verdict, the gains, eps_r and the replay, one fact a line."""
     rep = plan.replay
@@ -137,6 +148,7 @@ def summary_lines(plan: MissionPlan) -> list[str]:
         f" worst cell w_LM = {plan.scenario.leader.w_LM:.4g} rad/s; weakest cell's margin"
         f" {_f(plan.margin)}",
         f"eps_r: {eps}",
+        *_tube_lines(plan),
         f"replay: max h_k = {_f(rep['max_h'])}, wall clearance {_f(rep['min_wall_clearance'])} m,"
         f" separation {_f(rep['min_separation'])} m, occluded {rep['occluded']},"
         f" goal reached {rep['reached_goal']}, {_f(rep['duration'])} s",

@@ -192,7 +192,17 @@ def exit_events(trace: MissionTrace, cellmap: CellMap, turn_at: list[int]) -> di
     return out
 
 
-def prove_offsets(
+@dataclass(frozen=True)
+class FollowerTube:
+    """The follower's box tube over the mission, the corners' event intervals, and how the
+    leader's inputs were bounded (``tube`` None: none could be built)."""
+
+    tube: Reach | None
+    events: dict[int, tuple[float, float]]
+    how: str
+
+
+def follower_tube(
     cellmap: CellMap,
     scenario: Scenario,
     trace: MissionTrace,
@@ -200,32 +210,32 @@ def prove_offsets(
     margin: float,
     leader: LeaderTube | None = None,
     progress: Callable[[str], None] | None = None,
-) -> dict[int, OffsetProof]:
-    """Proved bounds of |y_F(t*)| per corner for ``scenario``'s law and gains.
+) -> FollowerTube:
+    """One box tube (:func:`verify.offset_reach.reach`) of F from the map's start poses.
 
-    One box tube (:func:`verify.offset_reach.reach`) from the map's start poses. The leader's
-    inputs and the exit events t* come from the proved ``leader`` tube when it enclosed the
-    whole plan; otherwise from the replay (w_L sampled and widened by ``margin``, a stated
-    margin; t* between two samples). A corner that is not reached gets no bound.
+    The leader's inputs and the exit events t* come from the proved ``leader`` tube when it
+    enclosed the whole plan (the tube then runs to the end of the mission); otherwise from
+    the replay (w_L sampled and widened by ``margin``, a stated margin; t* between two
+    samples; the tube runs to the last corner).
     """
     at = corners(cellmap)
-    missing = {k: OffsetProof(None, "the leader never reaches this corner") for k in at}
     if leader is not None and leader.failure is None:
         events = {k: leader.exits[k] for k in at if k in leader.exits}
-        t_end = max((hi for _, hi in events.values()), default=0.0)
-        schedule = leader.schedule(t_end, SCHEDULE_WINDOW) if events else None
+        t_end = leader.spans[-1].end[1]
+        schedule = leader.schedule(t_end, SCHEDULE_WINDOW)
         how = "box reachability from the start poses; leader inputs from the proved leader tube"
     else:
         replayed = exit_events(trace, cellmap, at)
         events = {k: (e.t_before, e.t_after) for k, e in replayed.items()}
-        schedule = leader_schedule(trace.t, trace.leader_inputs, margin=margin)
-        t_end = min(max((hi for _, hi in events.values()), default=0.0), float(schedule.edges[-1]))
+        sampled = leader_schedule(trace.t, trace.leader_inputs, margin=margin)
+        t_end = min(max((hi for _, hi in events.values()), default=0.0), float(sampled.edges[-1]))
+        schedule = sampled if events else None
         how = (
             "box reachability from the start poses; leader w_L sampled x"
             f" {margin:g} (stated margin: the leader tube failed)"
         )
-    if not events or schedule is None:
-        return missing
+    if schedule is None:
+        return FollowerTube(None, events, how)
     L, F = cellmap.start_leader, cellmap.start_follower
     centre = np.array(cartesian_to_polar()(*leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)))
     tube = reach(
@@ -236,13 +246,21 @@ def prove_offsets(
         t_end,
         progress=progress,
     )
-    out = dict(missing)
-    for k, (t0, t1) in events.items():
-        value = tube.lateral_bound(t0, t1)
+    return FollowerTube(tube, events, how)
+
+
+def prove_offsets(cellmap: CellMap, follower: FollowerTube) -> dict[int, OffsetProof]:
+    """Proved bounds of |y_F(t*)| per corner, read off the follower's tube over each event
+    interval; a corner the leader never reaches, or the tube does not, gets no bound."""
+    out = {k: OffsetProof(None, "the leader never reaches this corner") for k in corners(cellmap)}
+    tube = follower.tube
+    for k, (t0, t1) in follower.events.items():
+        value = None if tube is None else tube.lateral_bound(t0, t1)
         if value is not None:
-            out[k] = OffsetProof(value, how, tube)
+            out[k] = OffsetProof(value, follower.how, tube)
         else:
-            out[k] = OffsetProof(None, f"reach failed: {tube.failure}", tube)
+            failure = "no tube" if tube is None else tube.failure
+            out[k] = OffsetProof(None, f"reach failed: {failure}", tube)
     return out
 
 
