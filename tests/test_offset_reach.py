@@ -42,7 +42,7 @@ from verify.offset_reach import (
     leader_schedule,
     reach,
 )
-from verify.turn_plan import START_PAD, corners, exit_events
+from verify.turn_plan import corners, exit_events, start_box
 
 FloatArray = NDArray[np.float64]
 
@@ -111,20 +111,14 @@ def replay() -> tuple[Scenario, MissionTrace]:
 
 @pytest.fixture(scope="module")
 def replay_tube(replay) -> tuple[Reach, FloatArray]:
-    """The tube prove_offsets builds (same start box, schedule, margin), and its centre."""
+    """The tube follower_tube builds on its fallback path (start box, sampled schedule,
+    margin), and its centre."""
     scenario, trace = replay
     cm = default_map()
-    L, F = cm.start_leader, cm.start_follower
-    centre = np.array(cartesian_to_polar()(*leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)))
+    lo, hi = start_box(cm)
     schedule = leader_schedule(trace.t, trace.leader_inputs, margin=MARGIN)
-    tube = reach(
-        scenario.law.kind,
-        scenario_vector(scenario),
-        (centre - START_PAD, centre + START_PAD),
-        schedule,
-        REPLAY_T_END,
-    )
-    return tube, centre
+    tube = reach(scenario.law.kind, scenario_vector(scenario), (lo, hi), schedule, REPLAY_T_END)
+    return tube, 0.5 * (lo + hi)
 
 
 def _replay_polar(trace: MissionTrace, theta0: float) -> tuple[FloatArray, FloatArray]:

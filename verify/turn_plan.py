@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.cellmap import CellMap
+from models.codegen import FloatArray
 from models.errors import ParameterError
 from models.leader_plan import EXIT_CAPTURE, is_corner
 from models.numeric import cartesian_to_polar, leader_frame, scenario_vector
@@ -236,17 +237,22 @@ def follower_tube(
         )
     if schedule is None:
         return FollowerTube(None, events, how)
-    L, F = cellmap.start_leader, cellmap.start_follower
-    centre = np.array(cartesian_to_polar()(*leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)))
     tube = reach(
         scenario.law.kind,
         scenario_vector(scenario),
-        (centre - START_PAD, centre + START_PAD),
+        start_box(cellmap),
         schedule,
         t_end,
         progress=progress,
     )
     return FollowerTube(tube, events, how)
+
+
+def start_box(cellmap: CellMap) -> tuple[FloatArray, FloatArray]:
+    """The box (lo, hi) of F's polar state (rho, theta, phi) at t = 0, around the start poses."""
+    L, F = cellmap.start_leader, cellmap.start_follower
+    centre = np.array(cartesian_to_polar()(*leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)))
+    return centre - START_PAD, centre + START_PAD
 
 
 def prove_offsets(cellmap: CellMap, follower: FollowerTube) -> dict[int, OffsetProof]:
