@@ -1,8 +1,9 @@
 """Benchmark of the mission proofs (issue 6) against the replay they accompany.
 
 Baseline: one closed-loop replay of the built-in corridor (``simulate_mission``, DOP853 with
-events). Measured beside it: the proved leader tube (:mod:`verify.leader_reach`) and the
-follower-offset tube (:func:`verify.turn_plan.prove_offsets`), each after code generation.
+events). Measured beside it: the proved leader tube (:mod:`verify.leader_reach`), the
+follower tube over the whole mission (:func:`verify.turn_plan.follower_tube`) and the
+whole-mission clearance check (:mod:`verify.mission_tube`), each after code generation.
 """
 
 from __future__ import annotations
@@ -18,11 +19,12 @@ GAINS, RADII = Gains(1.0, 1.14592), {0: 3.42}
 
 
 def benchmark() -> dict[str, float]:
-    """Seconds of the replay, the leader tube and the offset tube, and their ratios."""
+    """Seconds of the replay, the two tubes and the clearance check, and their ratios."""
     from verify.leader_reach import leader_tube
     from verify.mission import simulate_mission
+    from verify.mission_tube import prove_clearance
     from verify.mission_tune import LEADER_MARGIN, SAMPLE_DT
-    from verify.turn_plan import prove_offsets
+    from verify.turn_plan import follower_tube, prove_offsets
 
     cellmap = default_map()
     scenario = dataclasses.replace(cellmap.scenario, gains=GAINS)
@@ -34,16 +36,23 @@ def benchmark() -> dict[str, float]:
     start = time.perf_counter()
     tube = leader_tube(cellmap, RADII)
     tube_s = time.perf_counter() - start
-    prove_offsets(cellmap, scenario, trace, margin=LEADER_MARGIN, leader=tube)  # warm up
     start = time.perf_counter()
-    proofs = prove_offsets(cellmap, scenario, trace, margin=LEADER_MARGIN, leader=tube)
-    offset_s = time.perf_counter() - start
+    follower = follower_tube(cellmap, scenario, trace, margin=LEADER_MARGIN, leader=tube)
+    follower_s = time.perf_counter() - start
+    proofs = prove_offsets(cellmap, follower)
+    prove_clearance(cellmap, scenario, tube, follower.tube)  # warm up code generation
+    start = time.perf_counter()
+    clearance = prove_clearance(cellmap, scenario, tube, follower.tube)
+    clearance_s = time.perf_counter() - start
     return {
         "replay_s": replay_s,
         "leader_tube_s": tube_s,
-        "offset_tube_s": offset_s,
+        "follower_tube_s": follower_s,
+        "clearance_check_s": clearance_s,
         "ratio_leader_tube_over_replay": tube_s / replay_s,
-        "ratio_offset_tube_over_replay": offset_s / replay_s,
+        "ratio_follower_tube_over_replay": follower_s / replay_s,
+        "ratio_clearance_over_replay": clearance_s / replay_s,
         "proved_offset_m": proofs[0].value or float("nan"),
+        "proved_follower_clearance_m": clearance.follower_clearance,
         "replay_duration_s": float(trace.t[-1]),
     }
