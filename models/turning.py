@@ -74,6 +74,9 @@ class TurnGeometry:
     follower_offset: float | None = None
     left: bool = False
     handover: float = 0.0
+    #: How far from L's line of travel (towards the turn) L may be at E, so that it is still
+    #: before the hand-over line of cell i+1's own exit; inf: that exit is far away.
+    next_exit: float = math.inf
 
     def __post_init__(self) -> None:
         for name in ("r0", "rd", "width", "next_width"):
@@ -87,6 +90,9 @@ class TurnGeometry:
         d = self.handover
         if isinstance(d, bool) or not isinstance(d, int | float) or not math.isfinite(d) or d < 0:
             raise ParameterError("handover", d, "a finite distance >= 0 [m]")
+        e = self.next_exit
+        if isinstance(e, bool) or not isinstance(e, int | float) or math.isnan(e) or e <= 0:
+            raise ParameterError("next_exit", e, "a distance > 0 [m] (inf: far away)")
         y = self.follower_offset
         if y is not None and (
             not isinstance(y, int | float) or not math.isfinite(y) or not 0 <= y <= self.width / 2
@@ -258,30 +264,36 @@ class TurnMargins:
     handoff: float  # x_F at E - d: F has crossed the exit face when L leaves the circle
     outer_wall: float  # d + next_width - max x of L (phi = +max); F's arc lies inside L's
     top_wall: float  # w/2 - max y of L (phi = +max); F's arc lies inside L's
+    next_exit: float = math.inf  # next_exit - max |y| of E: L meets its next field in time
 
     @property
     def worst(self) -> float:
-        return min(self.corner, self.handoff, self.outer_wall, self.top_wall)
+        return min(self.corner, self.handoff, self.outer_wall, self.top_wall, self.next_exit)
 
 
-def _wall_margins(geom: TurnGeometry, R: float) -> tuple[float, float, float]:
-    """Closed-form (handoff, outer_wall, top_wall) margins at R_L, worst case over phi."""
+def _wall_margins(geom: TurnGeometry, R: float) -> tuple[float, float, float, float]:
+    """Closed-form (handoff, outer_wall, top_wall, next_exit) margins at R_L, worst over phi."""
     rd, pm = geom.rd, geom.phi_max
     rf, gam = math.sqrt(R**2 - rd**2), math.asin(rd / R)
     d = geom.handover
     handoff = R * math.sin(-pm - gam) + rf * math.cos(gam) - d  # x_C + R_F cos(gamma) - d
     # L passes over the top of its circle iff phi >= gamma; otherwise it never rises
     top = R * (1 - math.cos(pm - gam)) if pm >= gam else 0.0
-    return handoff, d + geom.next_width - R * (1 + math.sin(pm - gam)), geom.width / 2 - top
+    # E = C + (R_L, 0), C = R_L e(phi - gamma - pi/2): |y_E| = R_L cos(phi - gamma)
+    reach = R if gam <= pm else R * math.cos(gam - pm)
+    outer = d + geom.next_width - R * (1 + math.sin(pm - gam))
+    return handoff, outer, geom.width / 2 - top, geom.next_exit - reach
 
 
 def turn_margins(geom: TurnGeometry, R_L: float) -> TurnMargins:
     """Exact worst-case margins of the turn at R_L (each monotone in phi except the corner)."""
     if not (math.isfinite(R_L) and geom.rd < R_L):
         raise ParameterError("R_L", R_L, f"a finite number > rd = {geom.rd}")
-    handoff, outer, top = _wall_margins(geom, float(R_L))
+    handoff, outer, top, ahead = _wall_margins(geom, float(R_L))
     corner = float(follower_clearance(geom, np.array([float(R_L)]))[0])
-    return TurnMargins(corner=corner, handoff=handoff, outer_wall=outer, top_wall=top)
+    return TurnMargins(
+        corner=corner, handoff=handoff, outer_wall=outer, top_wall=top, next_exit=ahead
+    )
 
 
 # ---------------------------------------------------------------- the sound interval
@@ -303,7 +315,7 @@ class TurnInterval:
     R_L_min_paper: float | None
     R_L_max_paper: float | None
     min_bound_by: str  # the constraint that sets R_L_min ("handoff" or "corner")
-    max_bound_by: str  # "outer_wall", "top_wall" or "corner"
+    max_bound_by: str  # "outer_wall", "top_wall", "next_exit" or "corner"
     feasible_offset: float | None  # when infeasible: largest Y that is feasible, None if none
     resolution: float  # width of the last grid cell used at each end
 
@@ -335,7 +347,12 @@ def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
     hi_top = math.inf
     if pm > 0 and _wall_margins(geom, big)[2] < 0:
         hi_top = _bisect(lambda R: _wall_margins(geom, R)[2] < 0, rd * (1 + SINGULAR_SLACK), big)
-    return lo, min(hi_outer, hi_top), "outer_wall" if hi_outer <= hi_top else "top_wall"
+    hi_exit = math.inf  # |y_E| grows with R_L: R cos(gamma - pm), gamma = asin(rd / R) falling
+    if _wall_margins(geom, big)[3] < 0:
+        hi_exit = _bisect(lambda R: _wall_margins(geom, R)[3] < 0, rd * (1 + SINGULAR_SLACK), big)
+    bounds = {"outer_wall": hi_outer, "top_wall": hi_top, "next_exit": hi_exit}
+    by = min(bounds, key=lambda k: bounds[k])
+    return lo, bounds[by], by
 
 
 def _certified_cells(geom: TurnGeometry, grid: FloatArray) -> NDArray[np.bool_]:

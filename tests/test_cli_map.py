@@ -131,3 +131,26 @@ def test_bad_options_exit_2(tmp_path: Path, capsys) -> None:
         assert main(["tune", "--map", "--out", str(tmp_path / "o"), *opts]) == 2
         assert capsys.readouterr().err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_corner_with_no_safe_radius_for_any_offset_exits_2(tmp_path: Path, capsys) -> None:
+    """A U corridor whose corner cell is 3 m x 3 m: after the second turn E would lie beyond
+    that cell's own exit for every R_L the walls allow (even with F straight behind L), so the
+    map cannot be flown: exit 2 naming the corner, before any tuning, nothing written."""
+    data = tomllib.loads(default_map_text())
+    shaft = data["cells"][1]
+    shaft["y_min_m"] = -6.0
+    data["cells"] += [
+        {"name": "corner", "x_min_m": 12.0, "x_max_m": 15.0, "y_min_m": -9.0, "y_max_m": -6.0},
+        {"name": "bottom", "x_min_m": 0.0, "x_max_m": 12.0, "y_min_m": -9.0, "y_max_m": -6.0},
+    ]
+    data["plan"]["sequence"] = ["hall", "shaft", "corner", "bottom"]
+    data["plan"]["goal_side"] = "west"
+    path = tmp_path / "u.toml"
+    path.write_text(_toml(data), encoding="utf-8")
+    out = tmp_path / "out"
+    code = main(["tune", "--map", str(path), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "plan.sequence[2]" in err and "'shaft' -> 'corner'" in err and "next exit" in err
+    assert not out.exists()

@@ -161,8 +161,8 @@ def simulate(
                 fx, fy = z[0] - rd * np.cos(z[3]), z[1] - rd * np.sin(z[3])
                 circle_err = np.maximum(circle_err, np.abs(np.hypot(fx - cx, fy - cy) - rf))
         if turning:
-            x_f_e = z[0] - rd * np.cos(z[3])
-    return {"worst": worst, "x_f_at_E": x_f_e, "circle_err": circle_err}
+            x_f_e, y_l_e = z[0] - rd * np.cos(z[3]), s * z[1]
+    return {"worst": worst, "x_f_at_E": x_f_e, "y_l_at_E": y_l_e, "circle_err": circle_err}
 
 
 @pytest.mark.parametrize("case", FEASIBLE)
@@ -189,6 +189,26 @@ def test_well_outside_the_interval_hits(case: tuple[float, ...]) -> None:
     worst = simulate(geom, R, np.tile(y, 2), steps=HIT_STEPS)["worst"]
     above, below = worst[:5], worst[5:]
     assert above.min() < HIT and below.min() < HIT
+
+
+@pytest.mark.parametrize("case", FEASIBLE)
+def test_next_exit_bounds_how_far_the_arc_may_reach(case: tuple[float, ...]) -> None:
+    """With the next cell's exit close to L's line, R_L_max is where E (the arc's end) would
+    pass it: inside the interval the simulated E stays before it, above it some E passes."""
+    free = TurnGeometry(*case[:4], follower_offset=case[4])
+    base = turn_interval(free)
+    y = np.linspace(-free.offset, free.offset, 9)
+    reach = lambda R: np.abs(simulate(free, np.full(9, R), y)["y_l_at_E"]).max()  # noqa: E731
+    room = 0.5 * (reach(base.R_L_min) + reach(base.R_L_max))
+    geom = TurnGeometry(*case[:4], follower_offset=case[4], next_exit=float(room))
+    res = turn_interval(geom)
+    assert res.feasible and res.max_bound_by == "next_exit"
+    assert res.R_L_max < base.R_L_max
+    for R in np.linspace(res.R_L_min, res.R_L_max, 5):
+        out = simulate(geom, np.full(9, R), y)
+        assert np.abs(out["y_l_at_E"]).max() <= room + SIM_ATOL
+        assert out["worst"].min() >= -SIM_ATOL  # and the walls are still clear
+    assert reach(res.R_L_max * (1 + 1e-3)) > room
 
 
 def test_left_turn_is_the_mirror_image() -> None:
@@ -243,6 +263,8 @@ def test_a_tighter_offset_bound_widens_the_interval(y1: float, y2: float) -> Non
         ({"next_width": 0.0}, "next_width"),
         ({"rd": 0.3}, "rd"),
         ({"follower_offset": 0.6}, "follower_offset"),
+        ({"next_exit": 0.0}, "next_exit"),
+        ({"next_exit": math.nan}, "next_exit"),
         ({"follower_offset": math.nan}, "follower_offset"),
     ],
 )

@@ -38,6 +38,7 @@ import numpy as np
 from models.cellmap import CellMap
 from models.errors import ParameterError
 from models.parameters import Gains, LeaderBounds, Scenario
+from models.turning import turn_interval
 from verify.certificate import Certificate, FaceResult, Verdict
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX, GainRegion
 from verify.leader_reach import LeaderTube, leader_tube
@@ -222,6 +223,7 @@ def tune_mission(
     from verify.tuning import TuneResult, tune
 
     turns = plan_turns(cellmap, follower_offset)  # ParameterError for a bad offset
+    _require_turnable(cellmap)
     say = progress or (lambda _msg: None)
     results: dict[float, TuneResult] = {}
 
@@ -273,6 +275,22 @@ def tune_mission(
     return _assemble(
         cellmap, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube, clearance
     )
+
+
+def _require_turnable(cellmap: CellMap) -> None:
+    """Every corner must have a safe R_L for *some* follower offset (Y = 0), else no gains
+    or offset proof can help: ParameterError naming the corner and its binding constraint."""
+    for t in plan_turns(cellmap, None, None, {}):
+        zero = turn_interval(dataclasses.replace(t.interval.geometry, follower_offset=0.0))
+        if not zero.feasible:
+            raise ParameterError(
+                f"plan.sequence[{t.index + 1}]",
+                f"corner '{t.from_cell}' -> '{t.to_cell}'",
+                "a corner with a safe R_L for some follower offset (none even with F straight"
+                f" behind L; widths {t.interval.geometry.width:g} m / "
+                f"{t.interval.geometry.next_width:g} m, room before the next exit"
+                f" {t.interval.geometry.next_exit:g} m)",
+            )
 
 
 def check_mission(

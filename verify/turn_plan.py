@@ -109,6 +109,14 @@ def corner_geometry(cellmap: CellMap, k: int, offset: float | None) -> TurnGeome
     left = n[0] * n_next[1] - n[1] * n_next[0] > 0.0
     if offset is not None:
         offset = min(offset, width / 2)  # F cannot be further out than the free width
+    # E must come before the line where L hands over again: cell k+1's exit (or, in the
+    # last cell, the goal circle), measured from L's line of travel along n_next.
+    last = k + 1 == len(cellmap.sequence) - 1
+    ahead_of = cellmap.exit_face(k + 1).midpoint
+    stop = cellmap.goal_stop if last else EXIT_CAPTURE
+    lateral = n_next[0] * (ahead_of[0] - face.midpoint[0]) + n_next[1] * (
+        ahead_of[1] - face.midpoint[1]
+    )
     return TurnGeometry(
         r0,
         cellmap.scenario.formation.r_d,
@@ -117,6 +125,7 @@ def corner_geometry(cellmap: CellMap, k: int, offset: float | None) -> TurnGeome
         follower_offset=offset,
         left=left,
         handover=handover_distance(cellmap),
+        next_exit=max(lateral - stop, math.ulp(1.0)),
     )
 
 
