@@ -258,6 +258,7 @@ def tune_mission(
         turns = plan_turns(cellmap, follower_offset, None, None)
         turns, sources, tuned_state, trace, tube = _settle(cellmap, turns, choose, say, tuned_state)
         gains = tuned_state[0]
+        proved, follower = _prove(cellmap, gains, trace, tube, say)  # for this replay's plan
     turns = _with_proofs(turns, proved)
     w_tuned, tuned = max(results.items())
     cells = _certify_cells(
