@@ -324,3 +324,23 @@ def test_without_the_leader_tube_the_sampled_margin_is_stated(
     turn = fallback.turns[0]
     assert "sampled" in turn.proved_offset_reason
     assert turn.proved_offset is not None and turn.replay_offset <= turn.proved_offset
+
+
+def test_cli_check_mission_certifies_the_tuned_parameters(
+    plan: MissionPlan, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``viscert check-mission`` with the tuned gains and radius: exit 0, the same plan JSON
+    keys, the given parameters echoed; bad inputs exit 2 with one line and write nothing."""
+    args = ["check-mission", "--k1", repr(plan.k1), "--k2", repr(plan.k2), "--json"]
+    code = main([*args, "--R-L", repr(plan.R_L[0]), "--out", str(tmp_path / "ok")])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["verdict"] == "certified"
+    assert (data["k1"], data["k2"], data["R_L"]) == (plan.k1, plan.k2, {"0": plan.R_L[0]})
+    assert data["clearance_proof"]["verdict"] == "certified"
+    for bad, word in (([], "--R-L"), (["--R-L", "3", "4"], "--R-L"), (["--R-L", "-3"], "R_L")):
+        assert main([*args, *bad, "--out", str(tmp_path / "bad")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and word in err
+    assert main(["check-mission", "--k1", "0", "--k2", "1", "--R-L", "3"]) == 2
+    assert "k1" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "verify.commands.tune",
     "verify.commands.turn",
     "verify.commands.check_sos",
+    "verify.commands.check_mission",
 )
 
 EXIT_OK = 0

@@ -568,35 +568,70 @@ def run_map(args: object) -> int:
     Nothing is written before the plan is known, nor when the input is bad (ParameterError
     propagates to :func:`verify.cli.main`, which prints one line and exits 2).
     """
-    import sys
-
-    from verify.params_io import dumps_json, write_params
-    from verify.report import text_tables, write_report
-
-    as_json = bool(getattr(args, "json", False))
     k1_max = _box("--k1-max", getattr(args, "k1_max", None), DEFAULT_K1_MAX)
     k2_max = _box("--k2-max", getattr(args, "k2_max", None), DEFAULT_K2_MAX)
-    offset = getattr(args, "follower_offset", None)
-    if offset is not None and not (math.isfinite(offset) and offset >= 0.0):
-        raise ParameterError("--follower-offset", offset, "a finite number >= 0 [m]")
+    offset = _offset_option(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
-
-    def say(message: str) -> None:
-        sys.stderr.write(f"viscert tune: {message}\n")
-
     plan = tune_mission(
         cellmap,
         follower_offset=offset,
         k1_max=k1_max,
         k2_max=k2_max,
         map_digest=digest,
-        progress=None if as_json else say,
+        progress=_progress(args, "tune"),
     )
+    return _emit(plan, cellmap, args, "tune")
+
+
+def run_check(args: object) -> int:
+    """``viscert check-mission``: certify the given gains and radii; same output as run_map."""
+    gains = Gains(getattr(args, "k1", None), getattr(args, "k2", None))  # ParameterError
+    offset = _offset_option(args)
+    cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
+    radii = list(getattr(args, "R_L", []) or [])
+    at = corners(cellmap)
+    if len(radii) != len(at):
+        raise ParameterError("--R-L", radii, f"one radius per corner ({len(at)} in this map)")
+    plan = check_mission(
+        cellmap,
+        gains=gains,
+        R_L=dict(zip(at, radii, strict=True)),
+        follower_offset=offset,
+        map_digest=digest,
+        progress=_progress(args, "check-mission"),
+    )
+    return _emit(plan, cellmap, args, "check-mission")
+
+
+def _offset_option(args: object) -> float | None:
+    offset = getattr(args, "follower_offset", None)
+    if offset is not None and not (math.isfinite(offset) and offset >= 0.0):
+        raise ParameterError("--follower-offset", offset, "a finite number >= 0 [m]")
+    return offset
+
+
+def _progress(args: object, command: str) -> Progress | None:
+    """Progress lines on stderr, none with --json."""
+    import sys
+
+    if getattr(args, "json", False):
+        return None
+    return lambda message: sys.stderr.write(f"viscert {command}: {message}\n")
+
+
+def _emit(plan: MissionPlan, cellmap: CellMap, args: object, command: str) -> int:
+    """Write the parameter files (and the report), print the tables or JSON; the exit status."""
+    import sys
+
+    from verify.params_io import dumps_json, write_params
+    from verify.report import text_tables, write_report
+
     write_params(plan, getattr(args, "out", "."))
     report_dir = getattr(args, "report", None)
     if report_dir:
         write_report(plan, cellmap, report_dir)
     if plan.replay_problems and plan.verdict is Verdict.UNKNOWN:
-        sys.stderr.write(f"viscert tune: {plan.reason}\n")  # loud, even with --json
+        sys.stderr.write(f"viscert {command}: {plan.reason}\n")  # loud, even with --json
+    as_json = bool(getattr(args, "json", False))
     sys.stdout.write(dumps_json(plan_json(plan)) if as_json else text_tables(plan))
     return EXIT_STATUS[plan.verdict]

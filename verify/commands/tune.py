@@ -47,8 +47,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     add(
         "--follower-offset",
         type=float,
-        help="with --map: bound on F's lateral offset from L's line of travel at the exit "
-        "face [m] (default: anywhere in the cell)",
+        help="with --map: a stated bound on F's lateral offset from L's line of travel at "
+        "the exit face [m] (an assumption; default: the bound viscert proves)",
     )
     p.set_defaults(run=run)
 
