@@ -71,8 +71,9 @@ HEADING_STEP = 2e-3
 #: Half width of the start box around the start pose in face coordinates (rounding of the
 #: transform is far below it).
 START_PAD = 1e-9
-#: Relative and absolute widening of exact durations computed in floating point.
-TIME_RTOL, TIME_ATOL = 1e-12, 1e-12
+#: Relative and absolute widening of times computed in floating point (durations, and float
+#: sums of up to ~1e5 steps: their error is below 1e5 ulps, 2e-11 relative).
+TIME_RTOL, TIME_ATOL = 1e-10, 1e-12
 #: Longest field phase [s] before the tube gives up (the leader never reaches its exit).
 MAX_FIELD_TIME = 1000.0
 #: Pieces per coordinate when w_L is enclosed over a step's hull box.
@@ -159,10 +160,11 @@ class Span:
     poses: FloatArray = field(default_factory=lambda: np.zeros((0, 8)), repr=False)
 
     def pose_boxes(self) -> FloatArray:
-        """The ``poses`` rows in absolute time: (t_lo, t_hi, box...) with the start's spread."""
+        """The ``poses`` rows in absolute time: (t_lo, t_hi, box...) with the start's spread
+        (and the time slack of :func:`_slack`)."""
         out = self.poses.copy()
-        out[:, 0] += self.start[0]
-        out[:, 1] += self.start[1]
+        out[:, 0] = _slack(out[:, 0] + self.start[0], -1.0)
+        out[:, 1] = _slack(out[:, 1] + self.start[1], 1.0)
         return out
 
 
@@ -202,7 +204,7 @@ class LeaderTube:
                 pieces = [(span.start[0], span.end[1], span.w)]
             else:
                 pieces = [
-                    (span.start[0] + t0, span.start[1] + t1, (wl, wh))
+                    (_slack(span.start[0] + t0, -1.0), _slack(span.start[1] + t1, 1.0), (wl, wh))
                     for t0, t1, wl, wh in span.steps
                 ]
             for t0, t1, (wl, wh) in pieces:
@@ -260,6 +262,14 @@ def _axial(box: Box) -> tuple[float, float]:
     return float(d.lo), float(d.hi)
 
 
+def _slack(t: FloatArray | float, side: float) -> FloatArray | float:
+    """``t`` moved by TIME_RTOL |t| + TIME_ATOL towards ``side`` (-1 earlier, +1 later).
+
+    Local times are float sums of the steps, off from the real sums by far less than this.
+    """
+    return t + side * (TIME_RTOL * np.abs(t) + TIME_ATOL)
+
+
 def _widen(times: Times, duration: tuple[float, float]) -> Times:
     lo = times[0] + duration[0]
     hi = times[1] + duration[1]
@@ -287,8 +297,8 @@ class _Builder:
         legs = self.plan.legs
         last = k == len(legs) - 1
         lo, hi = start
-        steps, hulls, n, local = [], [], 0, 0.0
-        first: int | None = None
+        steps, hulls, local = [], [], 0.0
+        first: float | None = None
         cross_lo, cross_hi = np.full(3, math.inf), np.full(3, -math.inf)
         while local < MAX_FIELD_TIME:
             # Steps shrink with rho_L (psi_L' ~ u / rho_L: a fixed fraction of the way left) and
@@ -319,7 +329,7 @@ class _Builder:
                     cross_hi = np.maximum(cross_hi, hull[1])
                 done = _axial(nxt)[1] <= EXIT_CAPTURE
             lo, hi = nxt
-            n, local = n + 1, local + h
+            local += h
             if done:
                 break
         else:
