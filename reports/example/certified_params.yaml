@@ -4,7 +4,7 @@ viscert_follower:
     alpha: 0.5235987755982988
     cell_names: ["hall", "shaft"]
     cell_verdict: ["certified", "certified"]
-    cell_w_LM: [0.3, 0.087739400667399]
+    cell_w_LM: [0.3, 0.08776124716591649]
     certified: true
     eps_r: 0.020209703927779002
     gamma: 0.0
@@ -15,7 +15,7 @@ viscert_follower:
     map_name: "L-corridor"
     r_0: 0.2
     r_d: 1.5
-    turn_R_L: [3.4192164263491467]
+    turn_R_L: [3.418365277248588]
     turn_index: [0]
     u_LM: 0.5
     verdict: "certified"
