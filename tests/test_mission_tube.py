@@ -21,6 +21,8 @@ from verify.turn_plan import follower_tube
 GAINS, RADII = Gains(1.0, 1.14592), {0: 3.42}
 #: Points per box side when a box's distance to the walls is sampled densely.
 DENSE = 25
+#: The replay (DOP853, rtol 1e-8, atol 1e-10) is off from the true solution by far less.
+REPLAY_ATOL = 1e-7
 
 
 @pytest.fixture(scope="module")
@@ -41,6 +43,50 @@ def test_the_built_in_mission_is_proved_and_bounded_by_the_replay(mission) -> No
     assert 0.0 <= proof.follower_clearance <= trace.follower_clearance.min()
     assert proof.h_max >= trace.max_h and proof.h_max <= 0.0
     assert proof.until >= trace.t[-1]
+
+
+def test_replay_leader_poses_lie_in_the_leader_pose_boxes(mission) -> None:
+    """At every replay sample L's pose lies in a pose box of some leader piece active then
+    (the boxes the clearance check pairs with F): field, point turn and arc alike."""
+    _, _, trace, leader, _ = mission
+    pieces = np.concatenate([span.pose_boxes() for span in leader.spans])
+    end = leader.spans[-1].end[1]
+    for t, pose in zip(trace.t, trace.leader, strict=True):
+        if t > end:
+            break
+        active = pieces[(pieces[:, 0] <= t) & (pieces[:, 1] >= t)]
+        assert active.size, f"no leader piece at t = {t}"
+        inside = np.all(
+            (active[:, 2:5] - REPLAY_ATOL <= pose) & (pose <= active[:, 5:8] + REPLAY_ATOL), axis=1
+        )
+        assert inside.any(), f"L's replay pose {pose} at t = {t} is in no active pose box"
+
+
+def test_replay_follower_lies_in_the_whole_mission_tube(mission) -> None:
+    """The follower tube built from the leader tube (the main path, through the corner turn
+    to the goal) holds every replay sample of F's polar state."""
+    from models.numeric import cartesian_to_polar, leader_frame
+
+    _, _, trace, _, follower = mission
+    tube = follower.tube
+    assert tube is not None and tube.failure is None
+    L, F = trace.leader, trace.follower
+    x, y, beta = leader_frame()(L[:, 0], L[:, 1], L[:, 2], F[:, 0], F[:, 1], F[:, 2])
+    rho, theta, phi = (np.asarray(v) for v in cartesian_to_polar()(x, y, beta))
+    theta = np.unwrap(theta)
+    theta += (
+        2.0 * np.pi * np.round((0.5 * (tube.lo[0, 1] + tube.hi[0, 1]) - theta[0]) / (2 * np.pi))
+    )
+    checked = 0
+    for t, state in zip(trace.t, np.column_stack([rho, theta, phi]), strict=True):
+        box = tube.hull(float(t), float(t))
+        if box is None:
+            break
+        assert np.all(box[0] - REPLAY_ATOL <= state) and np.all(state <= box[1] + REPLAY_ATOL), (
+            f"F's replay state {state} at t = {t} leaves the tube {box}"
+        )
+        checked += 1
+    assert trace.t[checked - 1] >= trace.t[-1] - 0.1  # to the end of the mission
 
 
 def test_no_leader_tube_or_short_follower_tube_is_unknown(mission) -> None:
