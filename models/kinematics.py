@@ -78,6 +78,14 @@ def polar_rates(qdot: sp.Matrix) -> sp.Matrix:
     return sp.Matrix([rho_dot, theta_dot, phi_dot])
 
 
+def follower_offset_global(theta_L: sp.Expr) -> sp.Matrix:
+    """F's position relative to L in the global frame, from the polar state: the inverse of
+    (2), R(theta_L) (x, y) with (x, y) = rho (cos, sin)(theta); simplified to
+    rho (cos, sin)(theta_L + theta), the form with tight interval enclosures."""
+    offset = rotation_minus(theta_L).T * sp.Matrix([s.x, s.y])
+    return sp.Matrix([sp.trigsimp(sp.expand_trig(e.subs(cartesian_in_polar()))) for e in offset])
+
+
 def polar_of_cartesian() -> tuple[sp.Expr, sp.Expr, sp.Expr]:
     """(rho, theta, phi) of the Cartesian state (x, y, beta): the definitions behind
     :func:`polar_rates` (theta: direction of F from L; phi: bearing of L in F's frame)."""

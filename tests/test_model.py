@@ -640,3 +640,18 @@ def test_polar_rates_are_the_derivatives_of_the_polar_definitions() -> None:
     assert_allclose(back[0], rho, rtol=1e-13)
     assert_allclose(numpy_wrap(back[1] - theta), 0.0, atol=1e-12)
     assert_allclose(numpy_wrap(back[2] - phi), 0.0, atol=1e-12)
+
+
+def test_follower_offset_global_inverts_the_leader_frame() -> None:
+    """L + follower_offset_global(theta_L) at F's polar state is F's global position again."""
+    from models.kinematics import follower_offset_global
+    from models.numeric import cartesian_to_polar, leader_frame
+
+    th = sp.Symbol("theta_L", real=True)
+    back = to_numpy(list(follower_offset_global(th)), (th, s.rho, s.theta))
+    rng = np.random.default_rng(3)
+    pose_l, pose_f = rng.uniform(-5.0, 5.0, (2, 3, 100))
+    rho, theta, _ = cartesian_to_polar()(*leader_frame()(*pose_l, *pose_f))
+    dx, dy = back(pose_l[2], rho, theta)
+    assert_allclose(pose_l[0] + dx, pose_f[0], atol=1e-12)
+    assert_allclose(pose_l[1] + dy, pose_f[1], atol=1e-12)

@@ -5,9 +5,10 @@ turn intervals are sound for the paper's trailer model. This module checks the a
 loop instead, with no idealisation: the leader tube (:mod:`verify.leader_reach`) gives boxes
 of L's global pose over time, the follower tube (:mod:`verify.offset_reach`) boxes of F's
 polar state in L's frame over time; for every follower step and every leader piece that may
-be active during it, F's global box is L's position plus rho (cos, sin)(theta_L + theta) in
-interval arithmetic. Then, with the 1-Lipschitz distance to the walls d (exact for a point;
-d >= d(centre) - radius on a box):
+be active during it, F's global box is L's position plus
+:func:`models.kinematics.follower_offset_global` (the inverse of (2)) in interval arithmetic.
+Then, with the 1-Lipschitz distance to the walls d (exact for a point; d >= d(centre) -
+radius on a box):
 
 * wall clearance: d - r_0 >= 0 over every box of L and of F;
 * line of sight: every segment between a point of F's box and one of L's lies within
@@ -28,10 +29,12 @@ from functools import cache
 from typing import Any
 
 import numpy as np
+import sympy as sp
 from numpy.typing import NDArray
 
 from models import symbols as s
 from models.cellmap import CellMap
+from models.kinematics import follower_offset_global
 from models.numeric import scenario_vector
 from models.parameters import Scenario
 from models.visibility import Constraint, polar_constraints
@@ -42,7 +45,6 @@ from verify.leader_reach import LeaderTube
 from verify.offset_reach import Reach
 
 FloatArray = NDArray[np.float64]
-I = NumpyIntervals  # noqa: E741 -- the interval operations, read like a module
 
 #: Slack [m] for the rounding of the distance to the walls (a few ulps of the map's size).
 WALL_SLACK = 1e-9
@@ -75,6 +77,14 @@ class ClearanceProof:
             "until": num(self.until),
             "reason": self.reason,
         }
+
+
+@cache
+def _follower_program() -> Program:
+    """F's global position (x_L, y_L) + R(theta_L) (x, y) as f(x_L, y_L, theta_L, rho, theta)."""
+    x_L, y_L, theta_L = sp.symbols("x_L y_L theta_L", real=True)
+    offset = follower_offset_global(theta_L)
+    return compile_program([x_L + offset[0], y_L + offset[1]], (x_L, y_L, theta_L, s.rho, s.theta))
 
 
 @cache
@@ -128,12 +138,11 @@ def prove_clearance(
     step, piece = _pairs(pieces, t)
     if np.any(np.bincount(step, minlength=len(t) - 1) == 0):
         return _unknown("a follower step has no leader piece (tube gap)", float(t[-1]))
-    # F = L + rho (cos, sin)(theta_L + theta), per pair.
+    # F's global box per pair (models.kinematics.follower_offset_global).
     p = pieces[piece]
-    heading = I.add(Interval(p[:, 4], p[:, 7]), Interval(f_lo[step, 1], f_hi[step, 1]))
-    rho = Interval(f_lo[step, 0], f_hi[step, 0])
-    fx = I.add(Interval(p[:, 2], p[:, 5]), I.mul(rho, I.cos(heading)))
-    fy = I.add(Interval(p[:, 3], p[:, 6]), I.mul(rho, I.sin(heading)))
+    leader_pose = [Interval(p[:, j], p[:, j + 3]) for j in (2, 3, 4)]
+    polar = [Interval(f_lo[step, j], f_hi[step, j]) for j in (0, 1)]
+    (fx, fy), _ = run(_follower_program(), NumpyIntervals, [*leader_pose, *polar])
     follower_lo, follower_hi = np.column_stack([fx.lo, fy.lo]), np.column_stack([fx.hi, fy.hi])
     r_0 = cellmap.r_0
     leader_d = _lower_distance(cellmap, pieces[:, [2, 3]], pieces[:, [5, 6]])
