@@ -135,6 +135,33 @@ def approach_frame_law() -> tuple[sp.Matrix, sp.Expr]:
     return sp.Matrix([rho_dot, psi_dot, -k_L * e_head]), -k_L * e_head + turn
 
 
+# A corner arc: start pose (x0, y0, theta0), signed radius sR = u_L / w_L (w_L constant).
+arc_x0, arc_y0, arc_theta0, arc_theta, arc_radius = sp.symbols(
+    "arc_x0 arc_y0 arc_theta0 arc_theta arc_radius", real=True
+)
+ARC_ARGS: tuple[sp.Symbol, ...] = (arc_x0, arc_y0, arc_theta0, arc_theta, arc_radius)
+
+
+@cache
+def arc_position() -> sp.Matrix:
+    """L's position on a corner arc once its heading is ``arc_theta``, symbolic.
+
+    (1) with w_L = u_L / sR constant: dP/dtheta = (dP/dt) / w_L = sR (cos, sin)(theta),
+    integrated from theta0: P0 + sR (sin theta - sin theta0, cos theta0 - cos theta).
+    """
+    from models.kinematics import unicycle
+
+    tau = sp.Symbol("tau", real=True)
+    velocity = unicycle(tau, u_const, u_const / arc_radius)
+    rate = velocity[2]
+    return sp.Matrix(
+        [
+            start + sp.integrate(sp.simplify(v / rate), (tau, arc_theta0, arc_theta))
+            for start, v in ((arc_x0, velocity[0]), (arc_y0, velocity[1]))
+        ]
+    )
+
+
 def _scalar_wrap(a: float) -> float:
     return math.pi - math.fmod(math.fmod(math.pi - a, 2 * math.pi) + 2 * math.pi, 2 * math.pi)
 

@@ -98,3 +98,24 @@ def test_paper_turn_sign_agrees_with_the_corner_geometry() -> None:
     nxt = leader_plan(m, 3.0).legs[1]
     w = nxt.turn_rate(12.0, 1.5, 0.0, m.u_L, m.k_L)
     assert math.copysign(1.0, w) == -1.0
+
+
+def test_arc_position_is_the_unicycle_on_its_circle() -> None:
+    """arc_position against (1) integrated by solve_ivp with w = u / sR, both turn signs."""
+    from scipy.integrate import solve_ivp
+
+    from models.leader_plan import ARC_ARGS, arc_position
+
+    point = sp.lambdify(ARC_ARGS, list(arc_position()))
+    u = 0.3
+    for signed_R, theta0, sweep in ((3.4, 0.4, 1.2), (-2.0, -1.0, -2.5)):
+        w = u / signed_R
+        sol = solve_ivp(
+            lambda _t, z, w=w: [u * np.cos(z[2]), u * np.sin(z[2]), w],
+            (0.0, sweep / w),
+            [1.0, -2.0, theta0],
+            rtol=1e-11,
+            atol=1e-12,
+        )
+        x, y, theta = sol.y[:, -1]
+        np.testing.assert_allclose(point(1.0, -2.0, theta0, theta, signed_R), [x, y], atol=1e-8)

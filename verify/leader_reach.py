@@ -36,12 +36,14 @@ from models.cellmap import CellMap
 from models.leader_plan import (
     APPROACH_ARGS,
     APPROACH_STATE,
+    ARC_ARGS,
     EXIT_CAPTURE,
     LAW_ARGS,
     Leg,
     a_face,
     approach_frame_law,
     approach_to_face,
+    arc_position,
     b_face,
     c_x,
     c_y,
@@ -113,16 +115,15 @@ def _programs() -> dict[str, Program]:
         "to_global": compile_program(pose, (*APPROACH_STATE, c_x, c_y, psi_p)),
         "to_approach": compile_program(approach, (X_L, Y_L, theta_L, c_x, c_y, psi_p)),
         "w_global": compile_program([w_global], LAW_ARGS),
+        "arc": compile_program(list(arc_position()), ARC_ARGS),
     }
 
 
 def _eval(program: Program, box: Box, consts: tuple[float, ...]) -> Box:
     """Enclosures of the outputs over one box (lo, hi) of the leading args."""
-    lo, hi = box
-    args = [Interval(np.float64(a), np.float64(b)) for a, b in zip(lo, hi, strict=True)]
-    args += [Interval(np.float64(c), np.float64(c)) for c in consts]
-    out, _ = run(program, FilippovIntervals, args)
-    return np.array([float(o.lo) for o in out]), np.array([float(o.hi) for o in out])
+    out = _eval_many(program, box[0][None, :], box[1][None, :], consts)
+    half = len(out) // 2
+    return np.array([v[0] for v in out[:half]]), np.array([v[0] for v in out[half:]])
 
 
 def _w_over(box: Box, u: float, k: float) -> tuple[float, float]:
@@ -234,24 +235,28 @@ def _arc_pieces(
 ) -> FloatArray:
     """Pose boxes of the arc in ARC_PIECES pieces of its sweep, with their local times.
 
-    On the arc P(theta) = P0 + s R (sin theta - sin theta0, cos theta0 - cos theta), theta =
-    theta0 + s f sweep for the fraction f of the sweep done, reached at local time f sweep R/u.
+    The heading after the fraction f of the sweep is theta0 + s f sweep, reached at local
+    time f sweep R / u; the position is :func:`models.leader_plan.arc_position` there.
     """
-    rows = []
-    x0 = Interval(np.float64(pose[0][0]), np.float64(pose[1][0]))
-    y0 = Interval(np.float64(pose[0][1]), np.float64(pose[1][1]))
-    sR = Interval(np.float64(s * R), np.float64(s * R))
-    for j in range(ARC_PIECES):
-        f = Interval(np.float64(j / ARC_PIECES), np.float64((j + 1) / ARC_PIECES))
-        turn = I.mul(I.mul(Interval(np.float64(s), np.float64(s)), f), sweep)
-        th = I.add(theta0, turn)
-        x = I.add(x0, I.mul(sR, I.add(I.sin(th), I.neg(I.sin(theta0)))))
-        y = I.add(y0, I.mul(sR, I.add(I.cos(theta0), I.neg(I.cos(th)))))
-        t0 = float(f.lo) * float(sweep.lo) * R / u
-        t1 = float(f.hi) * float(sweep.hi) * R / u
-        t0, t1 = t0 * (1 - TIME_RTOL) - TIME_ATOL, t1 * (1 + TIME_RTOL) + TIME_ATOL
-        rows.append([t0, t1, x.lo, y.lo, th.lo, x.hi, y.hi, th.hi])
-    return np.array(rows, dtype=np.float64)
+    f = np.arange(ARC_PIECES + 1) / ARC_PIECES
+    f_lo, f_hi = f[:-1], f[1:]
+    turn = I.mul(I.mul(Interval(np.float64(s), np.float64(s)), Interval(f_lo, f_hi)), sweep)
+    heading = I.add(theta0, turn)
+    xy = _arc_points(pose, theta0, heading, s * R)
+    t0 = f_lo * float(sweep.lo) * R / u
+    t1 = f_hi * float(sweep.hi) * R / u
+    t0, t1 = t0 * (1 - TIME_RTOL) - TIME_ATOL, t1 * (1 + TIME_RTOL) + TIME_ATOL
+    return np.column_stack([t0, t1, xy[0], xy[1], heading.lo, xy[2], xy[3], heading.hi])
+
+
+def _arc_points(pose: Box, theta0: Interval, heading: Interval, signed_R: float) -> list:
+    """[x_lo, y_lo, x_hi, y_hi] of L on the arc from ``pose`` (heading theta0) at ``heading``."""
+    n = np.size(heading.lo)
+    lo = np.column_stack([np.full(n, pose[0][0]), np.full(n, pose[0][1]), np.full(n, theta0.lo)])
+    hi = np.column_stack([np.full(n, pose[1][0]), np.full(n, pose[1][1]), np.full(n, theta0.hi)])
+    lo = np.column_stack([lo, np.broadcast_to(heading.lo, (n,))])
+    hi = np.column_stack([hi, np.broadcast_to(heading.hi, (n,))])
+    return _eval_many(_programs()["arc"], lo, hi, (signed_R,))
 
 
 def _axial(box: Box) -> tuple[float, float]:
@@ -388,17 +393,11 @@ class _Builder:
         arc_poses = _arc_pieces(pose, theta, sweep, s, R, self.u)
         rate = (s * self.u / R,) * 2
         self.spans.append(Span("arc", k, t, t_E, (self.u, self.u), rate, None, arc_poses))
-        # P_E = P + s R (sin th_E - sin th0, cos th0 - cos th_E), th_E = the next normal exactly.
-        sR = Interval(np.float64(s * R), np.float64(s * R))
-        sin_e = I.sin(Interval(np.float64(target), np.float64(target)))
-        cos_e = I.cos(Interval(np.float64(target), np.float64(target)))
-        dx = I.mul(sR, I.add(sin_e, I.neg(I.sin(theta))))
-        dy = I.mul(sR, I.add(I.cos(theta), I.neg(cos_e)))
-        x = I.add(Interval(np.float64(pose[0][0]), np.float64(pose[1][0])), dx)
-        y = I.add(Interval(np.float64(pose[0][1]), np.float64(pose[1][1])), dy)
+        # E: on the arc where the heading is the next exit normal (exactly).
+        x_lo, y_lo, x_hi, y_hi = _arc_points(pose, theta, Interval(target, target), s * R)
         end = (
-            np.array([float(x.lo), float(y.lo), target]),
-            np.array([float(x.hi), float(y.hi), target]),
+            np.array([float(x_lo[0]), float(y_lo[0]), target]),
+            np.array([float(x_hi[0]), float(y_hi[0]), target]),
         )
         return end, t_E
 
