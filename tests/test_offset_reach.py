@@ -30,13 +30,12 @@ from models.numeric import (
     scenario_vector,
 )
 from models.parameters import Gains, LawKind, Scenario
-from verify.face_lifting import GUESS_FLOOR, STRICT_SLACK
+from verify.face_lifting import GUESS_FLOOR, STRICT_SLACK, FilippovIntervals
 from verify.interval import Interval, NumpyIntervals
 from verify.mission import MissionTrace, simulate_mission
 from verify.offset_reach import (
     REACH_STEP,
     W_FLOOR,
-    FilippovIntervals,
     LeaderSchedule,
     Reach,
     leader_schedule,

@@ -38,7 +38,6 @@ import numpy as np
 from models.cellmap import CellMap
 from models.errors import ParameterError
 from models.parameters import Gains, LeaderBounds, Scenario
-from models.turning import turn_interval
 from verify.certificate import Certificate, FaceResult, Verdict
 from verify.gains import DEFAULT_K1_MAX, DEFAULT_K2_MAX, GainRegion
 from verify.leader_reach import LeaderTube, leader_tube
@@ -56,6 +55,7 @@ from verify.turn_plan import (
     prove_offsets,
     replay_radius,
     stated_offset,
+    straight_behind,
     with_replay,
 )
 
@@ -282,8 +282,7 @@ def _require_turnable(cellmap: CellMap) -> None:
     """Every corner must have a safe R_L for *some* follower offset (Y = 0), else no gains
     or offset proof can help: ParameterError naming the corner and its binding constraint."""
     for t in plan_turns(cellmap, None, None, {}):
-        zero = turn_interval(dataclasses.replace(t.interval.geometry, follower_offset=0.0))
-        if not zero.feasible:
+        if not straight_behind(t).feasible:
             raise ParameterError(
                 f"plan.sequence[{t.index + 1}]",
                 f"corner '{t.from_cell}' -> '{t.to_cell}'",

@@ -10,14 +10,14 @@ outward-rounded interval arithmetic, sign() switches as their Filippov set -- F 
 rho = r_d) on the polar state (rho, theta, phi) of
 :func:`models.closed_loop.polar_closed_loop`.
 
-V(tau), the leader's inputs, come from :func:`leader_schedule`: per window of the
-deterministic plan, the hull of the sampled (u_L, w_L) (with one neighbouring sample on each
-side) and w_L widened by a stated margin -- the same kind of stated margin as the per-cell
-w_LM of :mod:`verify.mission_tune`; u_L takes only the plan's exact values (u_L or 0).
+The leader's inputs come as a :class:`LeaderSchedule`: per time window, enclosures of
+(u_L, w_L). :meth:`verify.leader_reach.LeaderTube.schedule` gives a proved one (the leader's
+plan enclosed); :func:`leader_schedule` builds the fallback from a replay's samples: the hull
+per window (with one neighbouring sample on each side) and w_L widened by a stated margin,
+u_L with the plan's exact values (u_L or 0).
 
 Then |y_F| = rho |sin theta| <= max over the boxes near t*. The bound is sound for the
-closed loop (7) + (12) under that leader schedule; it is *not* a statement about other start
-poses, and it keeps the turn model's trailer idealisation (:mod:`models.turning`).
+closed loop (7) + (12) under that leader schedule, from the map's start poses only.
 """
 
 from __future__ import annotations
@@ -32,11 +32,9 @@ from numpy.typing import NDArray
 from models import symbols as s
 from models.closed_loop import polar_closed_loop
 from models.parameters import LawKind
-from verify.face_lifting import FilippovIntervals, lift
+from verify.face_lifting import lift
 from verify.interval import Interval, NumpyIntervals
 from verify.interval_codegen import Program, compile_program
-
-__all__ = ["FilippovIntervals", "LeaderSchedule", "Reach", "leader_schedule", "reach"]
 
 FloatArray = NDArray[np.float64]
 

@@ -2,12 +2,12 @@
 
 Y, the bound on the follower's lateral offset |y_F| in L's frame when L starts a turn, is
 taken (in this order) from ``--follower-offset``, from the map's ``plan.follower_offset_m``,
-from what the mission certifier *proved* (:func:`prove_offsets`: box reachability of the
-closed loop from the start poses, :mod:`verify.offset_reach`), else Y = w/2 (F anywhere in
-the cell). A stated Y is an *assumption*: the plan is certified under it only, and the
-deterministic replay must not exceed it (:func:`verify.mission_tune.offset_violations`).
-The proved Y is computed and reported in every case. The replay's offset is measured, never
-used as a bound.
+from what the mission certifier *proved* (:func:`follower_tube`: box reachability of the
+closed loop from the start poses, :mod:`verify.offset_reach`; :func:`prove_offsets` reads
+Y off it), else Y = w/2 (F anywhere in the cell). A stated Y is an *assumption*: the plan
+is certified under it only, and the deterministic replay must not exceed it
+(:func:`verify.mission_tune.offset_violations`). The proved Y is computed and reported in
+every case. The replay's offset is measured, never used as a bound.
 
 The turn model of :mod:`models.turning` is built for the geometry the leader flies: L starts
 its arc ``EXIT_CAPTURE`` before the physical exit face (:mod:`models.leader_plan`), which is
@@ -136,12 +136,16 @@ def midpoint(interval: TurnInterval) -> float | None:
     return 0.5 * (interval.R_L_min + interval.R_L_max)
 
 
+def straight_behind(turn: TurnPlan) -> TurnInterval:
+    """The corner's interval for Y = 0 (F straight behind L): the widest one it can have."""
+    return turn_interval(dataclasses.replace(turn.interval.geometry, follower_offset=0.0))
+
+
 def replay_radius(cellmap: CellMap, turn: TurnPlan) -> float:
     """The turn's R_L, or for an infeasible corner one to replay it with (never called safe)."""
     if turn.R_L is not None:
         return turn.R_L
-    zero = turn_interval(dataclasses.replace(turn.interval.geometry, follower_offset=0.0))
-    return midpoint(zero) or 2.0 * cellmap.scenario.formation.r_d
+    return midpoint(straight_behind(turn)) or 2.0 * cellmap.scenario.formation.r_d
 
 
 def plan_turns(
