@@ -655,3 +655,19 @@ def test_follower_offset_global_inverts_the_leader_frame() -> None:
     dx, dy = back(pose_l[2], rho, theta)
     assert_allclose(pose_l[0] + dx, pose_f[0], atol=1e-12)
     assert_allclose(pose_l[1] + dy, pose_f[1], atol=1e-12)
+
+
+def test_polar_constraints_are_the_cartesian_ones() -> None:
+    """h1, h2, h3 of polar_constraints at a polar state equal cartesian_constraints at its
+    Cartesian state (random points, numpy forms of both)."""
+    from models.visibility import polar_constraints
+
+    order = (Constraint.H1, Constraint.H2, Constraint.H3)
+    polar = to_numpy([polar_constraints()[c] for c in order], (*s.POLAR_STATE, *s.SCENARIO))
+    cart = to_numpy([cartesian_constraints()[c] for c in order], (*s.CARTESIAN_STATE, *s.SCENARIO))
+    rng = np.random.default_rng(5)
+    rho, theta = rng.uniform(0.1, 5.0, 200), rng.uniform(-3.1, 3.1, 200)
+    phi = rng.uniform(-1.4, 1.4, 200)
+    params = scenario_vector(default_scenario())
+    got = polar(rho, theta, phi, *params)
+    assert_allclose(got, cart(*polar_to_cartesian(rho, theta, phi), *params), atol=1e-12)
