@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python -m verify.bench
+	cd tests/bench && ../../$(BIN)/python bench.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -11,13 +11,12 @@ from __future__ import annotations
 from functools import cache
 
 import sympy as sp
-
-from models import symbols as s
-from models.closed_loop import polar_closed_loop
-from models.lie import AffineSplit, affine_split
-from models.parameters import LawKind
-from models.ultimate import frac
-from models.visibility import FRONT, Constraint, Face
+from viscert.models import symbols as s
+from viscert.models.closed_loop import polar_closed_loop
+from viscert.models.lie import AffineSplit, affine_split
+from viscert.models.parameters import LawKind
+from viscert.models.ultimate import frac
+from viscert.models.visibility import FRONT, Constraint, Face
 
 #: The region K itself: rho = 2 r_0 + frac (D / cos(phi) - 2 r_0), frac in [0, 1].
 K_REGION = Face(

@@ -5,18 +5,19 @@ Conventions (decided here; the README quotes ``models/data/default_map.toml``):
 * **Cells are the physical free space.** The walls are the complement of the union of the
   (closed) cells. A robot is a disc of radius r_0, so its centre is collision-free iff its
   distance to the walls is >= r_0: the walls are inflated *round* by r_0 (the exact Minkowski
-  sum, which is also the model of :mod:`models.turning`, whose ``width`` is a cell width minus
+  sum, which is also the model of :mod:`viscert.models.turning`, whose ``width`` is a cell width
+  minus
   2 r_0). :meth:`CellMap.clearance` is that distance minus r_0 (>= 0 is safe).
 * **Line of sight** is blocked iff the segment F-L leaves the union of the *un-inflated* cells:
   the inflated margin hinders motion, not sight (Section IV, Fig. 4).
-* **Units are in the key names** of the TOML format; the reader is :mod:`models.map_format`,
+* **Units are in the key names** of the TOML format; the reader is :mod:`viscert.models.map_format`,
   whose public names (:func:`parse_map`, :func:`load_map`, :func:`default_map`,
   :func:`default_map_text`, ``UNITS``, ``SCENARIO_KEYS``) are re-exported here, lazily.
 * **Exit faces.** Cell k of the sequence exits through the face it shares with cell k+1; the
   last cell exits through its side ``plan.goal_side``, and the mission ends when L is within
   ``plan.goal_stop_m`` of that face's midpoint (so the end wall is never touched).
 
-Every check of :func:`check_map` raises :class:`models.errors.ParameterError` with the field
+Every check of :func:`check_map` raises :class:`viscert.models.errors.ParameterError` with the field
 path, e.g. ``cells[1].x_min_m: got 3.0, expected ...``.
 """
 
@@ -28,9 +29,8 @@ from functools import cache, cached_property
 
 import numpy as np
 from numpy.typing import NDArray
-
-from models.errors import ParameterError
-from models.parameters import Scenario
+from viscert.models.errors import ParameterError
+from viscert.models.parameters import Scenario
 
 FloatArray = NDArray[np.float64]
 
@@ -342,7 +342,7 @@ def _check_plan(m: CellMap) -> None:
 
 def _check_start(m: CellMap) -> None:
     """Both robots in free space, L in the first cell, the start in K with a clear view."""
-    from models.numeric import constraint_values, leader_frame, scenario_vector
+    from viscert.models.numeric import constraint_values, leader_frame, scenario_vector
 
     L, F = m.start_leader, m.start_follower
     for who, pose in (("leader", L), ("follower", F)):
@@ -377,19 +377,3 @@ def check_map(cellmap: CellMap) -> None:
     _check_cells(cellmap)
     _check_plan(cellmap)
     _check_start(cellmap)
-
-
-#: Names of :mod:`models.map_format` importable from here (resolved on first use, so the two
-#: modules can import each other in either order).
-FORMAT_NAMES = frozenset(
-    {"parse_map", "load_map", "default_map", "default_map_text", "UNITS", "SCENARIO_KEYS"}
-)
-
-
-def __getattr__(name: str) -> object:
-    """PEP 562: ``from models.cellmap import parse_map`` keeps working after the split."""
-    if name in FORMAT_NAMES:
-        from models import map_format
-
-        return getattr(map_format, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

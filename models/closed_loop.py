@@ -1,6 +1,6 @@
 """The closed loop (7) + (12) in Cartesian form (for simulation) and in polar form (for faces).
 
-Both forms come from the same :class:`models.laws.LawGeometry`. The polar form uses the
+Both forms come from the same :class:`viscert.models.laws.LawGeometry`. The polar form uses the
 chain rule through rho = |r|, theta = atan2(y, x), phi = atan2(-y, -x) - beta, so for the
 line-of-sight laws varphi = theta + pi and its rate is *literally* theta_dot: the
 cancellation behind phidot = -k2 phi + w_L happens symbolically, not numerically.
@@ -12,11 +12,10 @@ from dataclasses import dataclass
 from functools import cache
 
 import sympy as sp
-
-from models import symbols as s
-from models.kinematics import cartesian_in_polar, polar_rates, relative_dynamics
-from models.laws import LawGeometry, heading_error, law_geometry, psi, speed_law
-from models.parameters import LawKind
+from viscert.models import symbols as s
+from viscert.models.kinematics import cartesian_in_polar, polar_rates, relative_dynamics
+from viscert.models.laws import LawGeometry, heading_error, law_geometry, psi, speed_law
+from viscert.models.parameters import LawKind
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Numeric forms generated from the sympy model: numpy callables and CasADi Functions.
 
 No formula is written here: every function translates a sympy expression tree. The
-interval form lives with the interval arithmetic in :mod:`verify.interval` and walks the
+interval form lives with the interval arithmetic in :mod:`viscert.arithmetic.interval` and walks the
 same trees.
 """
 
@@ -15,8 +15,7 @@ import mpmath  # sympy's own dependency
 import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
-
-from models import symbols as s
+from viscert.models import symbols as s
 
 FloatArray = NDArray[np.float64]
 

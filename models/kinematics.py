@@ -8,8 +8,7 @@ with the printed (7).
 from __future__ import annotations
 
 import sympy as sp
-
-from models import symbols as s
+from viscert.models import symbols as s
 
 t = sp.Symbol("t", real=True)
 

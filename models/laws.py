@@ -10,10 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import sympy as sp
-
-from models import symbols as s
-from models.dipolar import dipolar_field
-from models.parameters import LawKind
+from viscert.models import symbols as s
+from viscert.models.dipolar import dipolar_field
+from viscert.models.parameters import LawKind
 
 #: Stands for atan2(-y, -x), the direction from F towards L, before the polar substitution.
 psi = sp.Symbol("psi", real=True)

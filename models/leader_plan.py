@@ -10,19 +10,21 @@ with varphidot along L's own motion, d/dt (X_L, Y_L) = u_L (cos theta_L, sin the
 exit-face coordinates (a along p, b along the face; the cell is a <= 0) F = (2a^2 - b^2, 3ab):
 on the exit face F = (-b^2, 0) points back into the cell except at the midpoint, on the sides
 b = b_hi > 0 (b_lo < 0) F . n_in = -3 a b_hi > 0, and on the back face a = -d F . n_in =
-2 d^2 - b^2 > 0 iff d > |b| / sqrt 2 -- the depth check of :mod:`models.cellmap`.
+2 d^2 - b^2 > 0 iff d > |b| / sqrt 2 -- the depth check of :mod:`viscert.models.cellmap`.
 
 Corner manoeuvre (Fig. 5): when L reaches the exit face of cell k (EXIT_CAPTURE before it,
 where the field is still regular) and the next cell's exit normal differs from n_k, L first
 re-orients to the tangent lambda_1 of CL -- C beside a follower straight behind L, i.e. its
-heading turned by asin(r_d / R_L) towards the turn, as in :mod:`models.turning` -- by a point
+heading turned by asin(r_d / R_L) towards the turn, as in :mod:`viscert.models.turning` -- by a
+point
 turn (u_L = 0, |w_L| = w_LM; a deviation from u_L = const that the paper's re-orientation
 implies), then turns with w_Lc = sign(w_L) u_L / R_L, w_L the rate (17) of the next cell's
 field at that instant, until E, where its heading equals the next exit normal; then it
-tracks the next field. The hybrid simulation of these phases is in :mod:`verify.mission`.
+tracks the next field. The hybrid simulation of these phases is in
+:mod:`viscert.mission.simulation`.
 
-Every numeric function is generated with sympy from :func:`models.dipolar.dipolar_field` and
-:func:`models.laws.leader_law`; nothing is retyped.
+Every numeric function is generated with sympy from :func:`viscert.models.dipolar.dipolar_field` and
+:func:`viscert.models.laws.leader_law`; nothing is retyped.
 """
 
 from __future__ import annotations
@@ -34,13 +36,12 @@ from functools import cache
 
 import numpy as np
 import sympy as sp
-
-from models import symbols as s
-from models.cellmap import CellMap, Face
-from models.codegen import FloatArray, to_numpy
-from models.dipolar import dipolar_field
-from models.errors import ParameterError
-from models.laws import leader_law
+from viscert.models import symbols as s
+from viscert.models.cellmap import CellMap, Face
+from viscert.models.codegen import FloatArray, to_numpy
+from viscert.models.dipolar import dipolar_field
+from viscert.models.errors import ParameterError
+from viscert.models.laws import leader_law
 
 #: L hands over to the next cell's law this far [m] before the exit face: the field (10)
 #: vanishes at its centre, through which every integral curve passes, so varphi_L and
@@ -149,7 +150,7 @@ def arc_position() -> sp.Matrix:
     (1) with w_L = u_L / sR constant: dP/dtheta = (dP/dt) / w_L = sR (cos, sin)(theta),
     integrated from theta0: P0 + sR (sin theta - sin theta0, cos theta0 - cos theta).
     """
-    from models.kinematics import unicycle
+    from viscert.models.kinematics import unicycle
 
     tau = sp.Symbol("tau", real=True)
     velocity = unicycle(tau, u_const, u_const / arc_radius)

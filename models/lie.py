@@ -12,11 +12,10 @@ from dataclasses import dataclass
 from functools import cache
 
 import sympy as sp
-
-from models import symbols as s
-from models.closed_loop import cartesian_closed_loop, polar_closed_loop
-from models.parameters import LawKind
-from models.visibility import Constraint, Face, cartesian_constraints
+from viscert.models import symbols as s
+from viscert.models.closed_loop import cartesian_closed_loop, polar_closed_loop
+from viscert.models.parameters import LawKind
+from viscert.models.visibility import Constraint, Face, cartesian_constraints
 
 #: Face coordinates that enter the parts polynomially and are worth collecting terms by.
 LINEAR_COORDINATES = ("frac", "rho")

@@ -1,4 +1,5 @@
-"""The TOML map format of :mod:`models.cellmap`: the reader, the unit-suffix rules, the scenario.
+"""The TOML map format of :mod:`viscert.models.cellmap`: the reader, the unit-suffix rules, the
+scenario.
 
 The format is quoted in ``models/data/default_map.toml``. **Units are in the key names**:
 ``_m`` metres, ``_deg`` degrees, ``_mps`` m/s, ``_radps`` rad/s, ``_per_s`` 1/s. A known key
@@ -6,11 +7,11 @@ with another unit suffix (``alpha_rad``) or none is an error naming the expected
 keys are errors too. Each table is read through :class:`_Table`, which records the keys asked
 for, so that :meth:`_Table.done` can name the first key nobody asked for.
 
-:func:`parse_map` builds the :class:`models.cellmap.CellMap` and runs
-:func:`models.cellmap.check_map` on it: every check raises
-:class:`models.errors.ParameterError` with the field path, e.g.
+:func:`parse_map` builds the :class:`viscert.models.cellmap.CellMap` and runs
+:func:`viscert.models.cellmap.check_map` on it: every check raises
+:class:`viscert.models.errors.ParameterError` with the field path, e.g.
 ``cells[1].x_min_m: got 3.0, expected ...``. The public names are re-exported by
-:mod:`models.cellmap`.
+:mod:`viscert.models.cellmap`.
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from models.cellmap import SIDE_NORMALS, Cell, CellMap, Pose, check_map
-from models.errors import ParameterError
-from models.parameters import (
+from viscert.models.cellmap import SIDE_NORMALS, Cell, CellMap, Pose, check_map
+from viscert.models.errors import ParameterError
+from viscert.models.parameters import (
     FollowerLaw,
     Formation,
     Gains,
@@ -140,7 +141,7 @@ class _Table:
                 )
 
 
-#: Scenario field of models.parameters -> the map key it is read from.
+#: Scenario field of viscert.models.parameters -> the map key it is read from.
 SCENARIO_KEYS: dict[str, str] = {
     "alpha": "sensor.alpha_deg",
     "L_s": "sensor.L_s_m",

@@ -16,13 +16,12 @@ from functools import cache
 import casadi as ca
 import numpy as np
 import sympy as sp
-
-from models import symbols as s
-from models.closed_loop import cartesian_closed_loop
-from models.codegen import FloatArray, to_casadi, to_numpy
-from models.lie import AffineSplit, face_split
-from models.parameters import LawKind, Scenario
-from models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
+from viscert.models import symbols as s
+from viscert.models.closed_loop import cartesian_closed_loop
+from viscert.models.codegen import FloatArray, to_casadi, to_numpy
+from viscert.models.lie import AffineSplit, face_split
+from viscert.models.parameters import LawKind, Scenario
+from viscert.models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
 
 #: Ulps each face bound is moved outward (a libm cos/division error is below 2 ulps).
 BOUND_ULPS = 4
@@ -100,7 +99,7 @@ def scenario_subs(scenario: Scenario) -> dict[sp.Symbol, float]:
 
 
 def scenario_vector(scenario: Scenario) -> tuple[float, ...]:
-    """Scenario constants in the order of :data:`models.symbols.SCENARIO`."""
+    """Scenario constants in the order of :data:`viscert.models.symbols.SCENARIO`."""
     named = scenario.symbol_values()
     return tuple(named[str(sym)] for sym in s.SCENARIO)
 
@@ -160,9 +159,9 @@ def leader_frame() -> Callable[..., tuple[FloatArray, ...]]:
     """(2), (6): F's state (x, y, beta) in L's frame from the two global poses.
 
     f(x_L, y_L, theta_L, x_F, y_F, theta_F), generated from
-    :func:`models.kinematics.rotation_minus`; takes floats or arrays alike.
+    :func:`viscert.models.kinematics.rotation_minus`; takes floats or arrays alike.
     """
-    from models.kinematics import rotation_minus
+    from viscert.models.kinematics import rotation_minus
 
     xL, yL, thL, xF, yF, thF = sp.symbols("x_L y_L theta_L x_F y_F theta_F", real=True)
     r = rotation_minus(thL) * sp.Matrix([xF - xL, yF - yL])
@@ -172,8 +171,8 @@ def leader_frame() -> Callable[..., tuple[FloatArray, ...]]:
 @cache
 def cartesian_to_polar() -> Callable[..., tuple[FloatArray, ...]]:
     """(rho, theta, phi) of F's state (x, y, beta) in L's frame, generated from
-    :func:`models.kinematics.polar_of_cartesian` (theta in (-pi, pi], phi wrapped)."""
-    from models.kinematics import polar_of_cartesian
+    :func:`viscert.models.kinematics.polar_of_cartesian` (theta in (-pi, pi], phi wrapped)."""
+    from viscert.models.kinematics import polar_of_cartesian
 
     return to_numpy(polar_of_cartesian(), s.CARTESIAN_STATE)
 

@@ -1,7 +1,7 @@
 """Validated parameter sets: sensor, formation, leader bounds, gains and the follower law.
 
 Every value is checked once, when it is built, and a bad one raises
-:class:`models.errors.ParameterError` naming the field, the value and the allowed range.
+:class:`viscert.models.errors.ParameterError` naming the field, the value and the allowed range.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-from models.errors import ParameterError
+from viscert.models.errors import ParameterError
 
 
 def _finite(name: str, value: float) -> float:
@@ -162,7 +162,7 @@ class Scenario:
         return self.formation.sensor
 
     def symbol_values(self) -> dict[str, float]:
-        """The numeric value of every scenario symbol of :mod:`models.symbols`, by name."""
+        """The numeric value of every scenario symbol of :mod:`viscert.models.symbols`, by name."""
         sensor = self.formation.sensor
         return {
             "alpha": sensor.alpha,

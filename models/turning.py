@@ -20,7 +20,7 @@ Frame and model (leader frame at the instant t* when L reaches the exit face of 
   whole formation is the phi = 0 one rotated by phi about L.
 
 * Hand-over distance d (``handover``): L starts its arc at x = -d, not at the exit face --
-  :mod:`models.leader_plan` hands over EXIT_CAPTURE before the physical face, which is r0
+  :mod:`viscert.models.leader_plan` hands over EXIT_CAPTURE before the physical face, which is r0
   before the face x = 0 of the inflated next cell. In L's frame at t* every wall then sits d
   further ahead: the corner Q = {x <= d - r0, y <= -w/2 - r0}, the hand-off x_F(E) >= d, the
   outer wall x <= d + w_next (the top wall y = w/2 is unchanged). d = 0 is the paper's model.
@@ -39,8 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
-
-from models.errors import ParameterError
+from viscert.models.errors import ParameterError
 
 FloatArray = NDArray[np.float64]
 

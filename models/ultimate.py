@@ -21,9 +21,8 @@ from __future__ import annotations
 from functools import cache
 
 import sympy as sp
-
-from models import symbols as s
-from models.visibility import FRONT, Constraint, Face
+from viscert.models import symbols as s
+from viscert.models.visibility import FRONT, Constraint, Face
 
 #: Fraction along the range interval of a shell: rho = lo + frac (hi - lo).
 frac = sp.Symbol("frac", real=True)

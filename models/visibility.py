@@ -15,8 +15,7 @@ from dataclasses import dataclass
 from functools import cache
 
 import sympy as sp
-
-from models import symbols as s
+from viscert.models import symbols as s
 
 #: D = L_s cos(alpha): the front edge of the cone of view at phi = 0.
 FRONT = s.L_s * sp.cos(s.alpha)
@@ -28,7 +27,7 @@ class Constraint(enum.Enum):
     H1 = "h1"
     H2 = "h2"
     H3 = "h3"
-    #: |phi| <= phi_u, a face of the ultimate set (see models.ultimate).
+    #: |phi| <= phi_u, a face of the ultimate set (see viscert.models.ultimate).
     BEARING_BOUND = "phi_u"
     #: |rho - r_d| <= e_u, a face of the ultimate set.
     RANGE_BOUND = "e_u"
@@ -47,8 +46,9 @@ def cartesian_constraints() -> dict[Constraint, sp.Expr]:
 
 def polar_constraints() -> dict[Constraint, sp.Expr]:
     """(9) and h3 in the polar state (rho, theta, phi): :func:`cartesian_constraints` with
-    the definitions of :func:`models.kinematics.polar_of_cartesian` replaced by their names."""
-    from models.kinematics import polar_of_cartesian
+    the definitions of :func:`viscert.models.kinematics.polar_of_cartesian` replaced by their
+    names."""
+    from viscert.models.kinematics import polar_of_cartesian
 
     rho, _, phi = polar_of_cartesian()
     return {c: h.xreplace({rho: s.rho, phi: s.phi}) for c, h in cartesian_constraints().items()}

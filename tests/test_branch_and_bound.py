@@ -10,9 +10,19 @@ import pytest
 from flint import arb
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from models.numeric import FaceModel, constraint_values, face_model, face_models, scenario_vector
-from models.parameters import (
+from viscert.invariance import branch_and_bound as bb
+from viscert.invariance.certificate import FaceResult, Verdict
+from viscert.invariance.certify import certify
+from viscert.invariance.margin_enclosure import enclose_float, face_programs
+from viscert.invariance.robust import robust_margin
+from viscert.models.numeric import (
+    FaceModel,
+    constraint_values,
+    face_model,
+    face_models,
+    scenario_vector,
+)
+from viscert.models.parameters import (
     FollowerLaw,
     Formation,
     Gains,
@@ -22,12 +32,7 @@ from models.parameters import (
     Sensor,
     default_scenario,
 )
-from models.visibility import Constraint, boundary_faces
-from verify import branch_and_bound as bb
-from verify.certificate import FaceResult, Verdict
-from verify.certify import certify
-from verify.margin_enclosure import enclose_float, face_programs
-from verify.robust import robust_margin
+from viscert.models.visibility import Constraint, boundary_faces
 
 #: Grid points per coordinate of the brute-force maximisation.
 GRID = 241
@@ -37,11 +42,23 @@ FLOAT_ATOL = 1e-9
 ON_FACE_ATOL = 1e-9
 
 
-def _scenario(kind: LawKind, k1: float, k2: float, *, collision: bool = True,
-              w_LM: float = 0.3, forward_only: bool = False) -> Scenario:
+def _scenario(
+    kind: LawKind,
+    k1: float,
+    k2: float,
+    *,
+    collision: bool = True,
+    w_LM: float = 0.3,
+    forward_only: bool = False,
+) -> Scenario:
     base = default_scenario()
-    return Scenario(base.formation, LeaderBounds(0.5, w_LM, forward_only), Gains(k1, k2),
-                    FollowerLaw(kind), include_collision=collision)
+    return Scenario(
+        base.formation,
+        LeaderBounds(0.5, w_LM, forward_only),
+        Gains(k1, k2),
+        FollowerLaw(kind),
+        include_collision=collision,
+    )
 
 
 def _model(kind: LawKind, name: str, collision: bool = True) -> FaceModel:
@@ -101,8 +118,11 @@ def _front_closed_form(scenario: Scenario, phi: np.ndarray) -> np.ndarray:
     u_LM, w_LM = scenario.leader.u_LM, scenario.leader.w_LM
     D = sensor.L_s * math.cos(sensor.alpha)
     e = D / np.cos(phi) - formation.r_d
-    return (-(k1 * e + u_LM) * np.cos(phi) + u_LM
-            + D * np.abs(np.tan(phi)) * (k2 * np.abs(phi) + w_LM) / np.cos(phi))
+    return (
+        -(k1 * e + u_LM) * np.cos(phi)
+        + u_LM
+        + D * np.abs(np.tan(phi)) * (k2 * np.abs(phi) + w_LM) / np.cos(phi)
+    )
 
 
 def test_front_closed_form_matches_the_model() -> None:
@@ -114,8 +134,9 @@ def test_front_closed_form_matches_the_model() -> None:
     P, T = np.meshgrid(phi, theta, indexing="ij")
     parts = model.parts(P.ravel(), T.ravel(), *scenario_vector(scenario))
     values = robust_margin(parts, 1.3, 0.9, scenario.leader).reshape(P.shape)
-    np.testing.assert_allclose(values.max(axis=1), _front_closed_form(scenario, phi),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        values.max(axis=1), _front_closed_form(scenario, phi), rtol=1e-12, atol=1e-12
+    )
 
 
 @settings(max_examples=12)
@@ -179,8 +200,13 @@ def test_fixed_law_box_around_field_centre_never_proves() -> None:
     widths = np.array([1e-1, 1e-3, 1e-6])
     lo = np.stack([r_d - widths, math.pi - 2 * widths], axis=1)
     hi = np.stack([r_d + widths, np.full(3, math.pi)], axis=1)
-    enclosure, _ = enclose_float(programs, lo, hi, scenario_vector(scenario),
-                                 (6.0, 8.0, scenario.leader.u_LM, scenario.leader.w_LM))
+    enclosure, _ = enclose_float(
+        programs,
+        lo,
+        hi,
+        scenario_vector(scenario),
+        (6.0, 8.0, scenario.leader.u_LM, scenario.leader.w_LM),
+    )
     assert np.all(~(enclosure.hi < 0.0))
 
 
@@ -221,8 +247,12 @@ def test_certificate_names_the_arithmetic() -> None:
 def test_other_sensor_scenario_agrees_with_sampling() -> None:
     """A different sensor and formation, every face of the LOS-measured law."""
     sensor = Sensor(alpha=math.radians(40.0), L_s=6.0)
-    scenario = Scenario(Formation(0.3, 2.0, sensor), LeaderBounds(0.4, 0.2),
-                        Gains(1.5, 1.2), FollowerLaw(LawKind.LOS_MEASURED))
+    scenario = Scenario(
+        Formation(0.3, 2.0, sensor),
+        LeaderBounds(0.4, 0.2),
+        Gains(1.5, 1.2),
+        FollowerLaw(LawKind.LOS_MEASURED),
+    )
     for model in face_models(LawKind.LOS_MEASURED, True):
         result = bb.bound_face(model, scenario)
         sampled = _grid_max(model, scenario)

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-
-from models.cellmap import (
+from viscert.models.cellmap import (
     Cell,
     default_map,
     default_map_text,
@@ -19,7 +18,7 @@ from models.cellmap import (
     parse_map,
     shared_face,
 )
-from models.errors import ParameterError
+from viscert.models.errors import ParameterError
 
 CLEARANCE_ATOL = 1e-12
 
@@ -129,8 +128,12 @@ def test_unknown_cell_in_sequence_and_repeats() -> None:
 
 
 def test_bad_goal_and_leader_constants() -> None:
-    for key, value in (("goal_side", "up"), ("goal_stop_m", 0.1), ("u_L_mps", 0.9),
-                       ("k_L_per_s", -1.0)):
+    for key, value in (
+        ("goal_side", "up"),
+        ("goal_stop_m", 0.1),
+        ("u_L_mps", 0.9),
+        ("k_L_per_s", -1.0),
+    ):
         data = base()
         data["plan"][key] = value
         assert error_of(data).field == f"plan.{key}"
@@ -220,8 +223,9 @@ def test_random_second_cells_parse_or_fail_with_a_field(width, length, overlap) 
     """Valid rectangles below the hall parse; overlapping ones are rejected naming a cell."""
     data = copy.deepcopy(base())
     x0 = 12.0 - (0.5 if overlap else 0.0)
-    data["cells"][1].update(x_min_m=x0, x_max_m=min(x0 + width, 15.0), y_min_m=3.0 - length - 6,
-                            y_max_m=3.0)
+    data["cells"][1].update(
+        x_min_m=x0, x_max_m=min(x0 + width, 15.0), y_min_m=3.0 - length - 6, y_max_m=3.0
+    )
     try:
         m = parse_map(data)
     except ParameterError as err:

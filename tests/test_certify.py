@@ -14,19 +14,18 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from test_sampling import los_closed_form, los_scenarios
-
-from models.errors import ParameterError
-from models.numeric import face_models, scenario_vector
-from models.parameters import (
+from viscert.invariance.certificate import Counterexample, FaceResult, Verdict
+from viscert.invariance.certify import SAMPLING_ARITHMETIC, certify, field_centre_faces
+from viscert.invariance.sampling import model_for
+from viscert.models.errors import ParameterError
+from viscert.models.numeric import face_models, scenario_vector
+from viscert.models.parameters import (
     FollowerLaw,
     Gains,
     LawKind,
     Scenario,
     default_scenario,
 )
-from verify.certificate import Counterexample, FaceResult, Verdict
-from verify.certify import SAMPLING_ARITHMETIC, certify, field_centre_faces
-from verify.sampling import model_for
 
 #: Points per free coordinate of the test's own grid (not a multiple of the sampler's).
 ORACLE_GRID = 61
@@ -61,7 +60,7 @@ def brute_force_max(scenario: Scenario) -> float:
 
 
 def interval_engine() -> types.ModuleType:
-    return pytest.importorskip("verify.branch_and_bound")
+    return pytest.importorskip("viscert.invariance.branch_and_bound")
 
 
 def test_bad_options_raise_parameter_error() -> None:
@@ -194,8 +193,8 @@ def test_certificate_json_is_byte_identical(method: str) -> None:
 
 # ---------------------------------------------------------------- aggregation, engine stubbed
 def fake_engine(verdicts: dict[str, Verdict]) -> types.ModuleType:
-    """A stand-in for verify.branch_and_bound whose faces get the given verdicts."""
-    module = types.ModuleType("verify.branch_and_bound")
+    """A stand-in for viscert.invariance.branch_and_bound whose faces get the given verdicts."""
+    module = types.ModuleType("viscert.invariance.branch_and_bound")
     module.ARITHMETIC = "fake arithmetic"  # type: ignore[attr-defined]
 
     def bound_face(model, scenario, *, max_boxes, progress=None):  # type: ignore[no-untyped-def]
@@ -223,7 +222,7 @@ def fake_engine(verdicts: dict[str, Verdict]) -> types.ModuleType:
 def test_interval_verdicts_combine(
     monkeypatch: pytest.MonkeyPatch, verdicts: dict[str, Verdict], expected: Verdict
 ) -> None:
-    monkeypatch.setitem(sys.modules, "verify.branch_and_bound", fake_engine(verdicts))
+    monkeypatch.setitem(sys.modules, "viscert.invariance.branch_and_bound", fake_engine(verdicts))
     seen: list[tuple[str, int]] = []
     cert = certify(flip_scenario(1.5), method="interval", progress=lambda s, n: seen.append((s, n)))
     assert cert.verdict is expected
@@ -235,7 +234,7 @@ def test_interval_verdicts_combine(
 
 
 def test_missing_interval_engine_is_unknown_not_certified(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(sys.modules, "verify.branch_and_bound", None)
+    monkeypatch.setitem(sys.modules, "viscert.invariance.branch_and_bound", None)
     cert = certify(flip_scenario(1.5), method="auto", grid=32)
     assert cert.verdict is Verdict.UNKNOWN
     assert "unavailable" in cert.reason

@@ -11,9 +11,8 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from verify.cli import main
-from verify.commands.certify import PROGRESS_AFTER, StderrProgress
+from viscert.cli.certify import PROGRESS_AFTER, StderrProgress
+from viscert.cli.main import main
 
 #: A certified LOS set (k1 large enough for the front face, k2 > w_LM / alpha).
 CERTIFIED = ["--k1", "3", "--k2", "2"]
@@ -38,7 +37,7 @@ def without_timing(text: str) -> str:
 
 
 def test_certified_json(capsys: pytest.CaptureFixture[str]) -> None:
-    pytest.importorskip("verify.branch_and_bound")
+    pytest.importorskip("viscert.invariance.branch_and_bound")
     code, out, err = run_cli(capsys, *CERTIFIED, "--json")
     assert code == 0
     assert err == ""  # no progress with --json
@@ -59,7 +58,7 @@ def test_refuted_readable_report(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_unknown_exit_status(capsys: pytest.CaptureFixture[str]) -> None:
     """Without h3 the side faces reach rho = 0, where the measured law is singular."""
-    pytest.importorskip("verify.branch_and_bound")
+    pytest.importorskip("viscert.invariance.branch_and_bound")
     code, out, _ = run_cli(capsys, *REFUTED, "--law", "los-measured", "--no-collision", "--json")
     assert code == 3
     assert json.loads(out)["verdict"] == "unknown"

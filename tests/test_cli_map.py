@@ -9,9 +9,8 @@ import tomllib
 from pathlib import Path
 
 import pytest
-
-from models.cellmap import default_map_text
-from verify.cli import main
+from viscert.cli.main import main
+from viscert.models.map_format import default_map_text
 
 #: One broken map per kind of validation error, and a word the message must contain.
 BROKEN: dict[str, tuple[str, str]] = {
@@ -79,8 +78,12 @@ def _toml(data: dict) -> str:
     out: list[str] = []
 
     def table(prefix: str, d: dict) -> None:
-        plain = {k: v for k, v in d.items() if not isinstance(v, dict | list) or
-                 (isinstance(v, list) and not (v and isinstance(v[0], dict)))}
+        plain = {
+            k: v
+            for k, v in d.items()
+            if not isinstance(v, dict | list)
+            or (isinstance(v, list) and not (v and isinstance(v[0], dict)))
+        }
         if prefix:
             out.append(f"[{prefix}]")
         out.extend(f"{k} = {scalar(v)}" for k, v in plain.items())

@@ -10,12 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
-
-from models.parameters import Gains, default_scenario
-from verify.certificate import Verdict
-from verify.certify import certify
-from verify.gains import gain_region
-from verify.polygon import contains
+from viscert.gains.polygon import contains
+from viscert.gains.region import gain_region
+from viscert.invariance.certificate import Verdict
+from viscert.invariance.certify import certify
+from viscert.models.parameters import Gains, default_scenario
 
 #: The least k1 / k2_min may exceed the closed form by at most this (issue: 0.5 %).
 CLOSED_FORM_RTOL = 5e-3

@@ -1,7 +1,7 @@
 """Interval arithmetic and its code generator: enclosures contain dense evaluations.
 
 Oracles: exact rational arithmetic (fractions) for the IEEE operations, dense float
-evaluation of the same sympy tree (models.codegen.to_numpy) for random expressions and
+evaluation of the same sympy tree (viscert.models.codegen.to_numpy) for random expressions and
 for the model's own face parts, and python-flint arb for rounding-sensitive points.
 """
 
@@ -15,14 +15,13 @@ import sympy as sp
 from flint import arb, ctx
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from models import symbols as s
-from models.codegen import to_numpy
-from models.numeric import face_models, scenario_vector
-from models.parameters import FollowerLaw, LawKind, Scenario, default_scenario
-from verify.interval import Interval, NumpyIntervals, point
-from verify.interval_arb import ArbInterval, ArbIntervals, arb_box, arb_point
-from verify.interval_codegen import compile_program, run
+from viscert.arithmetic.arb import ArbInterval, ArbIntervals, arb_box, arb_point
+from viscert.arithmetic.interval import Interval, NumpyIntervals, point
+from viscert.arithmetic.interval_codegen import compile_program, run
+from viscert.models import symbols as s
+from viscert.models.codegen import to_numpy
+from viscert.models.numeric import face_models, scenario_vector
+from viscert.models.parameters import FollowerLaw, LawKind, Scenario, default_scenario
 
 #: Slack for float evaluations that associate operations differently from the program.
 EVAL_RTOL = 1e-9
@@ -87,10 +86,25 @@ def _leaf() -> st.SearchStrategy[sp.Expr]:
 
 
 def _expressions() -> st.SearchStrategy[sp.Expr]:
-    unary = [sp.sin, sp.cos, sp.Abs, sp.sign, s.wrap, lambda e: sp.sqrt(sp.Abs(e)),
-             lambda e: e**2, lambda e: e**3, lambda e: -e, lambda e: sp.tan(e / 4)]
-    binary = [lambda p, q: p + q, lambda p, q: p * q, lambda p, q: p - q, sp.atan2,
-              lambda p, q: p / (1 + q**2)]
+    unary = [
+        sp.sin,
+        sp.cos,
+        sp.Abs,
+        sp.sign,
+        s.wrap,
+        lambda e: sp.sqrt(sp.Abs(e)),
+        lambda e: e**2,
+        lambda e: e**3,
+        lambda e: -e,
+        lambda e: sp.tan(e / 4),
+    ]
+    binary = [
+        lambda p, q: p + q,
+        lambda p, q: p * q,
+        lambda p, q: p - q,
+        sp.atan2,
+        lambda p, q: p / (1 + q**2),
+    ]
 
     def extend(children: st.SearchStrategy[sp.Expr]) -> st.SearchStrategy[sp.Expr]:
         return st.one_of(
@@ -112,8 +126,11 @@ def test_random_trees_enclose_dense_float_evaluations(
     """numpy intervals and arb intervals of a random tree contain its float values."""
     program = compile_program([expr], (A, B))
     (a_lo, a_hi), (b_lo, b_hi) = _box(a0, wa), _box(b0, wb)
-    (enc,), _ = run(program, NumpyIntervals, [Interval(np.array(a_lo), np.array(a_hi)),
-                                              Interval(np.array(b_lo), np.array(b_hi))])
+    (enc,), _ = run(
+        program,
+        NumpyIntervals,
+        [Interval(np.array(a_lo), np.array(a_hi)), Interval(np.array(b_lo), np.array(b_hi))],
+    )
     (ball,), _ = run(program, ArbIntervals, [arb_box(a_lo, a_hi), arb_box(b_lo, b_hi)])
     rng = np.random.default_rng(0)
     pa = np.concatenate([[a_lo, a_hi], rng.uniform(a_lo, a_hi, SAMPLES)])
@@ -140,8 +157,13 @@ FACE_CASES = _face_cases()
 
 
 @settings(max_examples=20)
-@given(st.integers(0, len(FACE_CASES) - 1), st.floats(0, 1), st.floats(0, 1),
-       st.floats(1e-6, 0.5), st.floats(1e-6, 0.5))
+@given(
+    st.integers(0, len(FACE_CASES) - 1),
+    st.floats(0, 1),
+    st.floats(0, 1),
+    st.floats(1e-6, 0.5),
+    st.floats(1e-6, 0.5),
+)
 def test_face_parts_enclose_dense_float_evaluations(
     case: int, u: float, v: float, wu: float, wv: float
 ) -> None:
@@ -152,13 +174,19 @@ def test_face_parts_enclose_dense_float_evaluations(
     hi = lo + np.array([wu, wv]) * (bounds[:, 1] - bounds[:, 0])
     program = compile_program(model.split.parts(), model.args)
     consts = scenario_vector(scenario)
-    enc, _ = run(program, NumpyIntervals,
-                 [Interval(lo[j], hi[j]) for j in range(2)] + [point(c) for c in consts])
+    enc, _ = run(
+        program,
+        NumpyIntervals,
+        [Interval(lo[j], hi[j]) for j in range(2)] + [point(c) for c in consts],
+    )
     rng = np.random.default_rng(1)
     pts = rng.uniform(lo, hi, size=(SAMPLES, 2))
     values = model.parts(pts[:, 0], pts[:, 1], *consts)
-    balls, _ = run(program, ArbIntervals,
-                   [arb_box(lo[j], hi[j]) for j in range(2)] + [arb_point(c) for c in consts])
+    balls, _ = run(
+        program,
+        ArbIntervals,
+        [arb_box(lo[j], hi[j]) for j in range(2)] + [arb_point(c) for c in consts],
+    )
     for part, box, ball in zip(values, enc, balls, strict=True):
         slack = EVAL_ATOL + EVAL_RTOL * np.abs(part)
         assert np.all(part >= box.lo - slack) and np.all(part <= box.hi + slack)

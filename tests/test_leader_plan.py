@@ -7,11 +7,10 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
-
-from models.cellmap import default_map
-from models.dipolar import dipolar_field
-from models.errors import ParameterError
-from models.leader_plan import corner_turn_rate, integral_curve, is_corner, leader_plan
+from viscert.models.dipolar import dipolar_field
+from viscert.models.errors import ParameterError
+from viscert.models.leader_plan import corner_turn_rate, integral_curve, is_corner, leader_plan
+from viscert.models.map_format import default_map
 
 #: Points per face in the dense inward check, and the margin kept from the exit-face line.
 FACE_POINTS = 2001
@@ -71,8 +70,10 @@ def test_integral_curves_reach_the_exit_midpoint(k) -> None:
     cell = m.plan_cells[k]
     rng = np.random.default_rng(k)
     for _ in range(4):
-        start = (rng.uniform(cell.x_min + 0.3, cell.x_max - 0.3),
-                 rng.uniform(cell.y_min + 0.3, cell.y_max - 0.3))
+        start = (
+            rng.uniform(cell.x_min + 0.3, cell.x_max - 0.3),
+            rng.uniform(cell.y_min + 0.3, cell.y_max - 0.3),
+        )
         path = integral_curve(leg, start, length=30.0, steps=1500)
         dist = np.hypot(path[:, 0] - leg.centre[0], path[:, 1] - leg.centre[1])
         assert dist.min() < REACH_TOL
@@ -103,8 +104,7 @@ def test_paper_turn_sign_agrees_with_the_corner_geometry() -> None:
 def test_arc_position_is_the_unicycle_on_its_circle() -> None:
     """arc_position against (1) integrated by solve_ivp with w = u / sR, both turn signs."""
     from scipy.integrate import solve_ivp
-
-    from models.leader_plan import ARC_ARGS, arc_position
+    from viscert.models.leader_plan import ARC_ARGS, arc_position
 
     point = sp.lambdify(ARC_ARGS, list(arc_position()))
     u = 0.3

@@ -1,6 +1,7 @@
-"""The leader tube of verify.leader_reach: tries to break its soundness claim.
+"""The leader tube of viscert.mission.leader_tube: tries to break its soundness claim.
 
-Oracles: the deterministic mission replay (verify.mission; the leader does not depend on F),
+Oracles: the deterministic mission replay (viscert.mission.simulation; the leader does not depend
+on F),
 whose sampled (u_L, w_L) must lie in every schedule window that holds the sample, whose |w_L|
 in a cell's field phase must not exceed the proved ``field_bound`` and whose exit, E and goal
 events must lie in the tube's event intervals; the mirror image of the default map (a left
@@ -26,11 +27,13 @@ import mpmath as mp
 import numpy as np
 import pytest
 import sympy as sp
+import viscert.mission.leader_tube as leader_reach
 from numpy.typing import NDArray
-
-import verify.leader_reach as leader_reach
-from models.cellmap import CellMap, Pose, default_map
-from models.leader_plan import (
+from viscert.mission.follower_tube import LeaderSchedule
+from viscert.mission.leader_tube import LeaderTube, Span, leader_tube
+from viscert.mission.simulation import MissionTrace, simulate_mission
+from viscert.models.cellmap import CellMap, Pose
+from viscert.models.leader_plan import (
     APPROACH_ARGS,
     EXIT_CAPTURE,
     FACE_ARGS,
@@ -40,10 +43,7 @@ from models.leader_plan import (
     face_frame_law,
     leader_field_exprs,
 )
-from models.map_format import default_map_text, parse_map
-from verify.leader_reach import LeaderTube, Span, leader_tube
-from verify.mission import MissionTrace, simulate_mission
-from verify.offset_reach import LeaderSchedule
+from viscert.models.map_format import default_map, default_map_text, parse_map
 
 FloatArray = NDArray[np.float64]
 

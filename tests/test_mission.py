@@ -1,5 +1,6 @@
 """Closed-loop missions: the default one is safe, bad parameters fail visibly, and the
-Filippov integrator agrees with a brute-force integration of models.numeric.follower_inputs."""
+Filippov integrator agrees with a brute-force integration of
+viscert.models.numeric.follower_inputs."""
 
 from __future__ import annotations
 
@@ -8,15 +9,14 @@ import math
 
 import numpy as np
 import pytest
+from viscert.mission.simulation import simulate_mission, switched_law
+from viscert.models.leader_plan import EXIT_CAPTURE, leader_plan
+from viscert.models.map_format import default_map
+from viscert.models.numeric import follower_inputs, scenario_vector
+from viscert.models.parameters import Gains, LawKind
+from viscert.report.figures import mission_figures
 
-from models.cellmap import default_map
-from models.leader_plan import EXIT_CAPTURE, leader_plan
-from models.numeric import follower_inputs, scenario_vector
-from models.parameters import Gains, LawKind
-from verify.mission import simulate_mission, switched_law
-from verify.mission_plots import mission_figures
-
-#: A corner radius inside the safe interval (19) of models.turning for the default map.
+#: A corner radius inside the safe interval (19) of viscert.models.turning for the default map.
 GOOD_R_L = 3.0
 #: Brute-force RK4 step [s] and horizon [s], and the agreement asked of the two integrators [m].
 BRUTE_DT = 1e-2
@@ -72,8 +72,16 @@ def test_filippov_integration_agrees_with_brute_force(good) -> None:
         c, s = math.cos(z[2]), math.sin(z[2])
         dx, dy = z[3] - z[0], z[4] - z[1]
         u_F, w_F = fi(c * dx + s * dy, -s * dx + c * dy, z[5] - z[2], plan.u_L, w, *par)
-        return np.array([plan.u_L * c, plan.u_L * s, w, float(u_F) * math.cos(z[5]),
-                         float(u_F) * math.sin(z[5]), float(w_F)])
+        return np.array(
+            [
+                plan.u_L * c,
+                plan.u_L * s,
+                w,
+                float(u_F) * math.cos(z[5]),
+                float(u_F) * math.sin(z[5]),
+                float(w_F),
+            ]
+        )
 
     steps = round(BRUTE_T / BRUTE_DT)
     assert 12.0 - L.x - EXIT_CAPTURE > plan.u_L * BRUTE_T  # L is still in the first cell

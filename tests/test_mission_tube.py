@@ -8,15 +8,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from models.cellmap import default_map
-from models.parameters import Gains
-from verify.certificate import Verdict
-from verify.leader_reach import LeaderTube, leader_tube
-from verify.mission import simulate_mission
-from verify.mission_tube import _lower_distance, _sight_clearance, prove_clearance
-from verify.mission_tune import LEADER_MARGIN, SAMPLE_DT
-from verify.turn_plan import follower_tube
+from viscert.invariance.certificate import Verdict
+from viscert.mission.clearance import _lower_distance, _sight_clearance, prove_clearance
+from viscert.mission.leader_tube import LeaderTube, leader_tube
+from viscert.mission.simulation import simulate_mission
+from viscert.mission.tune import LEADER_MARGIN, SAMPLE_DT
+from viscert.mission.turns import follower_tube
+from viscert.models.map_format import default_map
+from viscert.models.parameters import Gains
 
 GAINS, RADII = Gains(1.0, 1.14592), {0: 3.42}
 #: Points per box side when a box's distance to the walls is sampled densely.
@@ -65,7 +64,7 @@ def test_replay_leader_poses_lie_in_the_leader_pose_boxes(mission) -> None:
 def test_replay_follower_lies_in_the_whole_mission_tube(mission) -> None:
     """The follower tube built from the leader tube (the main path, through the corner turn
     to the goal) holds every replay sample of F's polar state."""
-    from models.numeric import cartesian_to_polar, leader_frame
+    from viscert.models.numeric import cartesian_to_polar, leader_frame
 
     _, _, trace, _, follower = mission
     tube = follower.tube

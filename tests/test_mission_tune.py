@@ -9,23 +9,22 @@ import math
 from pathlib import Path
 
 import pytest
-
-from models.cellmap import default_map, default_map_text
-from models.parameters import Gains
-from verify.certificate import Verdict
-from verify.cli import main
-from verify.mission import simulate_mission
-from verify.mission_tune import (
+from viscert.cli.main import main
+from viscert.invariance.certificate import Verdict
+from viscert.mission.plan import MissionPlan, plan_json
+from viscert.mission.simulation import simulate_mission
+from viscert.mission.tune import (
     LEADER_MARGIN,
     SAMPLE_DT,
-    MissionPlan,
     check_mission,
     leader_rates,
-    plan_json,
     replay_problems,
     tune_mission,
 )
-from verify.params_io import (
+from viscert.mission.turns import SOURCE_MAP, SOURCE_NONE, SOURCE_PROVED, corner_geometry
+from viscert.models.map_format import default_map, default_map_text
+from viscert.models.parameters import Gains
+from viscert.report.params_files import (
     JSON_NAME,
     YAML_NAME,
     dumps_json,
@@ -33,7 +32,6 @@ from verify.params_io import (
     ros_parameters,
     write_params,
 )
-from verify.turn_plan import SOURCE_MAP, SOURCE_NONE, SOURCE_PROVED, corner_geometry
 
 #: k2 below the closed-form floor w_LM / alpha of the LOS side faces, for every cell.
 BAD_K2 = 0.1
@@ -152,7 +150,7 @@ def test_ros_yaml_is_flat_and_typed(plan: MissionPlan) -> None:
 
 
 def test_bad_follower_offset_is_a_parameter_error() -> None:
-    from models.errors import ParameterError
+    from viscert.models.errors import ParameterError
 
     with pytest.raises(ParameterError, match="follower_offset"):
         tune_mission(default_map(), follower_offset=-1.0)
@@ -214,8 +212,8 @@ def test_without_a_bound_the_turn_is_infeasible(
     plan: MissionPlan, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """No stated Y and no proof (F anywhere in the cell): no safe R_L, exit 1, with the hint."""
-    import verify.mission_tune as mission_tune
-    from verify.turn_plan import OffsetProof
+    import viscert.mission.tune as mission_tune
+    from viscert.mission.turns import OffsetProof
 
     monkeypatch.setattr(
         mission_tune,
@@ -279,7 +277,7 @@ def test_replay_respects_the_actuator_limits(plan: MissionPlan) -> None:
 
 def test_report_shows_the_offset_tube(plan: MissionPlan, tmp_path: Path) -> None:
     """The report draws the proved |y_F| bound (it is the tube's, at the corner's event)."""
-    from verify.report import OFFSET_STEM, write_report
+    from viscert.report.mission_report import OFFSET_STEM, write_report
 
     written = write_report(plan, default_map(), tmp_path)
     assert tmp_path / f"{OFFSET_STEM}.png" in written
@@ -312,8 +310,8 @@ def test_without_the_leader_tube_the_sampled_margin_is_stated(
 ) -> None:
     """If the leader tube fails, the per-cell rates fall back to sampled x LEADER_MARGIN and
     the verdict says so (never silently); the offset proof then uses the sampled schedule."""
-    import verify.mission_tune as mission_tune
-    from verify.leader_reach import LeaderTube
+    import viscert.mission.tune as mission_tune
+    from viscert.mission.leader_tube import LeaderTube
 
     assert "leader rates proved (leader tube)" in plan.reason
     failed = LeaderTube((), {}, "disabled by the test")

@@ -25,13 +25,13 @@ import sympy as sp
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
-
-from models import symbols as s
-from models.closed_loop import polar_closed_loop
-from models.codegen import FloatArray, numpy_wrap, to_numpy
-from models.kinematics import derive_relative_dynamics, relative_dynamics
-from models.lie import cartesian_hdot, polar_hdot
-from models.numeric import (
+from viscert.invariance.robust import robust_margin
+from viscert.models import symbols as s
+from viscert.models.closed_loop import polar_closed_loop
+from viscert.models.codegen import FloatArray, numpy_wrap, to_numpy
+from viscert.models.kinematics import derive_relative_dynamics, relative_dynamics
+from viscert.models.lie import cartesian_hdot, polar_hdot
+from viscert.models.numeric import (
     FaceModel,
     closed_loop_rhs,
     constraint_values,
@@ -39,7 +39,7 @@ from models.numeric import (
     polar_to_cartesian,
     scenario_vector,
 )
-from models.parameters import (
+from viscert.models.parameters import (
     FollowerLaw,
     Formation,
     Gains,
@@ -49,8 +49,7 @@ from models.parameters import (
     Sensor,
     default_scenario,
 )
-from models.visibility import Constraint, boundary_faces, cartesian_constraints
-from verify.robust import robust_margin
+from viscert.models.visibility import Constraint, boundary_faces, cartesian_constraints
 
 #: Generated forms of one expression (numpy vs CasADi vs sympy): rounding only.
 CODEGEN_RTOL = 1e-9
@@ -582,7 +581,7 @@ def test_constraint_values_are_h1_h2_h3() -> None:
 
 def test_face_bounds_cover_the_exact_face() -> None:
     """FaceModel.bounds rounds outward: every box search covers the whole face (soundness)."""
-    from models.numeric import scenario_subs
+    from viscert.models.numeric import scenario_subs
 
     for kind in LawKind:
         base = default_scenario()
@@ -599,8 +598,8 @@ def test_face_bounds_cover_the_exact_face() -> None:
 @pytest.mark.parametrize("kind", [LawKind.LOS, LawKind.LOS_MEASURED])
 def test_jacobian_form_at_a_corner_equals_both_corner_faces(kind: LawKind) -> None:
     """(14): at the corner phi = alpha, r = L_s both rows of J_h qdot equal the corner faces."""
-    from models.lie import jacobian_form
-    from models.visibility import boundary_faces
+    from viscert.models.lie import jacobian_form
+    from viscert.models.visibility import boundary_faces
 
     scenario = default_scenario()
     vec = scenario_vector(scenario)
@@ -622,8 +621,8 @@ def test_jacobian_form_at_a_corner_equals_both_corner_faces(kind: LawKind) -> No
 def test_polar_rates_are_the_derivatives_of_the_polar_definitions() -> None:
     """polar_rates (hand-simplified gradients) equals d/dt of polar_of_cartesian along any
     Cartesian rate, symbolically; the generated cartesian_to_polar inverts polar_to_cartesian."""
-    from models.kinematics import polar_of_cartesian, polar_rates
-    from models.numeric import cartesian_to_polar, polar_to_cartesian
+    from viscert.models.kinematics import polar_of_cartesian, polar_rates
+    from viscert.models.numeric import cartesian_to_polar, polar_to_cartesian
 
     qdot = sp.Matrix(sp.symbols("xdot ydot betadot", real=True))
     state = sp.Matrix(s.CARTESIAN_STATE)
@@ -644,8 +643,8 @@ def test_polar_rates_are_the_derivatives_of_the_polar_definitions() -> None:
 
 def test_follower_offset_global_inverts_the_leader_frame() -> None:
     """L + follower_offset_global(theta_L) at F's polar state is F's global position again."""
-    from models.kinematics import follower_offset_global
-    from models.numeric import cartesian_to_polar, leader_frame
+    from viscert.models.kinematics import follower_offset_global
+    from viscert.models.numeric import cartesian_to_polar, leader_frame
 
     th = sp.Symbol("theta_L", real=True)
     back = to_numpy(list(follower_offset_global(th)), (th, s.rho, s.theta))
@@ -660,7 +659,7 @@ def test_follower_offset_global_inverts_the_leader_frame() -> None:
 def test_polar_constraints_are_the_cartesian_ones() -> None:
     """h1, h2, h3 of polar_constraints at a polar state equal cartesian_constraints at its
     Cartesian state (random points, numpy forms of both)."""
-    from models.visibility import polar_constraints
+    from viscert.models.visibility import polar_constraints
 
     order = (Constraint.H1, Constraint.H2, Constraint.H3)
     polar = to_numpy([polar_constraints()[c] for c in order], (*s.POLAR_STATE, *s.SCENARIO))

@@ -1,4 +1,4 @@
-"""The box tube of verify.offset_reach: tries to break its soundness claim.
+"""The box tube of viscert.mission.follower_tube: tries to break its soundness claim.
 
 Oracles: the deterministic mission replay (its polar state and its |y_F| must lie in the
 tube), brute-force Cartesian simulations of ``closed_loop_rhs`` under random and extremal
@@ -20,20 +20,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
-
-from models.cellmap import default_map
-from models.numeric import (
-    cartesian_to_polar,
-    closed_loop_rhs,
-    leader_frame,
-    polar_to_cartesian,
-    scenario_vector,
-)
-from models.parameters import Gains, LawKind, Scenario
-from verify.face_lifting import GUESS_FLOOR, STRICT_SLACK, FilippovIntervals
-from verify.interval import Interval, NumpyIntervals
-from verify.mission import MissionTrace, simulate_mission
-from verify.offset_reach import (
+from viscert.arithmetic.face_lifting import GUESS_FLOOR, STRICT_SLACK, FilippovIntervals
+from viscert.arithmetic.interval import Interval, NumpyIntervals
+from viscert.mission.follower_tube import (
     REACH_STEP,
     W_FLOOR,
     LeaderSchedule,
@@ -41,7 +30,17 @@ from verify.offset_reach import (
     leader_schedule,
     reach,
 )
-from verify.turn_plan import corners, exit_events, start_box
+from viscert.mission.simulation import MissionTrace, simulate_mission
+from viscert.mission.turns import corners, exit_events, start_box
+from viscert.models.cellmap import default_map
+from viscert.models.numeric import (
+    cartesian_to_polar,
+    closed_loop_rhs,
+    leader_frame,
+    polar_to_cartesian,
+    scenario_vector,
+)
+from viscert.models.parameters import Gains, LawKind, Scenario
 
 FloatArray = NDArray[np.float64]
 

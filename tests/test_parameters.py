@@ -13,9 +13,8 @@ from dataclasses import FrozenInstanceError
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-
-from models.errors import ParameterError
-from models.parameters import (
+from viscert.models.errors import ParameterError
+from viscert.models.parameters import (
     FollowerLaw,
     Formation,
     Gains,

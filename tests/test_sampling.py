@@ -11,20 +11,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
-
-from models.numeric import face_models, scenario_vector
-from models.parameters import (
-    FollowerLaw,
-    Formation,
-    Gains,
-    LawKind,
-    LeaderBounds,
-    Scenario,
-    Sensor,
-    default_scenario,
-)
-from verify.certificate import Counterexample
-from verify.sampling import (
+from viscert.invariance.certificate import Counterexample
+from viscert.invariance.sampling import (
     centre_probes,
     checked_margin,
     falsify,
@@ -35,7 +23,18 @@ from verify.sampling import (
     sample_face,
     to_counterexample,
 )
-from verify.simulate import LEAVE_TOL, simulate_counterexample
+from viscert.invariance.simulate import LEAVE_TOL, simulate_counterexample
+from viscert.models.numeric import face_models, scenario_vector
+from viscert.models.parameters import (
+    FollowerLaw,
+    Formation,
+    Gains,
+    LawKind,
+    LeaderBounds,
+    Scenario,
+    Sensor,
+    default_scenario,
+)
 
 #: The sampled maximum of a 1-D-or-smooth LOS face agrees with the closed form to this.
 CLOSED_FORM_ATOL = 1e-6
@@ -239,7 +238,7 @@ def test_simulation_of_a_state_already_outside() -> None:
 @pytest.mark.parametrize("face", ["front", "corner+front:h2"])
 def test_counterexample_state_is_on_the_face(face: str) -> None:
     """q of a counterexample satisfies h_k = 0 of its face (to rounding)."""
-    from verify.simulate import constraint_function
+    from viscert.invariance.simulate import constraint_function
 
     scenario = default_scenario()
     sample = sample_face(model_for(scenario, face), scenario, grid=32)

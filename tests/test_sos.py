@@ -14,17 +14,23 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_gains import least_k1_closed_form
-
-from models.errors import ParameterError
-from models.numeric import face_models, scenario_vector
-from models.parameters import FollowerLaw, Gains, LawKind, LeaderBounds, Scenario, default_scenario
-from verify.certificate import Verdict
-from verify.commands import check_sos
-from verify.sampling import falsify
-from verify.sos import certify_sos, largest_margin_sos, least_k1_sos, sos_search
-from verify.sos.certificate_file import dumps, verify_text
-from verify.sos.exact import ARITHMETIC, check
-from verify.sos.polynomial import enclosure_bounds, face_polynomials, phi_s_enclosure
+from viscert.cli import check_sos
+from viscert.invariance.certificate import Verdict
+from viscert.invariance.sampling import falsify
+from viscert.invariance.sos import certify_sos, largest_margin_sos, least_k1_sos, sos_search
+from viscert.invariance.sos.certificate_file import dumps, verify_text
+from viscert.invariance.sos.exact import ARITHMETIC, check
+from viscert.invariance.sos.polynomial import enclosure_bounds, face_polynomials, phi_s_enclosure
+from viscert.models.errors import ParameterError
+from viscert.models.numeric import face_models, scenario_vector
+from viscert.models.parameters import (
+    FollowerLaw,
+    Gains,
+    LawKind,
+    LeaderBounds,
+    Scenario,
+    default_scenario,
+)
 
 #: Issue 5: the SOS least k1 is within this of the closed form at degree 4.
 CLOSED_FORM_RTOL = 2e-2
@@ -73,7 +79,8 @@ def test_phi_sin_phi_enclosure_is_sound(degree: int) -> None:
 
 
 def test_polynomials_match_the_symbolic_model() -> None:
-    """c^m part (generated from models.lie) equals / encloses the numpy form of the same split."""
+    """c^m part (generated from viscert.models.lie) equals / encloses the numpy form of the same
+    split."""
     scenario = default_scenario()
     rng = np.random.default_rng(5)
     faces = {fp.face: fp for fp in face_polynomials(scenario, degree=4)}
@@ -236,7 +243,7 @@ def test_largest_margin_is_the_side_face_bound_at_the_box_edge() -> None:
 
 def test_cli_certify_sos_writes_a_file_check_sos_verifies(tmp_path, capsys) -> None:
     """Through the command line: certify --method sos --sos-file, then check-sos, then tamper."""
-    from verify.cli import main
+    from viscert.cli.main import main
 
     path = tmp_path / "cert.json"
     assert main(["certify", "--method", "sos", "--sos-file", str(path), "--json"]) == 0
@@ -255,14 +262,14 @@ def test_cli_certify_sos_writes_a_file_check_sos_verifies(tmp_path, capsys) -> N
 
 
 def test_cli_sos_rejects_an_uncovered_law(capsys) -> None:
-    from verify.cli import main
+    from viscert.cli.main import main
 
     assert main(["certify", "--method", "sos", "--law", "fixed"]) == 2
     assert "law" in capsys.readouterr().err
 
 
 def test_cli_region_sos_least_k1(capsys) -> None:
-    from verify.cli import main
+    from viscert.cli.main import main
 
     assert main(["region", "--method", "sos", "--k2", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

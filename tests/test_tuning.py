@@ -8,21 +8,20 @@ import math
 
 import numpy as np
 import pytest
-
-from models.errors import ParameterError
-from models.numeric import follower_inputs, polar_to_cartesian, scenario_vector
-from models.parameters import FollowerLaw, Gains, LawKind, default_scenario
-from verify.certificate import Verdict
-from verify.cli import main
-from verify.tuning import tune
-from verify.ultimate import certify_ultimate, paper_eps_r
+from viscert.cli.main import main
+from viscert.gains.tuning import tune
+from viscert.invariance.certificate import Verdict
+from viscert.invariance.ultimate import certify_ultimate, paper_eps_r
+from viscert.models.errors import ParameterError
+from viscert.models.numeric import follower_inputs, polar_to_cartesian, scenario_vector
+from viscert.models.parameters import FollowerLaw, Gains, LawKind, default_scenario
 
 U_FM = 3.0
 W_FM = 3.0
 #: Dense check of the actuator limits: points per coordinate of K.
 DENSE = 40
 #: The certified e_u may exceed the closed form by the search's first inflation
-#: (verify.ultimate.INFLATIONS: 1.1 on e_u, after 1.02 on phi_u) and no more.
+#: (viscert.invariance.ultimate.INFLATIONS: 1.1 on e_u, after 1.02 on phi_u) and no more.
 E_U_RTOL = 0.15
 
 
@@ -72,7 +71,7 @@ def test_eps_r_matches_the_closed_form_and_not_the_paper(tuned) -> None:
 
 def test_ultimate_box_is_invariant_in_simulation(tuned) -> None:
     """Start on the faces of U, play random bang-bang leader inputs: stay in U."""
-    from models.numeric import closed_loop_rhs
+    from viscert.models.numeric import closed_loop_rhs
 
     sc = dataclasses.replace(default_scenario(), gains=Gains(tuned.k1, tuned.k2))
     u = tuned.ultimate
@@ -145,8 +144,8 @@ def test_cli_region_bad_box_exits_2(capsys) -> None:
 
 
 def test_region_figure_is_byte_reproducible(tmp_path) -> None:
-    from verify.gains import GainRegion
-    from verify.region_plot import plot_region
+    from viscert.gains.region import GainRegion
+    from viscert.report.region_figure import plot_region
 
     region = GainRegion(
         vertices=((1.0, 1.0), (4.0, 1.0), (4.0, 4.0)),

@@ -9,13 +9,12 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
+import viscert.cli.main as cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
-
-import verify.cli as cli
-from models.errors import ParameterError
-from models.turning import (
+from viscert.models.errors import ParameterError
+from viscert.models.turning import (
     TurnGeometry,
     arc_ray_distance,
     derive_R_F_crit,
@@ -278,7 +277,7 @@ def test_bad_inputs_name_the_field(kwargs: dict[str, float], field: str) -> None
 @pytest.fixture
 def turn_only(monkeypatch: pytest.MonkeyPatch) -> None:
     """Register only our command, so the test does not depend on the other commands."""
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("verify.commands.turn",))
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("viscert.cli.turn",))
 
 
 BASE = ["turn", "--r0", "0.2", "--rd", "1", "--width", "1", "--next-width", "2"]
@@ -333,7 +332,7 @@ def test_cli_bad_input(
 
 def test_handover_shifts_every_wall_ahead_by_d() -> None:
     """Oracle: margins at handover d equal those at d = 0 with the walls moved d further."""
-    from models.turning import turn_margins
+    from viscert.models.turning import turn_margins
 
     base = TurnGeometry(0.2, 1.5, 2.6, 2.6, follower_offset=0.35)
     moved = TurnGeometry(0.2, 1.5, 2.6, 2.6, follower_offset=0.35, handover=0.22)

@@ -1,0 +1,190 @@
+"""The interval code generator: sympy trees -> a straight-line program of interval ops.
+
+One translator walks the same trees as :mod:`viscert.models.codegen` (Add, Mul, Pow, Symbol,
+Number, pi, sin, cos, tan, Abs, sign, atan2, sqrt, Max, Min, :class:`viscert.models.symbols.wrap`)
+into a :class:`Program`, sharing repeated subtrees. The program runs on any backend with
+the :class:`IntervalBackend` interface: :class:`viscert.arithmetic.interval.NumpyIntervals`
+(vectorised
+float64, the search) or :class:`viscert.arithmetic.arb.ArbIntervals` (python-flint arb,
+the re-check). Each output also reports where it is *smooth* on the box: no sign()
+switching, no wrap() jump and no atan2 branch cut inside it, the precondition of the
+mean-value form.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol
+
+import sympy as sp
+from viscert.models import symbols as s
+
+#: Nodes whose value may jump inside a box; their backend methods return (value, smooth).
+SWITCHING = frozenset({"sign", "wrap", "atan2"})
+_UNARY: dict[type, str] = {
+    sp.sin: "sin",
+    sp.cos: "cos",
+    sp.tan: "tan",
+    sp.Abs: "abs",
+    sp.sign: "sign",
+    s.wrap: "wrap",
+}
+
+
+class IntervalBackend(Protocol):
+    """Interval operations; each returns an enclosure of the exact image of its operands."""
+
+    def const(self, value: sp.Expr) -> Any: ...
+    def add(self, a: Any, b: Any) -> Any: ...
+    def neg(self, a: Any) -> Any: ...
+    def mul(self, a: Any, b: Any) -> Any: ...
+    def recip(self, a: Any) -> Any: ...
+    def pow_int(self, a: Any, n: int) -> Any: ...
+    def sqrt(self, a: Any) -> Any: ...
+    def sin(self, a: Any) -> Any: ...
+    def cos(self, a: Any) -> Any: ...
+    def tan(self, a: Any) -> Any: ...
+    def abs(self, a: Any) -> Any: ...
+    def max(self, a: Any, b: Any) -> Any: ...
+    def min(self, a: Any, b: Any) -> Any: ...
+    def sign(self, a: Any) -> tuple[Any, Any]: ...
+    def wrap(self, a: Any) -> tuple[Any, Any]: ...
+    def atan2(self, y: Any, x: Any) -> tuple[Any, Any]: ...
+
+
+class Instruction(NamedTuple):
+    """``slot = op(*args)``; ``param``: the constant of ``const``, the exponent of ``pow_int``."""
+
+    op: str
+    args: tuple[int, ...]
+    param: Any = None
+
+
+@dataclass(frozen=True)
+class Program:
+    """Straight-line interval code for ``outputs`` as functions of ``args``.
+
+    Slots 0..len(args)-1 hold the inputs; ``switching[i]`` lists the slots of the
+    switching nodes output i depends on.
+    """
+
+    args: tuple[sp.Symbol, ...]
+    code: tuple[Instruction, ...]
+    outputs: tuple[int, ...]
+    switching: tuple[tuple[int, ...], ...]
+    #: The backend operations the program uses.
+    ops: frozenset[str] = frozenset()
+
+
+class _Translator:
+    """Walk sympy trees once, one slot per distinct subtree."""
+
+    def __init__(self, args: Sequence[sp.Symbol]) -> None:
+        self.args = tuple(args)
+        self.slots: dict[Any, int] = {a: i for i, a in enumerate(self.args)}
+        self.code: list[Instruction] = []
+        self.depends: list[frozenset[int]] = [frozenset() for _ in self.args]
+
+    def emit(self, key: Any, op: str, args: tuple[int, ...], param: Any = None) -> int:
+        if key in self.slots:
+            return self.slots[key]
+        slot = len(self.args) + len(self.code)
+        self.code.append(Instruction(op, args, param))
+        deps = frozenset().union(*(self.depends[a] for a in args)) if args else frozenset()
+        self.depends.append(deps | {slot} if op in SWITCHING else deps)
+        self.slots[key] = slot
+        return slot
+
+    def __call__(self, e: sp.Expr) -> int:
+        if e in self.slots:
+            return self.slots[e]
+        if isinstance(e, sp.Symbol):
+            raise ValueError(f"symbol: got {e}, expected one of {self.args}")
+        if e is sp.pi or e.is_Number:
+            return self.emit(e, "const", (), e)
+        if isinstance(e, sp.Add):
+            return self._fold(e, "add", [self(a) for a in e.args])
+        if isinstance(e, sp.Mul):
+            coeff, rest = e.as_coeff_Mul()
+            if coeff == -1:
+                return self.emit(e, "neg", (self(rest),))
+            return self._fold(e, "mul", [self(a) for a in e.args])
+        if isinstance(e, sp.Pow):
+            return self._pow(e)
+        if isinstance(e, sp.atan2):
+            return self.emit(e, "atan2", (self(e.args[0]), self(e.args[1])))
+        if isinstance(e, sp.Max | sp.Min):
+            op = "max" if isinstance(e, sp.Max) else "min"
+            return self._fold(e, op, [self(a) for a in e.args])
+        for func, op in _UNARY.items():
+            if isinstance(e, func):
+                return self.emit(e, op, (self(e.args[0]),))
+        raise NotImplementedError(f"expression: got {e.func.__name__}, expected a supported node")
+
+    def _fold(self, e: sp.Expr, op: str, slots: list[int]) -> int:
+        out = slots[0]
+        for i, slot in enumerate(slots[1:], start=1):
+            key = e if i == len(slots) - 1 else (op, out, slot)
+            out = self.emit(key, op, (out, slot))
+        return out
+
+    def _pow(self, e: sp.Pow) -> int:
+        exponent = e.exp
+        if not exponent.is_Rational or exponent.q not in (1, 2):
+            raise NotImplementedError(f"exponent: got {exponent}, expected an integer or n/2")
+        base = self(e.base)
+        if exponent.q == 2:
+            base = self.emit(("sqrt", base), "sqrt", (base,))
+        n = abs(int(exponent.p))
+        if n >= 2:
+            base = self.emit(("pow", base, n), "pow_int", (base,), n)
+        if exponent < 0:
+            base = self.emit(("recip", base), "recip", (base,))
+        self.slots[e] = base
+        return base
+
+
+def compile_program(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Program:
+    """Translate ``exprs`` (functions of ``args``) into one shared straight-line program."""
+    translate = _Translator(args)
+    outputs = tuple(translate(sp.sympify(e)) for e in exprs)
+    switching = tuple(tuple(sorted(translate.depends[o])) for o in outputs)
+    code = tuple(translate.code)
+    return Program(translate.args, code, outputs, switching, frozenset(i.op for i in code))
+
+
+def run(
+    program: Program, backend: IntervalBackend, inputs: Sequence[Any]
+) -> tuple[list[Any], list[Any]]:
+    """Evaluate ``program`` on interval ``inputs`` (one per arg).
+
+    Return (enclosures of the outputs, smooth flags of the outputs); a flag is True where
+    no switching node of that output switches inside the box. Sound if the backend is.
+    """
+    if len(inputs) != len(program.args):
+        raise ValueError(f"inputs: got {len(inputs)}, expected {len(program.args)}")
+    values: list[Any] = list(inputs)
+    append = values.append
+    smooth: dict[int, Any] = {}
+    ops = {op: getattr(backend, op) for op in program.ops}
+    for slot, (op, args, param) in enumerate(program.code, start=len(program.args)):
+        fn = ops[op]
+        if op == "const":
+            append(fn(param))
+        elif op == "pow_int":
+            append(fn(values[args[0]], param))
+        elif op in SWITCHING:
+            value, smooth[slot] = fn(*[values[a] for a in args])
+            append(value)
+        elif len(args) == 1:
+            append(fn(values[args[0]]))
+        else:
+            append(fn(values[args[0]], values[args[1]]))
+    flags = []
+    for deps in program.switching:
+        flag: Any = True
+        for slot in deps:
+            flag = flag & smooth[slot]
+        flags.append(flag)
+    return [values[o] for o in program.outputs], flags

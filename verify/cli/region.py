@@ -1,0 +1,156 @@
+"""``viscert region``: the certified (k1, k2) region, k2_min and the least k1 at one k2.
+
+The scenario options of ``viscert certify`` (without the gains), plus ``--k2 K`` (ask for the
+least certifiable k1 at k2 = K), ``--k1-max``/``--k2-max`` (the search box), ``--plot FILE``
+(PNG and SVG) and ``--json``. Exit 0 when the region is non-empty, 2 when no gains exist
+(the message names the face that excludes them) or on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from typing import Any
+
+from viscert.cli.scenario_options import add_scenario_options
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "region",
+        help="compute the certified (k1, k2) gain region",
+        description="Compute a proved inner polygon of the safe gain set (every vertex "
+        "certified; convexity covers the rest), k2_min, and with --k2 the least k1.",
+    )
+    # Vertices are certified by the interval method; --method is not offered.
+    add_scenario_options(p, gains=False, method=False)
+    add = p.add_argument
+    add("--k2", dest="k2_query", type=float, help="report the least certified k1 at this k2")
+    add("--k1-max", type=float, help="search box: largest k1 (default 20)")
+    add("--k2-max", type=float, help="search box: largest k2 (default 20)")
+    add("--plot", metavar="FILE", help="draw the region into FILE.png and FILE.svg")
+    add(
+        "--method",
+        dest="region_method",
+        choices=("interval", "sos"),
+        default="interval",
+        help="certifier of the candidate gains: interval (default) or sos (line of sight only)",
+    )
+    p.set_defaults(run=run)
+
+
+def scenario_from(args: argparse.Namespace) -> Any:
+    """The scenario of the shared options (gains set to placeholders where absent)."""
+    from viscert.cli.certify import build_scenario, settings
+
+    return build_scenario(settings(args))
+
+
+def box_from(args: argparse.Namespace) -> tuple[float, float]:
+    from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
+    from viscert.models.errors import ParameterError
+
+    box = []
+    for name, value, default in (
+        ("k1_max", args.k1_max, DEFAULT_K1_MAX),
+        ("k2_max", args.k2_max, DEFAULT_K2_MAX),
+    ):
+        value = default if value is None else value
+        if not (math.isfinite(value) and value > 0.0):
+            raise ParameterError(name, value, "a finite number > 0")
+        box.append(float(value))
+    return box[0], box[1]
+
+
+def region_json(region: Any, scenario: Any) -> dict[str, Any]:
+    """The ``--json`` form (deterministic; timings under ``timing``)."""
+    from viscert.invariance.certificate import package_version, scenario_json
+
+    out: dict[str, Any] = {
+        "k2_min": region.k2_min,
+        "k2_min_lower": region.k2_min_lower,
+        "vertices": [list(v) for v in region.vertices],
+        "halfplanes": [list(h) for h in region.halfplanes],
+        "box": list(region.box),
+        "empty": region.empty,
+        "empty_reason": region.empty_reason,
+        "certified_points": [[p.k1, p.k2, p.margin] for p in region.points],
+        "certifications": region.rounds,
+        "cuts": region.cuts,
+        "inputs": {k: v for k, v in scenario_json(scenario).items() if k not in ("k1", "k2")},
+        "version": package_version(),
+        "timing": {"seconds": region.seconds},
+    }
+    if region.k2_query is not None:
+        out["k2"] = region.k2_query
+        out["k1_min"] = region.k1_min
+        out["k1_min_lower"] = region.k1_min_lower
+    return out
+
+
+def report(region: Any) -> str:
+    lines = [
+        f"certified region: {len(region.vertices)} vertices (every vertex certified; "
+        "the polygon is inside the safe set by convexity)",
+        f"k2_min:  {region.k2_min}  (no safe gains below k2 = {region.k2_min_lower})",
+    ]
+    if region.k2_query is not None:
+        lines.append(
+            f"k1_min at k2 = {region.k2_query:g}: {region.k1_min}  "
+            f"(no safe gains below k1 = {region.k1_min_lower})"
+        )
+    lines.append("vertices (k1, k2), counter-clockwise:")
+    lines += [f"  ({a:.6g}, {b:.6g})" for a, b in region.vertices]
+    lines.append(f"{region.rounds} certifications, {region.cuts} cuts, {region.seconds:.1f} s")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from viscert.cli.certify import StderrProgress
+    from viscert.gains.region import default_certifier, gain_region
+    from viscert.models.errors import ParameterError
+
+    scenario = scenario_from(args)
+    k1_max, k2_max = box_from(args)
+    if args.k2_query is not None and not (0.0 < args.k2_query <= k2_max):
+        raise ParameterError("k2", args.k2_query, f"a number in (0, k2_max = {k2_max:g}]")
+    progress = None if args.json else StderrProgress(sys.stderr)
+    try:
+        certifier = default_certifier
+        if args.region_method == "sos":
+            from viscert.invariance.sos import certify_sos
+
+            certifier = certify_sos
+        region = gain_region(
+            scenario,
+            k1_max=k1_max,
+            k2_max=k2_max,
+            k2=args.k2_query,
+            certifier=certifier,
+            progress=None if progress is None else (lambda stage: progress(stage)),
+        )
+        if args.region_method == "sos" and args.k2_query is not None:
+            from viscert.invariance.sos import least_k1_sos
+
+            # One SDP gives a tighter least k1 than backing off a cut-optimal point.
+            region = dataclasses.replace(region, k1_min=least_k1_sos(scenario, args.k2_query))
+    finally:
+        if progress is not None:
+            progress.close()
+    if region.empty:
+        sys.stderr.write(f"viscert: error: no certified gains: {region.empty_reason}\n")
+        return 2
+    if args.plot:
+        from pathlib import Path
+
+        from viscert.report.region_figure import plot_region
+
+        plot_region(
+            region, Path(args.plot), title=f"certified gains, law {scenario.law.kind.value}"
+        )
+    text = json.dumps(region_json(region, scenario), sort_keys=True, indent=2)
+    sys.stdout.write((text if args.json else report(region)) + "\n")
+    return 0

@@ -1,0 +1,228 @@
+"""Gain tuning: the gains with the largest proved margin, under actuator and ultimate-set limits.
+
+The convex program (cvxpy + Clarabel, :mod:`viscert.gains.lp`): maximise delta subject to
+worst-case hdot <= -delta at every sampled point of dK (affine in k1, k2), the actuator
+limits |u_F| <= u_FM, |w_F| <= w_FM at sampled points of K (affine in the gains too), and
+invariance + attraction of a target ultimate set U kept clear of the collision disc and of
+dK (its faces give affine cuts as well). The sampled program is only a proposal: the chosen
+gains are then re-certified on dK, the actuator limits are proved over all of K and the
+ultimate set is certified, each with the sound interval branch-and-bound.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from viscert.gains.cuts import Cuts, counterexample_cut, model_cuts, sample_cuts
+from viscert.gains.lp import LPResult, LPStatus
+from viscert.gains.polygon import FloatArray
+from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
+from viscert.invariance.certificate import Certificate, FaceResult, Verdict
+from viscert.invariance.ultimate import SUPPORTED, UltimateSet, certify_ultimate
+from viscert.models.actuation import K_REGION, limit_split
+from viscert.models.errors import ParameterError
+from viscert.models.numeric import face_model, split_model
+from viscert.models.parameters import Gains, Scenario
+from viscert.models.ultimate import attraction_shells, ultimate_faces
+
+#: Grid of the actuator and ultimate-set cuts (about grid^2 points per region).
+TUNE_GRID = 48
+#: Fraction of the room inside K that the target ultimate set may use.
+ULTIMATE_FILL = 0.5
+#: Rounds of re-certification (each refutation adds a cut).
+MAX_TUNE_ROUNDS = 8
+#: A sampled program margin is backed off by this factor before certification.
+MARGIN_BACKOFF = 0.98
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The chosen gains, what was proved about them, and the constraints they met."""
+
+    k1: float
+    k2: float
+    margin: float
+    certificate: Certificate
+    ultimate: UltimateSet | None
+    actuators: tuple[FaceResult, ...]
+    constraints: tuple[str, ...]
+    lp_margin: float
+    rounds: int
+    #: Per constraint group, the gains its sampled cuts allow (a polygon; for plots).
+    allowed: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = ()
+
+    @property
+    def eps_r(self) -> float | None:
+        return None if self.ultimate is None else self.ultimate.eps_r
+
+
+def _groups(scenario: Scenario, u_FM: float | None, w_FM: float | None) -> dict[str, Cuts]:
+    """Cut groups by the constraint they express (the name used in error messages)."""
+    kind = scenario.law.kind
+    groups: dict[str, Cuts] = {"visibility (hdot < 0 on dK)": sample_cuts(scenario)}
+    for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
+        if limit is None:
+            continue
+        models = tuple(
+            split_model(
+                dataclasses.replace(K_REGION, name=f"|{which}|<= {sign:+d}"),
+                limit_split(kind, which, sign, limit),
+            )
+            for sign in (1, -1)
+        )
+        groups[f"actuator limit |{which}| <= {limit:g}"] = model_cuts(models, scenario, TUNE_GRID)
+    target = ultimate_target(scenario)
+    if target is not None:
+        faces = ultimate_faces(*target) + attraction_shells(*target)
+        models = tuple(face_model(kind, f) for f in faces)
+        groups["ultimate set clear of the collision disc and dK"] = model_cuts(
+            models, scenario, TUNE_GRID
+        )
+    return groups
+
+
+def ultimate_target(scenario: Scenario) -> tuple[float, float] | None:
+    """The largest ultimate box the tuner accepts: half of the room inside K."""
+    if scenario.law.kind not in SUPPORTED:
+        return None
+    r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
+    phi_t = ULTIMATE_FILL * scenario.sensor.alpha
+    room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d)
+    if room <= 0.0:
+        return None
+    return phi_t, ULTIMATE_FILL * room
+
+
+def _solve(rows: FloatArray, margin_coef: FloatArray, box: tuple[float, float]) -> LPResult:
+    from viscert.gains.lp import solve_lp
+
+    return solve_lp(
+        np.array([0.0, 0.0, -1.0]),
+        rows,
+        np.zeros(2),
+        np.array(box),
+        extra_var=True,
+        extra_coef=margin_coef,
+    )
+
+
+def _stack(groups: dict[str, Cuts]) -> tuple[FloatArray, FloatArray]:
+    """Rows (a1, a2, b) and the delta coefficient: 1 on dK cuts, 0 on the others."""
+    rows, coef = [], []
+    for name, cuts in groups.items():
+        rows.append(cuts.rows)
+        coef.append(np.full(len(cuts), 1.0 if name.startswith("visibility") else 0.0))
+    return np.vstack(rows), np.concatenate(coef)
+
+
+def _infeasible_reason(groups: dict[str, Cuts], box: tuple[float, float]) -> str:
+    """Name the first constraint group whose addition leaves no gains."""
+    included: dict[str, Cuts] = {}
+    for name, cuts in groups.items():
+        included[name] = cuts
+        rows, coef = _stack(included)
+        res = _solve(rows, coef, box)
+        if res.status is LPStatus.INFEASIBLE or (res.x is not None and res.x[2] <= 0.0):
+            return name
+    return "the constraints together"
+
+
+def tune(
+    scenario: Scenario,
+    *,
+    k1_max: float = DEFAULT_K1_MAX,
+    k2_max: float = DEFAULT_K2_MAX,
+    u_FM: float | None = None,
+    w_FM: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> TuneResult:
+    """Gains maximising the proved margin; raises ParameterError when none exist."""
+    from viscert.invariance.certify import certify
+
+    for name, value in (("u_FM", u_FM), ("w_FM", w_FM)):
+        if value is not None and not (math.isfinite(value) and value > 0.0):
+            raise ParameterError(name, value, "a finite number > 0")
+    say = progress or (lambda _msg: None)
+    box = (float(k1_max), float(k2_max))
+    say("sampling cuts")
+    groups = _groups(scenario, u_FM, w_FM)
+    rounds = 0
+    while True:
+        rows, coef = _stack(groups)
+        res = _solve(rows, coef, box)
+        if res.status is not LPStatus.OPTIMAL or res.x is None or res.x[2] <= 0.0:
+            name = _infeasible_reason(groups, box)
+            raise ParameterError("gains", "none", f"gains in the box satisfying {name}")
+        k1, k2, lp_margin = (float(v) for v in res.x)
+        rounds += 1
+        say(f"round {rounds}: certifying k1 = {k1:.6g}, k2 = {k2:.6g}")
+        candidate = dataclasses.replace(scenario, gains=Gains(k1, k2))
+        cert = certify(candidate, method="interval")
+        if cert.verdict is Verdict.CERTIFIED or rounds >= MAX_TUNE_ROUNDS:
+            break
+        cx = cert.counterexample
+        if cert.verdict is not Verdict.REFUTED or cx is None:
+            break
+        key = "visibility (hdot < 0 on dK)"
+        groups[key] = groups[key].extend(counterexample_cut(scenario, cx))
+    actuators = prove_actuator_limits(candidate, u_FM, w_FM, progress=say)
+    say("certifying the ultimate set")
+    ultimate = certify_ultimate(candidate)
+    constraints = tuple(groups)
+    return TuneResult(
+        k1=k1,
+        k2=k2,
+        margin=cert.margin,
+        certificate=cert,
+        ultimate=ultimate,
+        actuators=actuators,
+        constraints=constraints,
+        lp_margin=lp_margin,
+        rounds=rounds,
+        allowed=tuple((name, _allowed_polygon(cuts, box)) for name, cuts in groups.items()),
+    )
+
+
+def prove_actuator_limits(
+    scenario: Scenario,
+    u_FM: float | None,
+    w_FM: float | None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[FaceResult, ...]:
+    """Interval B&B proofs of +-u_F <= u_FM and +-w_F <= w_FM over all of K (None: no limit).
+
+    Each result is CERTIFIED only if the bound holds for every state of K and every leader
+    input of ``scenario``'s box, with ``scenario``'s gains.
+    """
+    from viscert.invariance.branch_and_bound import bound_face
+
+    say = progress or (lambda _msg: None)
+    out = []
+    for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
+        if limit is None:
+            continue
+        for sign in (1, -1):
+            say(f"proving |{which}| <= {limit:g}")
+            region = dataclasses.replace(
+                K_REGION, name=f"{'+' if sign > 0 else '-'}{which} <= {limit:g}"
+            )
+            model = split_model(region, limit_split(scenario.law.kind, which, sign, limit))
+            out.append(bound_face(model, scenario))
+    return tuple(out)
+
+
+def _allowed_polygon(cuts: Cuts, box: tuple[float, float]) -> tuple[tuple[float, float], ...]:
+    """The part of the box that a group's sampled cuts allow (outer estimate, for plots)."""
+    from viscert.gains.polygon import box_polygon, intersect, tightest_per_direction
+
+    rows = cuts.rows
+    norm = np.hypot(rows[:, 0], rows[:, 1])
+    keep = norm > 0.0
+    rows = tightest_per_direction(rows[keep] / norm[keep, None])
+    polygon = intersect(box_polygon((0.0, 0.0), box), rows)
+    return tuple((float(a), float(b)) for a, b in polygon)

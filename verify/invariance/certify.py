@@ -1,0 +1,343 @@
+"""The certifier: sampling (falsifier) and interval branch and bound, behind one function.
+
+``certify(scenario, method=...)`` returns a :class:`viscert.invariance.certificate.Certificate`:
+
+- ``"sampling"``: the dense falsifier only; REFUTED (checked counterexample) or UNKNOWN,
+  never CERTIFIED.
+- ``"interval"``: :func:`viscert.invariance.branch_and_bound.bound_face` on every face; CERTIFIED
+only
+  if every face is, REFUTED if any face is, else UNKNOWN.
+- ``"auto"``: sampling first (cheap), the interval method only if sampling found nothing.
+
+Every counterexample is re-checked (its margin in 50-digit arithmetic when float64 puts it
+near 0) and simulated (:mod:`viscert.invariance.simulate`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from collections.abc import Callable, Sequence
+from types import ModuleType
+
+import numpy as np
+import sympy as sp
+from viscert.invariance.certificate import Certificate, Counterexample, FaceResult, Verdict
+from viscert.invariance.sampling import (
+    DEFAULT_GRID,
+    FaceSample,
+    checked_margin,
+    falsify,
+    to_counterexample,
+)
+from viscert.invariance.simulate import simulate_counterexample
+from viscert.models import symbols as s
+from viscert.models.errors import ParameterError
+from viscert.models.numeric import FaceModel, face_models, scenario_vector
+from viscert.models.parameters import LawKind, Scenario
+
+METHODS: tuple[str, ...] = ("auto", "sampling", "interval", "sos")
+SAMPLING_ARITHMETIC = "float64 sampling (not a proof)"
+#: Box budget per face of the interval method.
+DEFAULT_MAX_BOXES = 200_000
+#: A float64 margin above this is a refutation without the 50-digit re-check (per face).
+CHECK_BAND = 1e-6
+#: Refuted faces whose counterexample is simulated before settling on one that only touches.
+SIMULATED_CANDIDATES = 4
+#: How close the field centre's range must come to a face's range to lie on it.
+CENTRE_TOL = 1e-12
+#: Points of a face coordinate at which a face's fixed range rho(phi) is evaluated.
+CENTRE_SCAN = 257
+
+Progress = Callable[[str, int], None]
+
+
+def certify(
+    scenario: Scenario,
+    *,
+    method: str = "auto",
+    grid: int = DEFAULT_GRID,
+    max_boxes: int = DEFAULT_MAX_BOXES,
+    random_points: int = 0,
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> Certificate:
+    """Certify, refute or leave undecided that F keeps L in view on all of dK.
+
+    Parameters
+    ----------
+    scenario : the parameter set; its law and ``include_collision`` select the faces.
+    method : "auto", "sampling", "interval" or "sos" (the line-of-sight law only; anything
+        else: ParameterError "method").
+    grid : sampling points per free coordinate of a face (>= 2).
+    max_boxes : box budget per face of the interval method (>= 1).
+    random_points, seed : extra seeded random samples per face.
+    progress : called with (stage, count) as faces are done; never prints by itself.
+    """
+    if method not in METHODS:
+        raise ParameterError("method", method, "one of " + ", ".join(METHODS))
+    if isinstance(grid, bool) or not isinstance(grid, int) or grid < 2:
+        raise ParameterError("grid", grid, "an integer >= 2")
+    if isinstance(max_boxes, bool) or not isinstance(max_boxes, int) or max_boxes < 1:
+        raise ParameterError("max_boxes", max_boxes, "an integer >= 1")
+    extra: dict[str, object] = {"requested_method": method}
+    if method == "sos":
+        from viscert.invariance.sos import certify_sos
+
+        cert = certify_sos(scenario)
+        return dataclasses.replace(cert, extra={**cert.extra, **extra})
+    sampled = None
+    if method in ("auto", "sampling"):
+        sampled = _by_sampling(scenario, grid, random_points, seed, progress, extra)
+        if method == "sampling" or sampled.verdict is Verdict.REFUTED:
+            return sampled
+        extra["sampling"] = {
+            "points": sum(f.boxes for f in sampled.faces),
+            "margin": sampled.margin,
+            "grid": grid,
+        }
+    try:
+        branch_and_bound = importlib.import_module("viscert.invariance.branch_and_bound")
+    except ModuleNotFoundError as err:  # the interval engine is not installed: say so
+        if sampled is None:
+            sampled = _by_sampling(scenario, grid, random_points, seed, progress, extra)
+        if sampled.verdict is Verdict.REFUTED:
+            return sampled
+        reason = f"interval method unavailable ({err}); {sampled.reason}"
+        return dataclasses.replace(sampled, reason=reason)
+    return _by_interval(branch_and_bound, scenario, max_boxes, progress, extra)
+
+
+# --------------------------------------------------------------------------- sampling
+def _by_sampling(
+    scenario: Scenario,
+    grid: int,
+    random_points: int,
+    seed: int,
+    progress: Progress | None,
+    extra: dict[str, object],
+) -> Certificate:
+    samples = falsify(
+        scenario, grid=grid, random_points=random_points, seed=seed, progress=progress
+    )
+    faces = tuple(_sample_result(scenario, sample) for sample in samples)
+    refuted = [f for f, smp in zip(faces, samples, strict=True) if f.verdict is Verdict.REFUTED]
+    margin = max(smp.margin for smp in samples)
+    if not refuted:
+        reason = (
+            f"no sampled point has margin >= 0 (largest sampled hdot {margin:.6g}); "
+            "sampling is not a proof"
+        )
+        return _certificate(
+            scenario,
+            Verdict.UNKNOWN,
+            margin,
+            "sampling",
+            faces,
+            None,
+            _with_centre(scenario, reason),
+            extra,
+        )
+    cex = _checked_counterexample(scenario, refuted)
+    reason = _refutation_reason(cex, "sampled")
+    return _certificate(
+        scenario,
+        Verdict.REFUTED,
+        margin,
+        "sampling",
+        faces,
+        cex,
+        _with_centre(scenario, reason),
+        extra,
+    )
+
+
+def _sample_result(scenario: Scenario, sample: FaceSample) -> FaceResult:
+    """A face's sampling outcome: REFUTED when its worst sample has a (checked) margin >= 0."""
+    confirmed = sample.margin >= 0.0 and (
+        sample.margin > CHECK_BAND or checked_margin(scenario, sample.face, sample.free) >= 0
+    )
+    note = f"worst sample at {_coords(sample.free)}"
+    return FaceResult(
+        name=sample.face,
+        constraint=sample.constraint,
+        verdict=Verdict.REFUTED if confirmed else Verdict.UNKNOWN,
+        margin=sample.margin,
+        boxes=sample.points,
+        seconds=sample.seconds,
+        counterexample=to_counterexample(scenario, sample) if confirmed else None,
+        note=note,
+    )
+
+
+def _coords(values: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{v:.12g}" for v in values) + ")"
+
+
+# --------------------------------------------------------------------------- interval
+def _by_interval(
+    branch_and_bound: ModuleType,
+    scenario: Scenario,
+    max_boxes: int,
+    progress: Progress | None,
+    extra: dict[str, object],
+) -> Certificate:
+    faces = []
+    for model in face_models(scenario.law.kind, scenario.include_collision):
+        faces.append(
+            branch_and_bound.bound_face(
+                model, scenario, max_boxes=max_boxes, progress=_face_progress(progress, model)
+            )
+        )
+    arithmetic = str(branch_and_bound.ARITHMETIC)
+    margin = max(f.margin for f in faces)
+    refuted = [f for f in faces if f.verdict is Verdict.REFUTED and f.counterexample is not None]
+    if refuted:
+        cex = _checked_counterexample(scenario, refuted)
+        reason = _with_centre(scenario, _refutation_reason(cex, "interval search found"))
+        return _certificate(
+            scenario,
+            Verdict.REFUTED,
+            margin,
+            "interval",
+            tuple(faces),
+            cex,
+            reason,
+            extra,
+            arithmetic,
+        )
+    if all(f.verdict is Verdict.CERTIFIED for f in faces):
+        reason = f"every box of every face has upper bound < 0 (largest {margin:.6g})"
+        return _certificate(
+            scenario,
+            Verdict.CERTIFIED,
+            margin,
+            "interval",
+            tuple(faces),
+            None,
+            reason,
+            extra,
+            arithmetic,
+        )
+    open_faces = ", ".join(f.name for f in faces if f.verdict is not Verdict.CERTIFIED)
+    reason = _with_centre(scenario, f"boxes left undecided on: {open_faces}")
+    return _certificate(
+        scenario, Verdict.UNKNOWN, margin, "interval", tuple(faces), None, reason, extra, arithmetic
+    )
+
+
+def _face_progress(progress: Progress | None, model: FaceModel) -> Callable[[int], None] | None:
+    if progress is None:
+        return None
+    name = model.face.name
+
+    def report(boxes: int) -> None:
+        progress(f"interval {name}", boxes)
+
+    return report
+
+
+# --------------------------------------------------------------------------- shared
+def _checked_counterexample(scenario: Scenario, refuted: Sequence[FaceResult]) -> Counterexample:
+    """The simulated counterexample of the refuted face with the largest hdot.
+
+    A point next to a switching surface of (12a) may leave K by less than LEAVE_TOL before
+    the switch; then the next refuted faces are tried (up to SIMULATED_CANDIDATES) and the
+    first whose trajectory leaves K is reported, else the worst one with its status.
+    """
+    ranked = sorted(
+        (f.counterexample for f in refuted if f.counterexample is not None),
+        key=lambda c: -c.hdot,
+    )
+    if not ranked:
+        raise ValueError("counterexample: got none, expected one per refuted face")
+    tried = []
+    for cex in ranked[:SIMULATED_CANDIDATES]:
+        simulation = simulate_counterexample(scenario, cex)
+        candidate = dataclasses.replace(cex, simulation=simulation)
+        if simulation["leaves_K"]:
+            return candidate
+        tried.append(candidate)
+    return tried[0]
+
+
+def _refutation_reason(cex: Counterexample, how: str) -> str:
+    sim = cex.simulation or {}
+    if sim.get("leaves_K"):
+        outcome = f"the closed loop leaves K at t = {sim['t_exit']:.3g} s"
+    else:
+        outcome = f"the closed loop {sim.get('status', 'was not simulated')}"
+    return (
+        f"{how} point on face {cex.face} with hdot = {cex.hdot:.6g} >= 0 under the worst "
+        f"leader input {list(cex.v_L)}; simulated from it, {outcome}"
+    )
+
+
+def field_centre_faces(scenario: Scenario) -> tuple[str, ...]:
+    """The faces of dK that contain the fixed law's field centre (empty for other laws).
+
+    The centre r_d_vec = -r_d (cos gamma, sin gamma) has range rho = r_d; any bearing phi is
+    reached by choosing beta and theta is free on every face, so the centre lies on a face
+    iff the face's range set contains r_d. Checked numerically from the face bounds: always
+    the side faces (2 r_0 <= r_d < L_s), the collision face (and its corners) iff r_d = 2 r_0.
+    """
+    if scenario.law.kind is not LawKind.FIXED:
+        return ()
+    r_d = scenario.formation.r_d
+    hits = []
+    for model in face_models(scenario.law.kind, scenario.include_collision):
+        if _range_gap(model, scenario, r_d) <= CENTRE_TOL * max(1.0, r_d):
+            hits.append(model.face.name)
+    return tuple(hits)
+
+
+def _range_gap(model: FaceModel, scenario: Scenario, r_d: float) -> float:
+    """Distance from r_d to the set of ranges rho of the face's points."""
+    names = [str(v) for v in model.free]
+    bounds = model.bounds(scenario)
+    if "rho" in names:
+        lo, hi = bounds[names.index("rho")]
+        return max(lo - r_d, r_d - hi, 0.0)
+    rho = dict(model.face.fixed)[s.rho]
+    phis = np.linspace(*bounds[names.index("phi")], CENTRE_SCAN) if "phi" in names else [0.0]
+    fn = sp.lambdify((s.phi, *s.SCENARIO), rho, modules="numpy")
+    rhos = np.array([float(fn(p, *scenario_vector(scenario))) for p in phis])
+    if rhos.min() <= r_d <= rhos.max():  # continuous in phi: r_d is attained
+        return 0.0
+    return float(np.min(np.abs(rhos - r_d)))
+
+
+def _with_centre(scenario: Scenario, reason: str) -> str:
+    faces = field_centre_faces(scenario)
+    if not faces:
+        return reason
+    return (
+        "fixed law: the field centre r_d_vec = -r_d (cos gamma, sin gamma) lies on dK "
+        f"(faces {', '.join(faces)}); there F(r1) = 0 and varphidot grows like 1/|r1| with "
+        "either sign as the approach direction turns, so sup hdot = +inf on those faces and "
+        f"no gains certify this law on all of dK. {reason}"
+    )
+
+
+def _certificate(
+    scenario: Scenario,
+    verdict: Verdict,
+    margin: float,
+    method: str,
+    faces: tuple[FaceResult, ...],
+    cex: Counterexample | None,
+    reason: str,
+    extra: dict[str, object],
+    arithmetic: str = SAMPLING_ARITHMETIC,
+) -> Certificate:
+    return Certificate(
+        verdict=verdict,
+        margin=float(margin),
+        method=method,
+        arithmetic=arithmetic,
+        faces=faces,
+        scenario=scenario,
+        counterexample=cex,
+        reason=reason,
+        extra=dict(extra),
+    )

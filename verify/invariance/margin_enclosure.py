@@ -1,0 +1,252 @@
+"""Enclosures of the robust margin over boxes of a face: natural and mean-value forms.
+
+The robust margin m = c0 + k1 c1 + k2 c2 + u_LM |b_u| (u_LM max(b_u, 0) for a forward-only
+leader) + w_LM |b_w| is the exact maximum of hdot over the leader box (viscert.invariance.robust).
+Over a box X with midpoint x_m it is enclosed twice and the two are intersected:
+
+* natural: the interval extension of the parts, then of the formula above;
+* mean value (Lebourg's theorem for Lipschitz functions): m(X) ⊆ m(x_m) + Σ_j S_j (X_j - x_mj),
+  S_j = ∂c0/∂x_j + k1 ∂c1/∂x_j + k2 ∂c2/∂x_j + u_LM σ_u ∂b_u/∂x_j + w_LM σ_w ∂b_w/∂x_j with
+  σ = sign(b) over X ([-1, 1] where b changes sign: Clarke's gradient of |.|) or
+  (1 + sign(b_u))/2 for max(b_u, 0). Used only on boxes where every part is smooth (no sign
+  switching, wrap jump or atan2 cut inside; the derivative of sign is then 0); elsewhere the
+  natural form alone is used. Gradient singularities give infinite slopes, i.e. no gain
+  but no loss of soundness.
+
+The same code runs on both interval backends, so the float search and the arb re-check
+compute the same enclosure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+import numpy as np
+import sympy as sp
+from flint import arb, ctx
+from viscert.arithmetic.arb import (
+    ARB_PRECISION,
+    ArbInterval,
+    ArbIntervals,
+    arb_box,
+    arb_intersect,
+    arb_point,
+)
+from viscert.arithmetic.interval import Interval, NumpyIntervals, intersect, point
+from viscert.arithmetic.interval_codegen import IntervalBackend, Program, compile_program, run
+from viscert.models import symbols as s
+from viscert.models.lie import AffineSplit
+
+_PARTS = sp.symbols("P_c0 P_c1 P_c2 P_bu P_bw", real=True)
+_AT_MID = sp.Symbol("P_mid", real=True)
+_GAINS = (s.k1, s.k2, s.u_LM, s.w_LM)
+
+
+@dataclass(frozen=True)
+class FacePrograms:
+    """Interval programs of one face: the parts and, if available, their gradients."""
+
+    free: tuple[sp.Symbol, ...]
+    parts: Program
+    #: Outputs ordered part-major: d(part i)/d(free j) at index i * len(free) + j.
+    gradients: Program | None
+    natural: Program
+    mean_value: Program
+
+
+@cache
+def face_programs(
+    split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: bool
+) -> FacePrograms:
+    """Generate (once per face, law and leader kind) every program the enclosure needs."""
+    args = free + s.SCENARIO
+    parts = compile_program(split.parts(), args)
+    try:
+        grads = [_derivative(p, v) for p in split.parts() for v in free]
+        gradients: Program | None = compile_program(grads, args)
+    except NotImplementedError:
+        gradients = None  # an unsupported node in a derivative: natural form only
+    natural, mean_value = _margin_programs(len(free), forward_only)
+    return FacePrograms(free, parts, gradients, natural, mean_value)
+
+
+def _derivative(expr: sp.Expr, v: sp.Symbol) -> sp.Expr:
+    """d expr / dv with the derivative of sign() set to 0.
+
+    Exact on boxes where no sign() argument vanishes, the only boxes on which the
+    mean-value form is used (the ``smooth`` flags of the parts program).
+    """
+    dexpr = sp.diff(expr, v).replace(sp.DiracDelta, lambda *_: sp.Integer(0))
+    return dexpr.replace(
+        lambda e: isinstance(e, sp.Derivative) and isinstance(e.expr, sp.sign),
+        lambda e: sp.Integer(0),
+    )
+
+
+@cache
+def _margin_programs(dim: int, forward_only: bool) -> tuple[Program, Program]:
+    """The margin formula on part enclosures, and the slopes S_j then the mean-value form."""
+    c0, c1, c2, b_u, b_w = _PARTS
+    u_term = sp.Max(b_u, 0) if forward_only else sp.Abs(b_u)
+    margin = c0 + s.k1 * c1 + s.k2 * c2 + s.u_LM * u_term + s.w_LM * sp.Abs(b_w)
+    natural = compile_program([margin], _PARTS + _GAINS)
+    grads = [[sp.Symbol(f"G_{i}_{j}", real=True) for j in range(dim)] for i in range(5)]
+    box = sp.symbols(f"X_0:{dim}", real=True)
+    mid = sp.symbols(f"M_0:{dim}", real=True)
+    # Clarke's gradient of |b| is sign(b) grad b, of max(b, 0) it is (1 + sign(b))/2 grad b.
+    sigma_u = (1 + sp.sign(b_u)) / 2 if forward_only else sp.sign(b_u)
+    weights = (1, s.k1, s.k2, s.u_LM * sigma_u, s.w_LM * sp.sign(b_w))
+    slopes = [sp.Add(*(w * grads[i][j] for i, w in enumerate(weights))) for j in range(dim)]
+    form = _AT_MID + sp.Add(*(slopes[j] * (box[j] - mid[j]) for j in range(dim)))
+    flat = tuple(g for row in grads for g in row)
+    mean_value = compile_program([*slopes, form], _PARTS + flat + (_AT_MID,) + box + mid + _GAINS)
+    return natural, mean_value
+
+
+def _enclose(
+    backend: IntervalBackend,
+    programs: FacePrograms,
+    box: Sequence[Any],
+    mid: Sequence[Any],
+    scenario: Sequence[Any],
+    gains: Sequence[Any],
+) -> tuple[Any, Any, list[Any], Any, Any]:
+    """(natural form over box, mean-value form, slopes, validity of both, margin at mid).
+
+    The mean-value form and the slopes are meaningful only where ``valid`` is True.
+    """
+    parts_box, smooth = run(programs.parts, backend, [*box, *scenario])
+    parts_mid, _ = run(programs.parts, backend, [*mid, *scenario])
+    (natural,), _ = run(programs.natural, backend, [*parts_box, *gains])
+    (at_mid,), _ = run(programs.natural, backend, [*parts_mid, *gains])
+    if programs.gradients is None:
+        return natural, natural, [], False, at_mid
+    grads, _ = run(programs.gradients, backend, [*box, *scenario])
+    inputs = [*parts_box, *grads, at_mid, *box, *mid, *gains]
+    *slopes, mean_value = run(programs.mean_value, backend, inputs)[0]
+    valid: Any = True
+    for flag in smooth:
+        valid = valid & flag
+    return natural, mean_value, slopes, valid, at_mid
+
+
+def _float_pass(
+    programs: FacePrograms,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    scenario: Sequence[float],
+    gains: Sequence[float],
+) -> tuple[Interval, Interval, list[Interval], np.ndarray]:
+    n, d = lo.shape
+    mid = 0.5 * (lo + hi)
+    box = [Interval(lo[:, j], hi[:, j]) for j in range(d)]
+    centre = [point(mid[:, j]) for j in range(d)]
+    consts = [point(v) for v in scenario]
+    natural, mean_value, slopes, valid, at_mid = _enclose(
+        NumpyIntervals, programs, box, centre, consts, [point(g) for g in gains]
+    )
+    valid = np.broadcast_to(valid, (n,))
+    tight = intersect(natural, mean_value)
+    out = Interval(
+        np.broadcast_to(np.where(valid, tight.lo, natural.lo), (n,)),
+        np.broadcast_to(np.where(valid, tight.hi, natural.hi), (n,)),
+    )
+    at_mid = Interval(np.broadcast_to(at_mid.lo, (n,)), np.broadcast_to(at_mid.hi, (n,)))
+    return out, at_mid, slopes, valid
+
+
+def enclose_float(
+    programs: FacePrograms,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    scenario: Sequence[float],
+    gains: Sequence[float],
+) -> tuple[Interval, Interval]:
+    """Enclosures of the robust margin over boxes [lo, hi] (n x d) and at their midpoints.
+
+    Sound under outward rounding, up to libm's documented accuracy (LIBM_ULPS). The
+    upper bound uses the monotonicity test: where a slope S_j has one sign on the box, the
+    maximum lies on the face x_j = hi_j (or lo_j), which is enclosed again.
+    """
+    out, at_mid, slopes, valid = _float_pass(programs, lo, hi, scenario, gains)
+    if not slopes:
+        return out, at_mid
+    up = np.stack([valid & (np.broadcast_to(sl.lo, valid.shape) > 0.0) for sl in slopes], axis=1)
+    down = np.stack([valid & (np.broadcast_to(sl.hi, valid.shape) < 0.0) for sl in slopes], axis=1)
+    rows = np.flatnonzero(np.any(up | down, axis=1))
+    if rows.size:
+        r_lo = np.where(up[rows], hi[rows], lo[rows])
+        r_hi = np.where(down[rows], lo[rows], hi[rows])
+        reduced, _, _, _ = _float_pass(programs, r_lo, r_hi, scenario, gains)
+        upper = out.hi.copy()
+        upper[rows] = np.minimum(upper[rows], reduced.hi)
+        out = Interval(out.lo, upper)
+    return out, at_mid
+
+
+def _arb_pass(
+    programs: FacePrograms,
+    lo: Sequence[float],
+    hi: Sequence[float],
+    scenario: Sequence[float],
+    gains: Sequence[float],
+) -> tuple[ArbInterval, ArbInterval, list[ArbInterval], bool]:
+    box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
+    mid = [arb_point(0.5 * (a + b)) for a, b in zip(lo, hi, strict=True)]
+    natural, mean_value, slopes, valid, at_mid = _enclose(
+        ArbIntervals,
+        programs,
+        box,
+        mid,
+        [arb_point(v) for v in scenario],
+        [arb_point(g) for g in gains],
+    )
+    return (arb_intersect(natural, mean_value) if valid else natural), at_mid, slopes, bool(valid)
+
+
+def enclose_arb(
+    programs: FacePrograms,
+    lo: Sequence[float],
+    hi: Sequence[float],
+    scenario: Sequence[float],
+    gains: Sequence[float],
+) -> tuple[ArbInterval, ArbInterval]:
+    """Guaranteed enclosures of the robust margin over one box and at its float midpoint.
+
+    The same forms as :func:`enclose_float` (monotonicity test included), in arb.
+    """
+    with ctx.workprec(ARB_PRECISION):
+        out, at_mid, slopes, valid = _arb_pass(programs, lo, hi, scenario, gains)
+        if valid and any(sl.lo > 0 or sl.hi < 0 for sl in slopes):
+            r_lo = [b if sl.lo > 0 else a for a, b, sl in zip(lo, hi, slopes, strict=True)]
+            r_hi = [a if sl.hi < 0 else b for a, b, sl in zip(lo, hi, slopes, strict=True)]
+            reduced, _, _, _ = _arb_pass(programs, r_lo, r_hi, scenario, gains)
+            out = ArbInterval(out.lo, out.hi.min(reduced.hi))
+    return out, at_mid
+
+
+def arb_upper(
+    programs: FacePrograms,
+    lo: Sequence[float],
+    hi: Sequence[float],
+    scenario: Sequence[float],
+    gains: Sequence[float],
+    *,
+    accept: float,
+) -> arb:
+    """A guaranteed upper bound of the robust margin over one box (an exact arb number).
+
+    Tries the cheap natural form first and keeps it when it is < 0 and <= ``accept``;
+    otherwise the full form of :func:`enclose_arb`.
+    """
+    with ctx.workprec(ARB_PRECISION):
+        box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
+        consts = [arb_point(v) for v in scenario]
+        parts_box, _ = run(programs.parts, ArbIntervals, [*box, *consts])
+        (natural,), _ = run(programs.natural, ArbIntervals, [*parts_box, *map(arb_point, gains)])
+        if natural.hi < 0 and natural.hi <= accept:
+            return natural.hi
+    return enclose_arb(programs, lo, hi, scenario, gains)[0].hi

@@ -1,0 +1,239 @@
+"""Sum-of-squares certificates (issue 5): polynomialise, solve one SDP, round, check exactly.
+
+Public surface:
+
+- :func:`certify_sos` -- a :class:`viscert.invariance.certificate.Certificate` (method "sos");
+CERTIFIED
+  only after the exact rational check of every condition, otherwise UNKNOWN (never REFUTED:
+  a failed SOS search proves nothing).
+- :func:`least_k1_sos` -- the least k1 at a given k2 (one SDP), rounded up and checked exactly.
+- :func:`largest_margin_sos` -- gains in a box with the largest certified margin (one SDP).
+- :func:`sos_search` -- the run behind them (SDP result, exact certificates, checks), for
+  certificate files (:mod:`viscert.invariance.sos.certificate_file`) and the notebook.
+
+Covers the line-of-sight law (every face, corner and the collision face); other laws raise
+ParameterError("law", ...). The implementation lives here (the package's driver) because
+the module list of issue 5 has no separate driver module.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+
+from viscert.invariance.certificate import Certificate, FaceResult, Verdict
+from viscert.invariance.sos.exact import (
+    ARITHMETIC,
+    NUMERICAL,
+    ExactCertificate,
+    check,
+    round_solution,
+)
+from viscert.invariance.sos.polynomial import face_polynomials, round_up, vertices
+from viscert.invariance.sos.putinar import (
+    DELTA_MIN,
+    K1_CAP,
+    Condition,
+    SDPResult,
+    SDPStatus,
+    condition,
+    solve,
+)
+from viscert.models.parameters import Scenario
+
+__all__ = [
+    "SosRun",
+    "certify_sos",
+    "largest_margin_sos",
+    "least_k1_sos",
+    "sos_conditions",
+    "sos_search",
+]
+
+#: Bits of the dyadic rounding of a gain found by the SDP (rounded up for k1).
+GAIN_BITS = 30
+DEFAULT_DEGREE = 4
+
+
+@dataclass(frozen=True)
+class SosRun:
+    """One SOS search: its SDP, the rounded certificates and the outcome of each exact check."""
+
+    sdp: SDPResult
+    certificates: tuple[ExactCertificate, ...]
+    checks: tuple[tuple[bool, str], ...]
+    k1: Fraction | None
+    k2: Fraction | None
+    degree: int
+    seconds_polynomial: float
+    seconds_check: float
+
+    @property
+    def verified(self) -> bool:
+        return bool(self.certificates) and all(ok for ok, _ in self.checks)
+
+
+def sos_conditions(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> list[Condition]:
+    """Every (face, leader vertex) condition of the scenario at SOS degree ``degree``."""
+    return [
+        condition(fp, v, degree)
+        for fp in face_polynomials(scenario, degree=degree)
+        for v in vertices(scenario)
+    ]
+
+
+def sos_search(
+    scenario: Scenario,
+    *,
+    degree: int = DEFAULT_DEGREE,
+    mode: str = "margin",
+    k2: float | None = None,
+    k_max: tuple[float, float] = (K1_CAP, K1_CAP),
+) -> SosRun:
+    """Solve one SDP (``mode`` as in :func:`viscert.invariance.sos.putinar.solve`), round, check
+    exactly.
+
+    "margin" uses the scenario's gains; "least_k1" the given ``k2``; "best" searches both.
+    """
+    start = time.perf_counter()
+    conds = sos_conditions(scenario, degree=degree)
+    poly_s = time.perf_counter() - start
+    if mode == "margin":
+        gains = (scenario.gains.k1, scenario.gains.k2)
+    elif mode == "least_k1":
+        if k2 is None or not (math.isfinite(k2) and k2 > 0):
+            from viscert.models.errors import ParameterError
+
+            raise ParameterError("k2", k2, "a finite number > 0")
+        gains = (None, float(k2))
+    elif mode == "best":
+        gains = (None, None)
+    else:
+        from viscert.models.errors import ParameterError
+
+        raise ParameterError("mode", mode, "margin, least_k1 or best")
+    sdp = solve(conds, k1=gains[0], k2=gains[1], mode=mode, k_max=k_max)
+    if sdp.status is not SDPStatus.OPTIMAL or sdp.k1 is None or sdp.k2 is None:
+        return SosRun(sdp, (), (), None, None, degree, poly_s, 0.0)
+    # Fixed gains are exact rationals of their floats; found gains are rounded (k1 up).
+    k1 = Fraction(sdp.k1) if gains[0] is not None else round_up(Fraction(sdp.k1), GAIN_BITS)
+    k2q = (
+        Fraction(sdp.k2)
+        if gains[1] is not None
+        else Fraction(round(sdp.k2 * 2**GAIN_BITS), 2**GAIN_BITS)
+    )
+    start = time.perf_counter()
+    certs, checks = [], []
+    for cond, sol in zip(conds, sdp.solutions, strict=True):
+        delta = Fraction(math.floor(sol.delta * 2**GAIN_BITS), 2**GAIN_BITS)
+        if mode == "least_k1":
+            delta = Fraction(DELTA_MIN)
+        cert = round_solution(cond, sol, k1=k1, k2=k2q, delta=delta)
+        certs.append(cert)
+        checks.append(check(cert))
+    return SosRun(
+        sdp, tuple(certs), tuple(checks), k1, k2q, degree, poly_s, time.perf_counter() - start
+    )
+
+
+def certify_sos(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> Certificate:
+    """Certify the scenario's gains with SOS; CERTIFIED only after the exact check.
+
+    Parameters
+    ----------
+    scenario : a line-of-sight scenario (other laws: ParameterError "law").
+    degree : the degree of sigma_0 (even, >= 4); also the order of the phi enclosure.
+    """
+    return certificate_of_run(scenario, sos_search(scenario, degree=degree, mode="margin"))
+
+
+def certificate_of_run(scenario: Scenario, run: SosRun) -> Certificate:
+    """The Certificate of a finished SOS search (deterministic: no timings inside)."""
+    degree = run.degree
+    extra = {
+        "sos": {
+            "degree": degree,
+            "sdp_status": run.sdp.status.value,
+            "gram_sizes": list(run.sdp.sizes),
+        }
+    }
+    if not run.certificates:
+        return Certificate(
+            Verdict.UNKNOWN,
+            math.inf,
+            "sos",
+            NUMERICAL,
+            (),
+            scenario,
+            reason=f"SDP status {run.sdp.status.value}: no certificate",
+            extra=extra,
+        )
+    faces = []
+    for name in dict.fromkeys(c.condition.face for c in run.certificates):
+        mine = [
+            (c, ok)
+            for c, (ok, _) in zip(run.certificates, run.checks, strict=True)
+            if c.condition.face == name
+        ]
+        proved = all(ok and c.delta > 0 for c, ok in mine)
+        margin = -float(min(c.delta for c, _ in mine))
+        notes = [
+            msg
+            for c, (ok, msg) in zip(run.certificates, run.checks, strict=True)
+            if c.condition.face == name and not ok
+        ]
+        faces.append(
+            FaceResult(
+                name=name,
+                constraint=mine[0][0].condition.constraint,
+                verdict=Verdict.CERTIFIED if proved else Verdict.UNKNOWN,
+                margin=margin if proved else math.inf,
+                boxes=len(mine),
+                note="; ".join(notes) or f"{len(mine)} vertex conditions checked exactly",
+            )
+        )
+    ok = all(f.verdict is Verdict.CERTIFIED for f in faces)
+    margin = max(f.margin for f in faces)
+    reason = (
+        "every face and leader vertex has an exactly checked Putinar certificate"
+        if ok
+        else "some condition has no exactly checked certificate with delta > 0"
+    )
+    return Certificate(
+        Verdict.CERTIFIED if ok else Verdict.UNKNOWN,
+        margin if ok else math.inf,
+        "sos",
+        ARITHMETIC if ok else NUMERICAL,
+        tuple(faces),
+        scenario,
+        reason=reason,
+        extra=extra,
+    )
+
+
+def least_k1_sos(scenario: Scenario, k2: float, *, degree: int = DEFAULT_DEGREE) -> float | None:
+    """The least k1 at ``k2`` whose SOS certificate passed the exact check (None: none found)."""
+    run = sos_search(scenario, degree=degree, mode="least_k1", k2=k2)
+    if not run.verified or run.k1 is None:
+        return None
+    if Fraction(float(run.k1)) != run.k1:
+        return None  # a dyadic of GAIN_BITS bits is an exact float; anything else is not claimed
+    return float(run.k1)
+
+
+def largest_margin_sos(
+    scenario: Scenario, *, k1_max: float, k2_max: float, degree: int = DEFAULT_DEGREE
+) -> tuple[float, float, float] | None:
+    """(k1, k2, margin) in [0, k1_max] x [0, k2_max] with the largest exactly checked margin.
+
+    The returned gains are the exact rationals that were checked (k1 rounded up from the SDP
+    point, k2 rounded to nearest), converted to float; None when no check passed.
+    """
+    run = sos_search(scenario, degree=degree, mode="best", k_max=(k1_max, k2_max))
+    if not run.verified or run.k1 is None or run.k2 is None:
+        return None
+    if Fraction(float(run.k1)) != run.k1 or Fraction(float(run.k2)) != run.k2:
+        return None  # dyadics of GAIN_BITS bits are exact floats; anything else is not claimed
+    return float(run.k1), float(run.k2), -float(min(c.delta for c in run.certificates))

@@ -1,0 +1,173 @@
+"""Certify the ultimate set U of the follower (the true version of Theorem 1's ball).
+
+A candidate (phi_u, e_u) is found by sampling (fast, not a proof); then every face of U
+and every attraction shell (viscert.models.ultimate) is proved with the same sound interval
+branch-and-bound as K. Only then is eps_r = e_u reported as certified.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+from viscert.invariance.certificate import FaceResult, Verdict
+from viscert.invariance.robust import robust_margin
+from viscert.models import symbols as s
+from viscert.models.codegen import to_numpy
+from viscert.models.lie import face_split
+from viscert.models.numeric import face_model, scenario_vector
+from viscert.models.parameters import LawKind, Scenario
+from viscert.models.ultimate import attraction_shells, e_u_sym, phi_u_sym, ultimate_faces
+from viscert.models.visibility import Face
+
+#: Grid per axis of the sampled search.
+SEARCH_GRID = 24
+#: Bisection steps of the sampled search.
+SEARCH_STEPS = 40
+#: Inflations (of phi_u, then of the e_u needed for that phi_u) tried in order. e_u gets
+#: more room than phi_u: the attraction shells start at U's range faces, where the rate is
+#: about (inflation - 1) e_u k1 cos(phi_u), and a thin margin costs many boxes there.
+INFLATIONS: tuple[tuple[float, float], ...] = ((1.02, 1.1), (1.05, 1.3), (1.2, 1.7), (1.5, 2.5))
+#: Laws whose ultimate set is the (phi, e) box around the line of sight.
+SUPPORTED = (LawKind.LOS, LawKind.LOS_MEASURED)
+
+
+@dataclass(frozen=True)
+class UltimateSet:
+    """The certified box |phi| <= phi_u, |rho - r_d| <= e_u, or why there is none."""
+
+    verdict: Verdict
+    phi_u: float | None
+    e_u: float | None
+    eps_r: float | None
+    eps_r_paper: float
+    faces: tuple[FaceResult, ...]
+    reason: str = ""
+
+
+def paper_eps_r(scenario: Scenario) -> float:
+    """Theorem 1 as printed: w_LM / sqrt(k1 k2) (dimensionally a rate ratio, not a length)."""
+    return scenario.leader.w_LM / math.sqrt(scenario.gains.k1 * scenario.gains.k2)
+
+
+@cache
+def _symbolic(kind: LawKind) -> tuple[tuple[Face, Callable[..., tuple]], ...]:
+    faces = ultimate_faces(phi_u_sym, e_u_sym) + attraction_shells(phi_u_sym, e_u_sym)
+    out = []
+    for face in faces:
+        args = (*(v for v, _, _ in face.free), *s.SCENARIO, phi_u_sym, e_u_sym)
+        out.append((face, to_numpy(face_split(kind, face).parts(), args)))
+    return tuple(out)
+
+
+def _sampled_worst(scenario: Scenario, phi_u: float, e_u: float, names: tuple[str, ...]) -> float:
+    """Largest sampled worst-case rate on the named faces/shells (a falsifier)."""
+    constants = scenario_vector(scenario)
+    worst = -math.inf
+    for face, parts_fn in _symbolic(scenario.law.kind):
+        if not face.name.startswith(names):
+            continue
+        subs = {**{str(k): v for k, v in zip(s.SCENARIO, constants, strict=True)}}
+        subs.update({"phi_u": phi_u, "e_u": e_u})
+        axes = []
+        for _, lo, hi in face.free:
+            lo_v = float(lo.subs(subs_symbols(subs)))
+            hi_v = float(hi.subs(subs_symbols(subs)))
+            axes.append(np.linspace(lo_v, hi_v, SEARCH_GRID))
+        mesh = [m.ravel() for m in np.meshgrid(*axes, indexing="ij")]
+        parts = parts_fn(*mesh, *constants, phi_u, e_u)
+        margin = robust_margin(parts, scenario.gains.k1, scenario.gains.k2, scenario.leader)
+        worst = max(worst, float(np.nanmax(margin)))
+    return worst
+
+
+def subs_symbols(values: dict[str, float]) -> dict:
+    table = {str(v): v for v in (*s.SCENARIO, phi_u_sym, e_u_sym)}
+    return {table[k]: v for k, v in values.items() if k in table}
+
+
+def _bisect_smallest(ok: Callable[[float], bool], hi: float) -> float | None:
+    """Smallest x in (0, hi] with ok(x), assuming ok is monotone (False below, True above)."""
+    if not ok(hi):
+        return None
+    lo = 0.0
+    for _ in range(SEARCH_STEPS):
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def candidate(scenario: Scenario) -> tuple[float, float] | None:
+    """A sampled (phi_u, e_u) whose faces look invariant (not a proof)."""
+    alpha = scenario.sensor.alpha
+    r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
+    e_max = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - 1e-9)
+    if e_max <= 0.0:
+        return None
+    phi_u, e_u = alpha, e_max
+    for _ in range(6):
+        new_phi = _bisect_smallest(
+            lambda p, e=e_u: _sampled_worst(scenario, p, e, ("U:phi",)) < 0.0, alpha
+        )
+        if new_phi is None:
+            return None
+        new_e = _bisect_smallest(
+            lambda e, p=new_phi: _sampled_worst(scenario, p, e, ("U:e",)) < 0.0, e_max
+        )
+        if new_e is None:
+            return None
+        done = abs(new_phi - phi_u) <= 1e-9 * alpha and abs(new_e - e_u) <= 1e-9 * e_max
+        phi_u, e_u = new_phi, new_e
+        if done:
+            break
+    return phi_u, e_u
+
+
+def certify_ultimate(
+    scenario: Scenario, *, max_boxes: int = 200_000, progress: Callable[[str], None] | None = None
+) -> UltimateSet:
+    """Find and certify U for ``scenario``; UNKNOWN when no candidate can be proved."""
+    from viscert.invariance.branch_and_bound import bound_face
+
+    eps_paper = paper_eps_r(scenario)
+    if scenario.law.kind not in SUPPORTED:
+        reason = f"law {scenario.law.kind.value}: no ultimate-set template (only los, los-measured)"
+        return UltimateSet(Verdict.UNKNOWN, None, None, None, eps_paper, (), reason)
+    found = candidate(scenario)
+    if found is None:
+        return UltimateSet(
+            Verdict.UNKNOWN, None, None, None, eps_paper, (), "no invariant (phi, e) box inside K"
+        )
+    alpha = scenario.sensor.alpha
+    r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
+    last: tuple[FaceResult, ...] = ()
+    e_room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - 1e-6)
+    for phi_inflation, e_inflation in INFLATIONS:
+        # The range faces get worse as phi_u grows (cos(phi) shrinks), so e_u is searched
+        # again for the inflated phi_u before it is inflated itself.
+        phi_u = min(found[0] * phi_inflation, alpha * (1 - 1e-6))
+        e_needed = _bisect_smallest(
+            lambda e, p=phi_u: _sampled_worst(scenario, p, e, ("U:e",)) < 0.0, e_room
+        )
+        if e_needed is None:
+            break
+        e_u = min(e_needed * e_inflation, e_room)
+        results = []
+        for face in ultimate_faces(phi_u, e_u) + attraction_shells(phi_u, e_u):
+            if progress:
+                progress(f"ultimate set: {face.name}")
+            # Only the sign matters here: no refinement towards a tight margin.
+            model = face_model(scenario.law.kind, face)
+            results.append(bound_face(model, scenario, max_boxes=max_boxes, margin_tol=math.inf))
+        last = tuple(results)
+        if all(r.verdict is Verdict.CERTIFIED for r in results):
+            return UltimateSet(Verdict.CERTIFIED, phi_u, e_u, e_u, eps_paper, last)
+    return UltimateSet(
+        Verdict.UNKNOWN, None, None, None, eps_paper, last, "candidate boxes could not be proved"
+    )

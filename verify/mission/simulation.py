@@ -1,0 +1,441 @@
+"""Closed-loop mission simulation (Section IV-A, Figs. 6-7): leader plan + follower law (12).
+
+Both robots are unicycles (1) integrated in the map frame with ``solve_ivp`` (DOP853, rtol
+1e-8). F computes its inputs from its pose in L's frame and, for the feed-forward law, the
+leader's actual (u_L, w_L) at that instant.
+
+The numerical trap this module exists to avoid: the speed law (12a) contains
+sgn(p . r1) u_LM, which switches where |r| = r_d, and F *slides* on that surface once the
+formation has converged (the field on both sides points at it). A plain adaptive integrator
+chatters there with ever smaller steps. Here every sign() of the symbolic law is factored,
+each factor f_k becomes a mode sigma_k held constant between events at f_k = 0, and when both
+sides point at the surface the Filippov equivalent sigma_k in (-1, 1) (fdot_k = 0; fdot_k is
+affine in sigma_k) is used until it leaves [-1, 1]. The mode functions are generated from
+:func:`viscert.models.closed_loop.cartesian_closed_loop`; a test checks them against
+:func:`viscert.models.numeric.follower_inputs` with sigma_k = sign(f_k).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import cache
+
+import numpy as np
+import sympy as sp
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+from viscert.models import symbols as s
+from viscert.models.cellmap import CellMap
+from viscert.models.closed_loop import cartesian_closed_loop
+from viscert.models.codegen import FloatArray
+from viscert.models.kinematics import relative_dynamics
+from viscert.models.leader_plan import EXIT_CAPTURE, LeaderPlan, corner_turn_rate, leader_plan
+from viscert.models.numeric import constraint_values, leader_frame, scenario_vector
+from viscert.models.parameters import LawKind, Scenario
+
+RTOL = 1e-8
+ATOL = 1e-10
+#: Spacing of the recorded samples [s].
+SAMPLE_DT = 0.05
+#: Events after which the simulation gives up (a Zeno cascade of switches).
+MAX_EVENTS = 5000
+
+
+def _scalar_wrap(a: float) -> float:
+    return math.pi - math.fmod(math.fmod(math.pi - a, 2 * math.pi) + 2 * math.pi, 2 * math.pi)
+
+
+_MATH = [{"wrap": _scalar_wrap}, "math"]
+
+
+@dataclass(frozen=True)
+class SwitchedLaw:
+    """Follower law (12) with sign(f_k) replaced by modes sigma_k (scalar math callables)."""
+
+    switches: tuple[sp.Expr, ...]
+    #: (u_F, w_F) = inputs(x, y, beta, u_L, w_L, *sigma, *scenario)
+    inputs: Callable[..., list[float]]
+    #: (f_1, ...) = values(x, y, beta, *scenario)
+    values: Callable[..., list[float]]
+    #: (fdot_1, ...) = rates(x, y, beta, u_L, w_L, *sigma, *scenario) along (7)
+    rates: Callable[..., list[float]]
+
+
+def _canonical_signs(arg: sp.Expr, factors: list[sp.Expr], sigmas: list[sp.Symbol]) -> sp.Expr:
+    """sign(arg) as +-prod sigma_k over its sign-relevant factors (registered in ``factors``)."""
+    out: sp.Expr = sp.Integer(1)
+    for f in sp.Mul.make_args(sp.factor(arg)):
+        if f.is_number:
+            out *= sp.sign(f)
+            continue
+        base, exp = f.as_base_exp()
+        if base.is_nonnegative or (exp.is_integer and exp.is_even):
+            continue  # sign 1 wherever the law is defined
+        if not exp.is_integer:
+            base = f
+        if base.could_extract_minus_sign():
+            base, out = -base, -out
+        if base not in factors:
+            factors.append(base)
+            sigmas.append(sp.Symbol(f"sigma_{len(sigmas)}", real=True))
+        out *= sigmas[factors.index(base)]
+    return out
+
+
+@cache
+def switched_law(kind: LawKind) -> SwitchedLaw:
+    """The mode form of the follower law ``kind``, generated once."""
+    loop = cartesian_closed_loop(kind)
+    factors: list[sp.Expr] = []
+    sigmas: list[sp.Symbol] = []
+    u_F, w_F = (
+        e.replace(
+            lambda n: isinstance(n, sp.sign), lambda n: _canonical_signs(n.args[0], factors, sigmas)
+        )
+        for e in (loop.u_F, loop.w_F)
+    )
+    qdot = relative_dynamics((u_F, w_F))
+    state = sp.Matrix(s.CARTESIAN_STATE)
+    rates = [(sp.Matrix([f]).jacobian(state) * qdot)[0] for f in factors]
+    full = (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *sigmas, *s.SCENARIO)
+    return SwitchedLaw(
+        switches=tuple(factors),
+        inputs=sp.lambdify(full, [u_F, w_F], modules=_MATH, cse=True),
+        values=sp.lambdify((*s.CARTESIAN_STATE, *s.SCENARIO), factors, modules=_MATH),
+        rates=sp.lambdify(full, rates, modules=_MATH, cse=True),
+    )
+
+
+@dataclass(frozen=True)
+class MissionTrace:
+    """Samples of a mission and its summary; poses are (x, y, theta) rows in the map frame.
+
+    Clearances are distances to the walls inflated by r_0 (>= 0: no wall contact);
+    ``occlusion`` marks samples whose segment F-L leaves the un-inflated free cells.
+    ``max_h`` is the largest of h1, h2, h3 over the samples (<= 0: L in view, no contact).
+    """
+
+    t: FloatArray
+    leader: FloatArray
+    follower: FloatArray
+    leader_inputs: FloatArray
+    follower_inputs: FloatArray
+    h1: FloatArray
+    h2: FloatArray
+    h3: FloatArray
+    leader_clearance: FloatArray
+    follower_clearance: FloatArray
+    separation: FloatArray
+    occlusion: NDArray[np.bool_] = field(repr=False)
+    reached_goal: bool
+    events: tuple[str, ...]
+
+    @property
+    def max_h(self) -> float:
+        return float(max(self.h1.max(), self.h2.max(), self.h3.max()))
+
+    @property
+    def min_wall_clearance(self) -> float:
+        return float(min(self.leader_clearance.min(), self.follower_clearance.min()))
+
+    @property
+    def min_separation(self) -> float:
+        return float(self.separation.min())
+
+    @property
+    def occluded(self) -> bool:
+        return bool(self.occlusion.any())
+
+    @property
+    def max_leader_turn_rate(self) -> float:
+        return float(np.abs(self.leader_inputs[:, 1]).max())
+
+    @property
+    def max_follower_speed(self) -> float:
+        """max |u_F| over the samples [m/s]."""
+        return float(np.abs(self.follower_inputs[:, 0]).max())
+
+    @property
+    def max_follower_turn_rate(self) -> float:
+        """max |w_F| over the samples [rad/s]."""
+        return float(np.abs(self.follower_inputs[:, 1]).max())
+
+    def summary(self) -> dict[str, float | bool]:
+        return {
+            "max_h": self.max_h,
+            "min_wall_clearance": self.min_wall_clearance,
+            "min_separation": self.min_separation,
+            "occluded": self.occluded,
+            "reached_goal": self.reached_goal,
+            "max_leader_turn_rate": self.max_leader_turn_rate,
+            "max_follower_speed": self.max_follower_speed,
+            "max_follower_turn_rate": self.max_follower_turn_rate,
+            "duration": float(self.t[-1]),
+        }
+
+
+@dataclass
+class _Mode:
+    """The discrete state between events (mutable, private to one simulation)."""
+
+    leg: int
+    turning: float | None  # w_Lc while in a corner turn, else None (field (17))
+    sigma: list[float]
+    sliding: int | None  # index of the switch F slides on
+    #: heading target of the lambda_1 point turn (u_L = 0, |w_L| = w_LM) before the arc
+    orient: float | None = None
+
+
+class _Mission:
+    """One simulation: the hybrid right-hand side, its events and the mode updates."""
+
+    def __init__(self, cellmap: CellMap, scenario: Scenario, plan: LeaderPlan) -> None:
+        self.map, self.plan, self.w_LM = cellmap, plan, scenario.leader.w_LM
+        self.r_d = scenario.formation.r_d
+        self.law = switched_law(scenario.law.kind)
+        self.params = scenario_vector(scenario)
+        self.events: list[str] = []
+        self.t = 0.0
+
+    def relative(self, z: FloatArray) -> tuple[float, float, float]:
+        """(2): F's position in L's frame and beta = theta_F - theta_L."""
+        x, y, beta = leader_frame()(*z[:6])
+        return float(x), float(y), float(beta)
+
+    def leader_input(self, z: FloatArray, mode: _Mode) -> tuple[float, float]:
+        u = self.plan.u_L
+        if mode.orient is not None:
+            return 0.0, math.copysign(self.w_LM, mode.turning)
+        if mode.turning is not None:
+            return u, mode.turning
+        return u, self.plan.legs[mode.leg].turn_rate(z[0], z[1], z[2], u, self.plan.k_L)
+
+    def sigma(self, q: tuple[float, ...], v_L: tuple[float, float], mode: _Mode) -> list[float]:
+        """The modes, with the Filippov equivalent on the sliding switch."""
+        sig = list(mode.sigma)
+        j = mode.sliding
+        if j is not None:
+            sig[j] = 0.0
+            a = self.law.rates(*q, *v_L, *sig, *self.params)[j]
+            sig[j] = 1.0
+            b = self.law.rates(*q, *v_L, *sig, *self.params)[j] - a
+            sig[j] = -a / b if b != 0.0 else 0.0
+        return sig
+
+    def inputs(self, z: FloatArray, mode: _Mode) -> tuple[tuple[float, float], list[float]]:
+        v_L = self.leader_input(z, mode)
+        q = self.relative(z)
+        return v_L, self.law.inputs(*q, *v_L, *self.sigma(q, v_L, mode), *self.params)
+
+    def rhs(self, _t: float, z: FloatArray, mode: _Mode) -> list[float]:
+        (u_L, w_L), (u_F, w_F) = self.inputs(z, mode)
+        return [
+            u_L * math.cos(z[2]),
+            u_L * math.sin(z[2]),
+            w_L,
+            u_F * math.cos(z[5]),
+            u_F * math.sin(z[5]),
+            w_F,
+        ]
+
+    def event_functions(self, mode: _Mode) -> list[tuple[str, Callable[..., float], float]]:
+        """(name, g(t, z), direction) of every event that ends the current mode."""
+        legs, k = self.plan.legs, mode.leg
+        leg = legs[k]
+        (mx, my), (nx, ny) = leg.centre, leg.exit_face.normal
+        out: list[tuple[str, Callable[..., float], float]] = []
+        turn = math.copysign(1.0, mode.turning) if mode.turning is not None else 0.0
+        stop = self.plan.goal_stop
+        if mode.orient is not None:
+            aim = mode.orient
+            out.append(("lambda1", lambda t, z: _scalar_wrap(z[2] - aim), turn))
+        elif mode.turning is not None:
+            target = legs[k].direction
+            out.append(("E", lambda t, z: _scalar_wrap(z[2] - target), turn))
+        elif k == len(legs) - 1:
+            out.append(("goal", lambda t, z: math.hypot(z[0] - mx, z[1] - my) - stop, -1.0))
+        else:  # hand over EXIT_CAPTURE before the exit face, where (17) is still regular
+            out.append(
+                ("exit", lambda t, z: nx * (z[0] - mx) + ny * (z[1] - my) + EXIT_CAPTURE, 1.0)
+            )
+        for i in range(len(mode.sigma)):
+            if i == mode.sliding:
+                for bound in (1.0, -1.0):
+                    event = self._sliding_event(i, mode, bound)
+                    out.append((f"leave{i}{bound:+.0f}", event, bound))
+            else:
+                out.append((f"switch{i}", self._switch_event(i), -mode.sigma[i]))
+        return out
+
+    def _switch_event(self, i: int) -> Callable[..., float]:
+        return lambda t, z: self.law.values(*self.relative(z), *self.params)[i]
+
+    def _sliding_event(self, i: int, mode: _Mode, bound: float) -> Callable[..., float]:
+        def g(t: float, z: FloatArray) -> float:
+            q = self.relative(z)
+            return self.sigma(q, self.leader_input(z, mode), mode)[i] - bound
+
+        return g
+
+    def update(self, name: str, t: float, z: FloatArray, mode: _Mode) -> bool:
+        """Apply the event ``name``; True when the mission is over."""
+        legs = self.plan.legs
+        if name == "goal":
+            self.events.append(f"{t:.3f}: leader reached the goal")
+            return True
+        if name == "exit":
+            nxt = legs[mode.leg + 1]
+            radius = legs[mode.leg].turn_radius
+            mode.leg += 1
+            if radius is not None:
+                w_next = nxt.turn_rate(z[0], z[1], z[2], self.plan.u_L, self.plan.k_L)
+                mode.turning = corner_turn_rate(w_next, self.plan.u_L, radius)
+                mode.orient = lambda_1_heading(z[2], mode.turning, radius, self.r_d)
+            self.events.append(
+                f"{t:.3f}: leader enters '{nxt.cell_name}'"
+                + ("" if radius is None else f", corner turn R_L = {radius:g} m")
+            )
+        elif name == "lambda1":
+            mode.orient = None
+        elif name == "E":
+            mode.turning = None
+            cell = legs[mode.leg].cell_name
+            self.events.append(f"{t:.3f}: leader at E, tracks the field of '{cell}'")
+        elif name.startswith("leave"):
+            i = int(name[5:-2])
+            mode.sliding, mode.sigma[i] = None, float(name[-2:])
+            self.events.append(f"{t:.3f}: follower leaves {self.law.switches[i]} = 0")
+        else:
+            self.t = t
+            self._switch(int(name[6:]), z, mode)
+        return False
+
+    def _switch(self, i: int, z: FloatArray, mode: _Mode) -> None:
+        """F reaches f_i = 0: cross, or slide when both sides point at the surface."""
+        q, v_L = self.relative(z), self.leader_input(z, mode)
+        sig = self.sigma(q, v_L, mode)
+        rates = []
+        for side in (1.0, -1.0):
+            sig[i] = side
+            rates.append(self.law.rates(*q, *v_L, *sig, *self.params)[i])
+        up, down = rates
+        if up < 0.0 < down and mode.sliding is None:
+            mode.sliding = i
+            self.events.append(f"{self.t:.3f}: follower slides on {self.law.switches[i]} = 0")
+        elif up > 0.0 and down > 0.0:
+            mode.sigma[i] = 1.0
+        elif up < 0.0 and down < 0.0:
+            mode.sigma[i] = -1.0
+        else:
+            mode.sigma[i] = -mode.sigma[i]
+
+
+def simulate_mission(
+    cellmap: CellMap,
+    scenario: Scenario | None = None,
+    *,
+    R_L: float | Mapping[int, float],
+    t_max: float = 200.0,
+    sample_dt: float = SAMPLE_DT,
+) -> MissionTrace:
+    """Simulate the map's mission in closed loop; deterministic.
+
+    ``scenario`` (default: the map's) gives the follower law, gains and sensor; ``R_L`` the
+    corner turning radii (see :func:`viscert.models.leader_plan.leader_plan`). The run ends when L
+    is
+    within ``goal_stop`` of the goal (``reached_goal``) or at ``t_max`` [s].
+    """
+    scenario = cellmap.scenario if scenario is None else scenario
+    sim = _Mission(cellmap, scenario, leader_plan(cellmap, R_L))
+    L, F = cellmap.start_leader, cellmap.start_follower
+    z = np.array([L.x, L.y, L.theta, F.x, F.y, F.theta])
+    q0 = sim.relative(z)
+    mode = _Mode(0, None, [1.0 if v >= 0 else -1.0 for v in sim.law.values(*q0, *sim.params)], None)
+    times, states, modes = [0.0], [z], [_copy(mode)]
+    t, reached, grid = 0.0, False, np.arange(sample_dt, t_max + 0.5 * sample_dt, sample_dt)
+    for _ in range(MAX_EVENTS):
+        named = sim.event_functions(mode)
+        events = []
+        for _, g, direction in named:
+            g.terminal, g.direction = True, direction  # type: ignore[attr-defined]
+            events.append(g)
+        frozen = _copy(mode)
+        sol = solve_ivp(
+            lambda tt, zz, m=frozen: sim.rhs(tt, zz, m),
+            (t, t_max),
+            z,
+            method="DOP853",
+            rtol=RTOL,
+            atol=ATOL,
+            events=events,
+            t_eval=grid[(grid > t) & (grid <= t_max)],
+        )
+        if sol.status == -1:
+            raise RuntimeError(f"mission integration failed at t = {sol.t[-1]:.3f}: {sol.message}")
+        for tt, zz in zip(sol.t, sol.y.T, strict=True):
+            times.append(float(tt)), states.append(zz), modes.append(frozen)
+        if sol.status == 0:
+            break
+        hit = [i for i, te in enumerate(sol.t_events) if te.size]
+        t, z = float(sol.t_events[hit[0]][0]), sol.y_events[hit[0]][0]
+        times.append(t), states.append(z), modes.append(frozen)
+        if any(sim.update(named[i][0], t, z, mode) for i in hit):
+            reached = True
+            break
+    else:
+        sim.events.append(f"{t:.3f}: stopped after {MAX_EVENTS} events")
+    return _trace(sim, np.array(times), np.array(states), modes, scenario, reached)
+
+
+def _copy(mode: _Mode) -> _Mode:
+    return _Mode(mode.leg, mode.turning, list(mode.sigma), mode.sliding, mode.orient)
+
+
+def lambda_1_heading(theta: float, w_turn: float, R_L: float, r_d: float) -> float | None:
+    """Heading tangent lambda_1 to CL (Section IV, Fig. 5), C beside a trailer straight behind.
+
+    With F at r_d behind L and C = F + R_F (right normal) (R_F = sqrt(R_L^2 - r_d^2)), the
+    tangent to CL is L's heading turned by gamma = asin(r_d / R_L) towards the turn -- the
+    geometry of :mod:`viscert.models.turning`. None when R_L <= r_d (no such circle: turn at once).
+    """
+    if r_d >= R_L:
+        return None
+    return theta + math.copysign(math.asin(r_d / R_L), w_turn)
+
+
+def _trace(
+    sim: _Mission,
+    t: FloatArray,
+    z: FloatArray,
+    modes: list[_Mode],
+    scenario: Scenario,
+    reached: bool,
+) -> MissionTrace:
+    order = np.argsort(t, kind="stable")
+    t, z = t[order], z[order]
+    modes = [modes[i] for i in order]
+    v_L, v_F, rel = [], [], []
+    for zz, m in zip(z, modes, strict=True):
+        a, b = sim.inputs(zz, m)
+        v_L.append(a), v_F.append(b), rel.append(sim.relative(zz))
+    x, y, beta = np.array(rel).T
+    h1, h2, h3 = constraint_values()(x, y, beta, *scenario_vector(scenario))
+    cm = sim.map
+    return MissionTrace(
+        t=t,
+        leader=z[:, :3],
+        follower=z[:, 3:],
+        leader_inputs=np.array(v_L),
+        follower_inputs=np.array(v_F),
+        h1=np.asarray(h1),
+        h2=np.asarray(h2),
+        h3=np.asarray(h3),
+        leader_clearance=cm.clearance(z[:, 0], z[:, 1]),
+        follower_clearance=cm.clearance(z[:, 3], z[:, 4]),
+        separation=np.hypot(z[:, 3] - z[:, 0], z[:, 4] - z[:, 1]),
+        occlusion=cm.line_of_sight_blocked(z[:, 3], z[:, 4], z[:, 0], z[:, 1]),
+        reached_goal=reached,
+        events=tuple(sim.events),
+    )
