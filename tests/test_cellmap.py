@@ -10,15 +10,9 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from viscert.models.cellmap import (
-    Cell,
-    default_map,
-    default_map_text,
-    load_map,
-    parse_map,
-    shared_face,
-)
+from viscert.models.cellmap import Cell, shared_face
 from viscert.models.errors import ParameterError
+from viscert.models.map_format import default_map, default_map_text, load_map, parse_map
 
 CLEARANCE_ATOL = 1e-12
 
