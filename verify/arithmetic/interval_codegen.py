@@ -114,6 +114,8 @@ class _Translator:
             return self._pow(e)
         if isinstance(e, sp.atan2):
             return self.emit(e, "atan2", (self(e.args[0]), self(e.args[1])))
+        if isinstance(e, sp.atan):  # sympy folds atan2(y, c) with c > 0 into atan(y / c)
+            return self.emit(e, "atan2", (self(e.args[0]), self(sp.Integer(1))))
         if isinstance(e, sp.Max | sp.Min):
             op = "max" if isinstance(e, sp.Max) else "min"
             return self._fold(e, op, [self(a) for a in e.args])
