@@ -32,7 +32,7 @@ from viscert.mission.follower_tube import (
 )
 from viscert.mission.simulation import MissionTrace, simulate_mission
 from viscert.mission.turns import corners, exit_events, start_box
-from viscert.models.cellmap import default_map
+from viscert.models.map_format import default_map
 from viscert.models.numeric import (
     cartesian_to_polar,
     closed_loop_rhs,
