@@ -17,7 +17,7 @@ run: $(STAMP)
 	$(BIN)/viscert tune --map
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/pytest -q
 
 bench: $(STAMP)
 	cd tests/bench && ../../$(BIN)/python bench.py

@@ -305,7 +305,7 @@ def load_map(path: str | Path) -> CellMap:
 
 def default_map_text() -> str:
     """The TOML text of the built-in default map (an L-shaped corridor like Fig. 6)."""
-    return resources.files("models").joinpath("data/default_map.toml").read_text("utf-8")
+    return resources.files("viscert.models").joinpath("data/default_map.toml").read_text("utf-8")
 
 
 def default_map() -> CellMap:
