@@ -35,11 +35,8 @@ def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
-    build = _run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", str(out)]
-        + [str(ROOT)],
-        cwd=out,
-    )
+    pip_wheel = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation"]
+    build = _run([*pip_wheel, "-w", str(out), str(ROOT)], cwd=out)
     assert build.returncode == 0, build.stderr
     (path,) = out.glob("viscert-*.whl")
     return path
@@ -52,7 +49,8 @@ def installed(wheel: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     venv.EnvBuilder(with_pip=True).create(env_dir)
     bin_dir = env_dir / "bin"
     python = bin_dir / "python"
-    site = _run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"], env_dir)
+    purelib = "import sysconfig; print(sysconfig.get_path('purelib'))"
+    site = _run([str(python), "-c", purelib], env_dir)
     (Path(site.stdout.strip()) / "dev_dependencies.pth").write_text(
         sysconfig.get_path("purelib") + "\n", encoding="utf-8"
     )
@@ -62,7 +60,7 @@ def installed(wheel: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_the_wheel_holds_one_import_package_and_the_map_data(wheel: Path) -> None:
-    """Only ``viscert`` at the top (no generic ``models``/``verify``), every sub-package, the data."""
+    """Only ``viscert`` at the top (no ``models``/``verify``), each sub-package, the map data."""
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
     assert tops == {"viscert"}
@@ -94,8 +92,21 @@ def test_certify_interval_and_sos_then_check_sos_outside_the_checkout(
 
 def test_turn_and_the_python_api_outside_the_checkout(installed: Path, tmp_path: Path) -> None:
     turn = _run(
-        [str(installed / "viscert"), "turn", "--r0", "0.2", "--rd", "1.5", "--width", "3"]
-        + ["--next-width", "3", "--follower-offset", "0.1", "--json"],
+        [
+            str(installed / "viscert"),
+            "turn",
+            "--r0",
+            "0.2",
+            "--rd",
+            "1.5",
+            "--width",
+            "3",
+            "--next-width",
+            "3",
+            "--follower-offset",
+            "0.1",
+            "--json",
+        ],
         tmp_path,
     )
     assert turn.returncode == 0, turn.stderr
