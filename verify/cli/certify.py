@@ -236,7 +236,7 @@ def report(cert: Any) -> str:
             if sim["leaves_K"]:
                 what = f"leaves K at t = {sim['t_exit']:.3g} s"
             else:
-                what = f"does not leave K ({sim['status']})"
+                what = sim["status"]  # how the replay ended (cut short, below resolution)
             lines.append(
                 f"  simulation: {what}; max h = {sim['max_h']:.3g} over {sim['horizon']:g} s"
             )
