@@ -98,7 +98,8 @@ class Meter:
         self.evaluations += 1
         if not all(math.isfinite(v) for v in values):
             raise IntegrationStopped(
-                Outcome.SINGULAR, "the closed-loop rates are not finite (the law is undefined)"
+                Outcome.SINGULAR,
+                "the closed-loop rates are not finite (the law is undefined there, or overflows)",
             )
         self._check(self.evaluations // EVALUATIONS_PER_STEP)
 

@@ -106,7 +106,7 @@ class MissionPlan:
     cells: tuple[CellPlan, ...]
     verdict: Verdict
     reason: str
-    replay: Mapping[str, float | bool]
+    replay: Mapping[str, float | bool | str]
     replay_problems: tuple[str, ...]
     trace: MissionTrace = field(repr=False, compare=False)
     #: The map's actuator limits of F (tuned for, and checked over the replay).

@@ -13,10 +13,18 @@ sides point at the surface the Filippov equivalent sigma_k in (-1, 1) (fdot_k = 
 affine in sigma_k) is used until it leaves [-1, 1]. The mode functions are generated from
 :func:`viscert.models.closed_loop.cartesian_closed_loop`; a test checks them against
 :func:`viscert.models.numeric.follower_inputs` with sigma_k = sign(f_k).
+
+Every replay ends, and says how (:class:`viscert.invariance.budget.Outcome` in
+``MissionTrace.outcome``): at the goal (EVENT), at the horizon (COMPLETED; the horizon follows
+from the map, :func:`mission_horizon`), or cut short by its work :class:`Budget` (steps, wall
+time), the event budget or a singular point. Large gains make the loop stiff (k1 = 1e6:
+steps of ~1e-6 s), a huge R_L makes the corner arc last ~R_L / u_L: the budget, not the
+horizon, ends those runs, and the caller reports them as cut short.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -26,6 +34,13 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
+from viscert.invariance.budget import (
+    EVALUATIONS_PER_STEP,
+    Budget,
+    IntegrationStopped,
+    Meter,
+    Outcome,
+)
 from viscert.models import symbols as s
 from viscert.models.cellmap import CellMap
 from viscert.models.closed_loop import cartesian_closed_loop
@@ -41,6 +56,12 @@ ATOL = 1e-10
 SAMPLE_DT = 0.05
 #: Events after which the simulation gives up (a Zeno cascade of switches).
 MAX_EVENTS = 5000
+#: Stated factor of the replay horizon over the nominal mission time of :func:`mission_horizon`
+#: (the field's integral curves are longer than the chords between the exit midpoints, and
+#: the heading transients add time).
+HORIZON_FACTOR = 3.0
+#: Default work budget of one mission replay; the built-in corridor takes ~3,000 steps.
+MISSION_BUDGET = Budget(max_steps=200_000, max_seconds=120.0)
 
 
 def _scalar_wrap(a: float) -> float:
@@ -115,6 +136,8 @@ class MissionTrace:
     Clearances are distances to the walls inflated by r_0 (>= 0: no wall contact);
     ``occlusion`` marks samples whose segment F-L leaves the un-inflated free cells.
     ``max_h`` is the largest of h1, h2, h3 over the samples (<= 0: L in view, no contact).
+    ``outcome`` says how the replay ended and ``outcome_reason`` why (the budget it used up,
+    the horizon it reached); ``horizon`` is the one derived from the map (or given).
     """
 
     t: FloatArray
@@ -131,6 +154,15 @@ class MissionTrace:
     occlusion: NDArray[np.bool_] = field(repr=False)
     reached_goal: bool
     events: tuple[str, ...]
+    outcome: Outcome = Outcome.EVENT
+    outcome_reason: str = "the leader reached the goal"
+    horizon: float = math.inf
+    steps: int = 0
+
+    @property
+    def cut_short(self) -> bool:
+        """True when the replay ended for lack of budget or at a singularity."""
+        return self.outcome.cut_short
 
     @property
     def max_h(self) -> float:
@@ -162,8 +194,12 @@ class MissionTrace:
         """max |w_F| over the samples [rad/s]."""
         return float(np.abs(self.follower_inputs[:, 1]).max())
 
-    def summary(self) -> dict[str, float | bool]:
+    def summary(self) -> dict[str, float | bool | str]:
         return {
+            "outcome": self.outcome.value,
+            "outcome_reason": self.outcome_reason,
+            "horizon": self.horizon,
+            "steps": self.steps,
             "max_h": self.max_h,
             "min_wall_clearance": self.min_wall_clearance,
             "min_separation": self.min_separation,
@@ -332,29 +368,63 @@ class _Mission:
             mode.sigma[i] = -mode.sigma[i]
 
 
+def mission_horizon(cellmap: CellMap, plan: LeaderPlan) -> float:
+    """The replay horizon [s]: HORIZON_FACTOR times the nominal mission time of the map.
+
+    Nominal: the chords start -> exit midpoints -> goal at the cruise speed u_L (17a), each
+    corner arc (R_L times the angle between the exit normals) at u_L, each lambda_1 point
+    turn (at most pi / 2) at w_LM, and one heading time constant 1 / k_L (17b) per leg.
+    Infinite only when a term overflows (R_L = 1e308): the work budget ends that run.
+    """
+    u, w = plan.u_L, cellmap.scenario.leader.w_LM
+    start = cellmap.start_leader
+    points = [(start.x, start.y), *(leg.centre for leg in plan.legs)]
+    chords = sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+    nominal = chords / u + len(plan.legs) / plan.k_L
+    for leg, nxt in itertools.pairwise(plan.legs):
+        if leg.turn_radius is not None:
+            (ax, ay), (bx, by) = leg.exit_face.normal, nxt.exit_face.normal
+            angle = math.acos(max(-1.0, min(1.0, ax * bx + ay * by)))
+            nominal += leg.turn_radius * angle / u + 0.5 * math.pi / w
+    return HORIZON_FACTOR * nominal
+
+
 def simulate_mission(
     cellmap: CellMap,
     scenario: Scenario | None = None,
     *,
     R_L: float | Mapping[int, float],
-    t_max: float = 200.0,
+    t_max: float | None = None,
     sample_dt: float = SAMPLE_DT,
+    budget: Budget = MISSION_BUDGET,
 ) -> MissionTrace:
-    """Simulate the map's mission in closed loop; deterministic.
+    """Simulate the map's mission in closed loop; deterministic (unless the wall time cuts it).
 
     ``scenario`` (default: the map's) gives the follower law, gains and sensor; ``R_L`` the
-    corner turning radii (see :func:`viscert.models.leader_plan.leader_plan`). The run ends when L
-    is
-    within ``goal_stop`` of the goal (``reached_goal``) or at ``t_max`` [s].
+    corner turning radii (see :func:`viscert.models.leader_plan.leader_plan`). The run ends when
+    L is within ``goal_stop`` of the goal (``reached_goal``, outcome EVENT), at the horizon
+    ``t_max`` [s] (default :func:`mission_horizon`; outcome COMPLETED), or when ``budget``
+    (steps, wall seconds), MAX_EVENTS or a singular point stops it (``outcome`` and
+    ``outcome_reason`` say which). Never raises for a run that cannot finish.
     """
     scenario = cellmap.scenario if scenario is None else scenario
-    sim = _Mission(cellmap, scenario, leader_plan(cellmap, R_L))
+    plan = leader_plan(cellmap, R_L)
+    horizon = mission_horizon(cellmap, plan) if t_max is None else float(t_max)
+    sim = _Mission(cellmap, scenario, plan)
+    meter = Meter(budget)
     L, F = cellmap.start_leader, cellmap.start_follower
     z = np.array([L.x, L.y, L.theta, F.x, F.y, F.theta])
     q0 = sim.relative(z)
     mode = _Mode(0, None, [1.0 if v >= 0 else -1.0 for v in sim.law.values(*q0, *sim.params)], None)
     times, states, modes = [0.0], [z], [_copy(mode)]
-    t, reached, grid = 0.0, False, np.arange(sample_dt, t_max + 0.5 * sample_dt, sample_dt)
+    t, reached = 0.0, False
+    outcome, why = Outcome.COMPLETED, f"reached the horizon {horizon:.4g} s before the goal"
+
+    def rates(tt: float, zz: FloatArray, m: _Mode) -> list[float]:
+        out = sim.rhs(tt, zz, m)
+        meter.evaluation(out)
+        return out
+
     for _ in range(MAX_EVENTS):
         named = sim.event_functions(mode)
         events = []
@@ -362,31 +432,50 @@ def simulate_mission(
             g.terminal, g.direction = True, direction  # type: ignore[attr-defined]
             events.append(g)
         frozen = _copy(mode)
-        sol = solve_ivp(
-            lambda tt, zz, m=frozen: sim.rhs(tt, zz, m),
-            (t, t_max),
-            z,
-            method="DOP853",
-            rtol=RTOL,
-            atol=ATOL,
-            events=events,
-            t_eval=grid[(grid > t) & (grid <= t_max)],
-        )
+        try:
+            sol = solve_ivp(
+                lambda tt, zz, m=frozen: rates(tt, zz, m),
+                (t, horizon),
+                z,
+                method="DOP853",
+                rtol=RTOL,
+                atol=ATOL,
+                events=events,
+                dense_output=True,
+            )
+        except IntegrationStopped as stop:  # the samples since the last event are lost
+            outcome, why = stop.outcome, f"{stop.reason} (after t = {t:.4g} s)"
+            break
+        t_end = float(sol.t[-1])
+        grid = _samples(t, t_end, sample_dt)
+        if grid.size:
+            times.extend(grid.tolist()), states.extend(sol.sol(grid).T)
+            modes.extend([frozen] * grid.size)
         if sol.status == -1:
-            raise RuntimeError(f"mission integration failed at t = {sol.t[-1]:.3f}: {sol.message}")
-        for tt, zz in zip(sol.t, sol.y.T, strict=True):
-            times.append(float(tt)), states.append(zz), modes.append(frozen)
+            outcome, why = Outcome.SINGULAR, f"integrator: {sol.message} (at t = {t_end:.4g} s)"
+            break
         if sol.status == 0:
+            times.append(t_end), states.append(sol.y[:, -1]), modes.append(frozen)
             break
         hit = [i for i, te in enumerate(sol.t_events) if te.size]
         t, z = float(sol.t_events[hit[0]][0]), sol.y_events[hit[0]][0]
         times.append(t), states.append(z), modes.append(frozen)
         if any(sim.update(named[i][0], t, z, mode) for i in hit):
-            reached = True
+            reached, outcome, why = True, Outcome.EVENT, "the leader reached the goal"
             break
     else:
-        sim.events.append(f"{t:.3f}: stopped after {MAX_EVENTS} events")
-    return _trace(sim, np.array(times), np.array(states), modes, scenario, reached)
+        outcome, why = Outcome.CUT_STEPS, f"event budget of {MAX_EVENTS} events (Zeno switching)"
+    if outcome is not Outcome.EVENT:
+        sim.events.append(f"{times[-1]:.3f}: replay ended: {outcome.value}: {why}")
+    steps = meter.evaluations // EVALUATIONS_PER_STEP
+    ending = (outcome, why, horizon, steps)
+    return _trace(sim, np.array(times), np.array(states), modes, scenario, reached, ending)
+
+
+def _samples(t0: float, t1: float, dt: float) -> FloatArray:
+    """The sample times k dt in (t0, t1] (generated per segment: the horizon may be huge)."""
+    grid = np.arange(math.floor(t0 / dt), math.floor(t1 / dt) + 2) * dt
+    return grid[(grid > t0) & (grid <= t1)]
 
 
 def _copy(mode: _Mode) -> _Mode:
@@ -412,6 +501,7 @@ def _trace(
     modes: list[_Mode],
     scenario: Scenario,
     reached: bool,
+    ending: tuple[Outcome, str, float, int],
 ) -> MissionTrace:
     order = np.argsort(t, kind="stable")
     t, z = t[order], z[order]
@@ -438,4 +528,8 @@ def _trace(
         occlusion=cm.line_of_sight_blocked(z[:, 3], z[:, 4], z[:, 0], z[:, 1]),
         reached_goal=reached,
         events=tuple(sim.events),
+        outcome=ending[0],
+        outcome_reason=ending[1],
+        horizon=ending[2],
+        steps=ending[3],
     )

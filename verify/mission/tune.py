@@ -365,7 +365,11 @@ def _certify_cells(
 def replay_problems(
     trace: MissionTrace, cellmap: CellMap, cells: list[CellPlan], turns: list[TurnPlan]
 ) -> list[str]:
-    """What the replay contradicts: h_k, walls, contact, sight, goal, the bounds assumed."""
+    """What the replay contradicts: h_k, walls, contact, sight, the bounds assumed.
+
+    A replay that ended before the goal (its horizon, its work budget: ``trace.outcome``)
+    contradicts nothing by that alone; :func:`_assemble` reports it as UNKNOWN.
+    """
     problems = []
     if trace.max_h > 0.0:
         problems.append(f"max h_k = {trace.max_h:.4g} > 0 (L left the view or contact)")
@@ -375,8 +379,6 @@ def replay_problems(
         problems.append(f"separation {trace.min_separation:.4g} m < 2 r_0 (robots touch)")
     if trace.occluded:
         problems.append("the line of sight F-L crosses a wall")
-    if not trace.reached_goal:
-        problems.append("the leader did not reach the goal")
     if trace.max_leader_turn_rate > max(c.w_LM for c in cells) * (1 + 1e-12):
         problems.append(f"leader |w_L| = {trace.max_leader_turn_rate:.4g} above every cell bound")
     for name, value, limit in (
@@ -393,6 +395,8 @@ def replay_problems(
                 f" above the proved {proved:.4g}"
             )
     for t in turns:
+        if t.replay_offset is None and not trace.reached_goal:
+            continue  # the replay ended before this turn
         if t.proved_offset is not None and (
             t.replay_offset is None or t.replay_offset > t.proved_offset
         ):
@@ -421,6 +425,10 @@ def offset_violations(turns: list[TurnPlan]) -> list[str]:
     return out
 
 
+def _ending(trace: MissionTrace) -> str:
+    return f"{trace.outcome.value}: {trace.outcome_reason}"
+
+
 def _assemble(
     cellmap: CellMap,
     map_digest: str,
@@ -441,7 +449,8 @@ def _assemble(
     refuted = [c for c in bad_cells if c.verdict is Verdict.REFUTED]
     bad_limits = [a for a in actuators if a.verdict is not Verdict.CERTIFIED]
     problems = replay_problems(trace, cellmap, cells, turns)
-    violated = offset_violations(turns)
+    replayed = [t for t in turns if trace.reached_goal or t.replay_offset is not None]
+    violated = offset_violations(replayed)
     if bad_turns:
         t, iv = bad_turns[0], bad_turns[0].interval
         where = f"turn {t.index} ({t.from_cell} -> {t.to_cell})"
@@ -478,6 +487,14 @@ def _assemble(
     elif problems:
         verdict = Verdict.UNKNOWN
         reason = "BUG: the replay contradicts the certified plan: " + "; ".join(problems)
+        if not trace.reached_goal:
+            reason += f" (the replay ended before the goal: {_ending(trace)})"
+    elif not trace.reached_goal:
+        verdict = Verdict.UNKNOWN
+        reason = (
+            f"the mission replay ended before the goal ({_ending(trace)}): every cell and turn"
+            " is certified, but the replay does not confirm the plan"
+        )
     else:
         verdict, reason = Verdict.CERTIFIED, "every cell certified, every turn feasible"
         if tube.failure is None:
