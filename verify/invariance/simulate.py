@@ -42,9 +42,9 @@ from viscert.models.visibility import Constraint
 LEAVE_TOL = 1e-9
 #: Default horizon [s]; a violated face with hdot > 0 leaves within ~LEAVE_TOL / hdot.
 DEFAULT_HORIZON = 0.5
-#: Default work budget of one replay: a regular 0.5 s replay takes ~100-300 steps
+#: Default work budget of one replay: a regular 0.5 s replay takes ~100-150 steps
 #: (max_step = horizon / 100); the wall time is a backstop far above what the steps take.
-REPLAY_BUDGET = Budget(max_steps=1_000, max_seconds=5.0)
+REPLAY_BUDGET = Budget(max_steps=500, max_seconds=5.0)
 #: Integrator tolerances: tight, since the exit is judged against LEAVE_TOL.
 RTOL = 1e-10
 ATOL = 1e-12
