@@ -324,6 +324,25 @@ def test_without_the_leader_tube_the_sampled_margin_is_stated(
     assert turn.proved_offset is not None and turn.replay_offset <= turn.proved_offset
 
 
+def test_replay_cut_short_is_unknown_with_its_reason(
+    plan: MissionPlan, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Certified parameters whose replay runs out of budget: UNKNOWN saying so, never BUG."""
+    import viscert.mission.simulation as simulation
+    from viscert.invariance.budget import Budget
+
+    full = simulation.simulate_mission
+    tiny = Budget(max_steps=30, max_seconds=60.0)
+    monkeypatch.setattr(
+        simulation, "simulate_mission", lambda *a, **k: full(*a, **{**k, "budget": tiny})
+    )
+    cut = check_mission(default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    assert cut.verdict is Verdict.UNKNOWN
+    assert "ended before the goal" in cut.reason and "cut short: steps" in cut.reason
+    assert "BUG" not in cut.reason and cut.replay_problems == ()
+    assert cut.replay["outcome"] == "cut short: steps" and not cut.replay["reached_goal"]
+
+
 def test_cli_check_mission_certifies_the_tuned_parameters(
     plan: MissionPlan, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

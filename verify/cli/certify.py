@@ -233,10 +233,8 @@ def report(cert: Any) -> str:
         ]
         sim = cex.simulation
         if sim is not None:
-            if sim["leaves_K"]:
-                what = f"leaves K at t = {sim['t_exit']:.3g} s"
-            else:
-                what = sim["status"]  # how the replay ended (cut short, below resolution)
+            # how the replay ended: left K, or why not (cut short, below resolution)
+            what = f"leaves K at t = {sim['t_exit']:.3g} s" if sim["leaves_K"] else sim["status"]
             lines.append(
                 f"  simulation: {what}; max h = {sim['max_h']:.3g} over {sim['horizon']:g} s"
             )

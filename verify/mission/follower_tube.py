@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from viscert.arithmetic.face_lifting import lift
 from viscert.arithmetic.interval import Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import Program, compile_program
+from viscert.invariance.budget import Budget, IntegrationStopped, Meter
 from viscert.models import symbols as s
 from viscert.models.closed_loop import polar_closed_loop
 from viscert.models.parameters import LawKind
@@ -39,6 +40,9 @@ FloatArray = NDArray[np.float64]
 
 #: Integration step h [s] of the box tube.
 REACH_STEP = 0.02
+#: Work budget of one box tube: t_end / REACH_STEP steps (the built-in corridor: ~1,300);
+#: a stop is a tube failure, reported as such.
+REACH_BUDGET = Budget(max_steps=1_000_000, max_seconds=300.0)
 #: Width [s] of a window of the leader schedule (a multiple of REACH_STEP).
 SCHEDULE_WINDOW = 0.2
 #: Absolute widening [rad/s] of every window's w_L range (on top of the relative margin).
@@ -152,12 +156,13 @@ def reach(
     *,
     step: float = REACH_STEP,
     progress: Progress | None = None,
+    budget: Budget = REACH_BUDGET,
 ) -> Reach:
     """The box tube from ``start`` = (lo, hi) of (rho, theta, phi) at t = 0 up to ``t_end``.
 
     ``params`` are the scenario constants in the order of :data:`viscert.models.symbols.SCENARIO`.
     The tube stops early (``failure`` says why) where the polar model stops being valid
-    (rho <= 0 or |phi| >= pi/2) or a step finds no consistent slab.
+    (rho <= 0 or |phi| >= pi/2), a step finds no consistent slab or ``budget`` runs out.
     """
     if kind not in (LawKind.LOS, LawKind.LOS_MEASURED):
         return Reach(np.zeros(1), *(np.atleast_2d(b) for b in start), failure=f"law {kind.value}")
@@ -166,7 +171,13 @@ def reach(
     times, los, his = [0.0], [lo], [hi]
     failure = None if _in_domain(lo, hi) else "the start box is outside the polar model's domain"
     t, n = 0.0, 0
+    meter = Meter(budget)
     while failure is None and t < t_end:
+        try:
+            meter.step()
+        except IntegrationStopped as stop:
+            failure = f"{stop.outcome.value} ({stop.reason}) at t = {t:.3f} s"
+            break
         h = min(step, t_end - t)  # the last step ends at t_end exactly
         try:
             u, w = schedule.at(t, t + h)

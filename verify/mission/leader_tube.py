@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from viscert.arithmetic.face_lifting import FilippovIntervals, lift
 from viscert.arithmetic.interval import Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import Program, compile_program, run
+from viscert.invariance.budget import Budget, IntegrationStopped, Meter
 from viscert.mission.follower_tube import LeaderSchedule
 from viscert.models.cellmap import CellMap
 from viscert.models.leader_plan import (
@@ -78,6 +79,9 @@ START_PAD = 1e-9
 TIME_RTOL, TIME_ATOL = 1e-10, 1e-12
 #: Longest field phase [s] before the tube gives up (the leader never reaches its exit).
 MAX_FIELD_TIME = 1000.0
+#: Work budget of one leader tube (all field steps of all legs): the built-in corridor takes
+#: ~1,000 steps; a stop is a tube failure (the caller then falls back to a stated margin).
+TUBE_BUDGET = Budget(max_steps=1_000_000, max_seconds=300.0)
 #: Pieces per coordinate when w_L is enclosed over a step's hull box.
 W_SPLITS = 2
 #: Pieces of a corner arc's sweep, each with its own pose box.
@@ -284,7 +288,10 @@ def _widen(times: Times, duration: tuple[float, float]) -> Times:
 class _Builder:
     """Walks the legs of the plan, appending spans (private to :func:`leader_tube`)."""
 
-    def __init__(self, cellmap: CellMap, R_L: dict[int, float], say: Progress) -> None:
+    def __init__(
+        self, cellmap: CellMap, R_L: dict[int, float], say: Progress, budget: Budget = TUBE_BUDGET
+    ) -> None:
+        self.meter = Meter(budget)
         self.plan = leader_plan(cellmap, R_L)
         self.u, self.k = self.plan.u_L, self.plan.k_L
         self.w_LM = cellmap.scenario.leader.w_LM
@@ -306,6 +313,10 @@ class _Builder:
         first: float | None = None
         cross_lo, cross_hi = np.full(3, math.inf), np.full(3, -math.inf)
         while local < MAX_FIELD_TIME:
+            try:
+                self.meter.step()
+            except IntegrationStopped as stop:
+                return f"leg {k}: {stop.outcome.value} ({stop.reason}) at local t = {local:.2f} s"
             # Steps shrink with rho_L (psi_L' ~ u / rho_L: a fixed fraction of the way left) and
             # while the heading turns fast (|e'| = k_L |e|: the first-order slab error).
             turning = self.k * max(abs(float(lo[2])), abs(float(hi[2])))
@@ -432,10 +443,14 @@ class _Builder:
 
 
 def leader_tube(
-    cellmap: CellMap, R_L: dict[int, float], *, progress: Progress | None = None
+    cellmap: CellMap,
+    R_L: dict[int, float],
+    *,
+    progress: Progress | None = None,
+    budget: Budget = TUBE_BUDGET,
 ) -> LeaderTube:
-    """The proved tube of the map's leader plan with corner radii ``R_L``."""
-    builder = _Builder(cellmap, dict(R_L), progress or (lambda _msg: None))
+    """The proved tube of the map's leader plan with corner radii ``R_L``, within ``budget``."""
+    builder = _Builder(cellmap, dict(R_L), progress or (lambda _msg: None), budget)
     start = cellmap.start_leader
     failure = builder.run((start.x, start.y, start.theta))
     spans, exits, done = tuple(builder.spans), dict(builder.exits), frozenset(builder.complete)

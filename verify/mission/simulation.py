@@ -60,8 +60,9 @@ MAX_EVENTS = 5000
 #: (the field's integral curves are longer than the chords between the exit midpoints, and
 #: the heading transients add time).
 HORIZON_FACTOR = 3.0
-#: Default work budget of one mission replay; the built-in corridor takes ~3,000 steps.
-MISSION_BUDGET = Budget(max_steps=200_000, max_seconds=120.0)
+#: Default work budget of one mission replay: the built-in corridor takes ~160 steps (0.2 s);
+#: 50,000 steps take ~20-40 s on a shared machine, below the wall-time backstop.
+MISSION_BUDGET = Budget(max_steps=50_000, max_seconds=120.0)
 
 
 def _scalar_wrap(a: float) -> float:
