@@ -134,3 +134,20 @@ def test_cli_check_mission_with_stiff_gains_exits_cleanly(
     assert Outcome(data["replay"]["outcome"]) in Outcome
     if data["verdict"] == "unknown":
         assert "BUG" not in data["reason"]
+
+
+def test_law_failing_mid_run_ends_as_singular(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The scalar law raises where it is undefined (1 / sqrt(0)): SINGULAR, not a crash."""
+    import viscert.mission.simulation as simulation
+
+    regular = simulation._Mission.rhs
+
+    def failing(self: object, t: float, z: object, mode: object) -> list[float]:
+        if t > 1.0:
+            raise ZeroDivisionError("float division by zero")
+        return regular(self, t, z, mode)
+
+    monkeypatch.setattr(simulation._Mission, "rhs", failing)
+    trace = simulate_mission(default_map(), R_L=GOOD_R_L)
+    assert trace.outcome is Outcome.SINGULAR and "ZeroDivisionError" in trace.outcome_reason
+    assert not trace.reached_goal and float(trace.t[-1]) <= 1.0 + 1e-9

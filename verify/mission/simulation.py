@@ -56,6 +56,8 @@ ATOL = 1e-10
 SAMPLE_DT = 0.05
 #: Events after which the simulation gives up (a Zeno cascade of switches).
 MAX_EVENTS = 5000
+#: What the scalar (math-module) law raises where it is undefined (r = 0, overflow).
+LAW_ERRORS = (ArithmeticError, ValueError)
 #: Stated factor of the replay horizon over the nominal mission time of :func:`mission_horizon`
 #: (the field's integral curves are longer than the chords between the exit midpoints, and
 #: the heading transients add time).
@@ -447,6 +449,9 @@ def simulate_mission(
         except IntegrationStopped as stop:  # the samples since the last event are lost
             outcome, why = stop.outcome, f"{stop.reason} (after t = {t:.4g} s)"
             break
+        except LAW_ERRORS as err:  # the scalar law (math module) at a singular point
+            outcome, why = Outcome.SINGULAR, f"the law fails: {err!r} (after t = {t:.4g} s)"
+            break
         t_end = float(sol.t[-1])
         grid = _samples(t, t_end, sample_dt)
         if grid.size:
@@ -455,8 +460,9 @@ def simulate_mission(
         if sol.status == -1:
             outcome, why = Outcome.SINGULAR, f"integrator: {sol.message} (at t = {t_end:.4g} s)"
             break
-        if sol.status == 0:
-            times.append(t_end), states.append(sol.y[:, -1]), modes.append(frozen)
+        if sol.status == 0:  # the horizon
+            if times[-1] != t_end:
+                times.append(t_end), states.append(sol.y[:, -1]), modes.append(frozen)
             break
         hit = [i for i, te in enumerate(sol.t_events) if te.size]
         t, z = float(sol.t_events[hit[0]][0]), sol.y_events[hit[0]][0]
@@ -509,7 +515,10 @@ def _trace(
     modes = [modes[i] for i in order]
     v_L, v_F, rel = [], [], []
     for zz, m in zip(z, modes, strict=True):
-        a, b = sim.inputs(zz, m)
+        try:
+            a, b = sim.inputs(zz, m)
+        except LAW_ERRORS:  # the state where a singular replay stopped: no inputs there
+            a, b = (math.nan, math.nan), [math.nan, math.nan]
         v_L.append(a), v_F.append(b), rel.append(sim.relative(zz))
     x, y, beta = np.array(rel).T
     h1, h2, h3 = constraint_values()(x, y, beta, *scenario_vector(scenario))
