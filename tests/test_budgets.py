@@ -188,6 +188,16 @@ def test_replay_on_the_sliding_surface_ends_within_budget(v_L: tuple[float, floa
     assert "step budget" in sim["status"]
 
 
+def test_a_replay_cut_by_steps_is_deterministic() -> None:
+    """The step budget, not the clock, ends the chattering replay: same input, same JSON
+    (it enters the certificate's digest)."""
+    scenario = dataclasses.replace(default_scenario(), include_collision=False)
+    q = side_point(scenario, scenario.formation.r_d, 0.3)
+    first, _ = timed_replay(scenario, q, (0.5, 0.3), SMALL)
+    again, _ = timed_replay(scenario, q, (0.5, 0.3), SMALL)
+    assert first == again and first["outcome"] == Outcome.CUT_STEPS.value
+
+
 def test_tiny_wall_budget_cuts_a_regular_replay() -> None:
     scenario = dataclasses.replace(default_scenario(), gains=Gains(3.0, 2.0))
     q = side_point(scenario, 2.0, 0.1)
