@@ -6,7 +6,10 @@ collision face: the line-of-sight law (the class of the issue: side faces that r
 and, for a quarter of the draws each, the fixed law and the law without feed-forward. Before
 the fix 13 % of the refutable line-of-sight cases never returned (the counterexample replay
 from r = 0); now every replay has a work budget. Prints the slowest runs and the
-distribution of the times, per law and per verdict.
+distribution of the times, per law and per verdict, and the outcomes and the slowest of
+every replay run (each certificate replays up to SIMULATED_CANDIDATES counterexamples; the
+replay function is wrapped to count them, nothing else is changed). Code generation is
+warmed up for every law before the clock starts.
 
     nice python tests/bench/bench_no_collision.py [N] [SEED]
 """
@@ -19,6 +22,7 @@ import time
 from collections import Counter
 
 import numpy as np
+from viscert.invariance import certify as certify_module
 from viscert.invariance.certify import certify
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import (
@@ -65,9 +69,30 @@ def random_scenario(rng: np.random.Generator) -> Scenario:
             continue
 
 
+def _counting_replays(replays: list[tuple[float, str]]) -> None:
+    """Wrap the certifier's replay so that every replay's time and outcome is recorded."""
+    replay = certify_module.simulate_counterexample
+
+    def timed(*args: object, **kwargs: object) -> dict:
+        start = time.perf_counter()
+        sim = replay(*args, **kwargs)
+        replays.append((time.perf_counter() - start, sim["outcome"]))
+        return sim
+
+    certify_module.simulate_counterexample = timed
+
+
 def main(count: int = DEFAULT_COUNT, seed: int = DEFAULT_SEED) -> None:
     rng = np.random.default_rng(seed)
-    certify(random_scenario(np.random.default_rng(seed + 1)))  # warm up code generation
+    warm = np.random.default_rng(seed + 1)
+    seen: set[LawKind] = set()
+    while len(seen) < len(set(LAWS)):  # code generation of every law before the clock
+        scenario = random_scenario(warm)
+        if scenario.law.kind not in seen:
+            seen.add(scenario.law.kind)
+            certify(scenario)
+    replays: list[tuple[float, str]] = []
+    _counting_replays(replays)
     runs = []
     for i in range(count):
         scenario = random_scenario(rng)
@@ -85,6 +110,12 @@ def main(count: int = DEFAULT_COUNT, seed: int = DEFAULT_SEED) -> None:
         print(f"  {law}: n {t.size}, median {np.median(t):.3f} s, max {t.max():.3f} s")
     print("  verdicts: " + str(dict(Counter(r[3] for r in runs))))
     print("  replay outcomes: " + str(dict(Counter(r[4] for r in runs if r[4] is not None))))
+    slowest_replay = max(replays, default=(0.0, None))
+    print(
+        f"  every replay ({len(replays)}): "
+        + str(dict(Counter(r[1] for r in replays)))
+        + f", slowest {slowest_replay[0]:.3f} s ({slowest_replay[1]})"
+    )
     print(f"  slowest {SLOWEST}:")
     for seconds, i, law, verdict, outcome in sorted(runs, reverse=True)[:SLOWEST]:
         print(f"    #{i}: {seconds:.3f} s, {law}, {verdict}, replay {outcome}")
