@@ -151,3 +151,12 @@ def test_law_failing_mid_run_ends_as_singular(monkeypatch: pytest.MonkeyPatch) -
     trace = simulate_mission(default_map(), R_L=GOOD_R_L)
     assert trace.outcome is Outcome.SINGULAR and "ZeroDivisionError" in trace.outcome_reason
     assert not trace.reached_goal and float(trace.t[-1]) <= 1.0 + 1e-9
+
+
+def test_huge_corner_radius_is_cut_by_the_budget_not_a_crash() -> None:
+    """R_L = 1e308 (issue 10): the arc never ends, the horizon overflows; the steps end it."""
+    budget = Budget(max_steps=2_000, max_seconds=60.0)
+    trace = simulate_mission(default_map(), R_L=1e308, budget=budget)
+    assert math.isinf(trace.horizon) and trace.outcome is Outcome.CUT_STEPS
+    assert not trace.reached_goal and trace.steps <= budget.max_steps + 1
+    assert float(trace.t[-1]) > 0.0
