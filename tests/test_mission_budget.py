@@ -160,3 +160,25 @@ def test_huge_corner_radius_is_cut_by_the_budget_not_a_crash() -> None:
     assert math.isinf(trace.horizon) and trace.outcome is Outcome.CUT_STEPS
     assert not trace.reached_goal and trace.steps <= budget.max_steps + 1
     assert float(trace.t[-1]) > 0.0
+
+
+def test_sample_budget_cuts_the_replay(monkeypatch: pytest.MonkeyPatch) -> None:
+    import viscert.mission.simulation as simulation
+
+    monkeypatch.setattr(simulation, "MAX_SAMPLES", 100)
+    trace = simulate_mission(default_map(), R_L=GOOD_R_L, sample_dt=0.01)
+    assert trace.outcome is Outcome.CUT_STEPS and "sample budget" in trace.outcome_reason
+    assert trace.t.size == 101 and not trace.reached_goal
+
+
+def test_chunked_clearances_equal_the_whole_array(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Brute force: the wall clearance of every sample, in one call, vs the chunked trace."""
+    import viscert.mission.simulation as simulation
+
+    monkeypatch.setattr(simulation, "CHUNK", 7)
+    m = default_map()
+    trace = simulate_mission(m, R_L=GOOD_R_L)
+    assert trace.t.size > 7
+    whole = m.clearance(trace.follower[:, 0], trace.follower[:, 1])
+    assert (trace.follower_clearance == whole).all()
+    assert (trace.leader_clearance == m.clearance(trace.leader[:, 0], trace.leader[:, 1])).all()

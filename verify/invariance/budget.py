@@ -103,6 +103,10 @@ class Meter:
             )
         self._check(self.evaluations // EVALUATIONS_PER_STEP)
 
+    def check(self) -> None:
+        """Raise when the work so far (steps or evaluations) or the wall time is over budget."""
+        self._check(max(self.steps, self.evaluations // EVALUATIONS_PER_STEP))
+
     def _check(self, steps: int) -> None:
         if steps > self.budget.max_steps:
             raise IntegrationStopped(

@@ -56,6 +56,11 @@ ATOL = 1e-10
 SAMPLE_DT = 0.05
 #: Events after which the simulation gives up (a Zeno cascade of switches).
 MAX_EVENTS = 5000
+#: Samples a replay may record (memory and post-processing grow with them: 250,000 samples
+#: are 2,500 s at the tuner's 0.01 s); more is a cut: steps. The corridor records ~6,000.
+MAX_SAMPLES = 250_000
+#: Samples per chunk of the vectorised wall distances (memory ~ chunk x number of walls).
+CHUNK = 4096
 #: What the scalar (math-module) law raises where it is undefined (r = 0, overflow).
 LAW_ERRORS = (ArithmeticError, ValueError)
 #: Stated factor of the replay horizon over the nominal mission time of :func:`mission_horizon`
@@ -436,6 +441,7 @@ def simulate_mission(
             events.append(g)
         frozen = _copy(mode)
         try:
+            meter.check()  # the wall time also runs between segments (events, samples)
             sol = solve_ivp(
                 lambda tt, zz, m=frozen: rates(tt, zz, m),
                 (t, horizon),
@@ -453,10 +459,14 @@ def simulate_mission(
             outcome, why = Outcome.SINGULAR, f"the law fails: {err!r} (after t = {t:.4g} s)"
             break
         t_end = float(sol.t[-1])
-        grid = _samples(t, t_end, sample_dt)
+        grid = _samples(t, t_end, sample_dt)[: max(0, MAX_SAMPLES + 1 - len(times))]
         if grid.size:
             times.extend(grid.tolist()), states.extend(sol.sol(grid).T)
             modes.extend([frozen] * grid.size)
+        if len(times) > MAX_SAMPLES:
+            outcome = Outcome.CUT_STEPS
+            why = f"sample budget of {MAX_SAMPLES} samples used up (at t = {times[-1]:.4g} s)"
+            break
         if sol.status == -1:
             outcome, why = Outcome.SINGULAR, f"integrator: {sol.message} (at t = {t_end:.4g} s)"
             break
@@ -483,6 +493,13 @@ def _samples(t0: float, t1: float, dt: float) -> FloatArray:
     """The sample times k dt in (t0, t1] (generated per segment: the horizon may be huge)."""
     grid = np.arange(math.floor(t0 / dt), math.floor(t1 / dt) + 2) * dt
     return grid[(grid > t0) & (grid <= t1)]
+
+
+def _chunked(fn: Callable[..., FloatArray], *columns: FloatArray) -> FloatArray:
+    """``fn`` over the samples in chunks of CHUNK (its temporaries are samples x walls)."""
+    n = columns[0].shape[0]
+    parts = [fn(*(c[i : i + CHUNK] for c in columns)) for i in range(0, n, CHUNK)]
+    return np.concatenate(parts) if parts else fn(*columns)
 
 
 def _copy(mode: _Mode) -> _Mode:
@@ -532,8 +549,8 @@ def _trace(
         h1=np.asarray(h1),
         h2=np.asarray(h2),
         h3=np.asarray(h3),
-        leader_clearance=cm.clearance(z[:, 0], z[:, 1]),
-        follower_clearance=cm.clearance(z[:, 3], z[:, 4]),
+        leader_clearance=_chunked(cm.clearance, z[:, 0], z[:, 1]),
+        follower_clearance=_chunked(cm.clearance, z[:, 3], z[:, 4]),
         separation=np.hypot(z[:, 3] - z[:, 0], z[:, 4] - z[:, 1]),
         occlusion=cm.line_of_sight_blocked(z[:, 3], z[:, 4], z[:, 0], z[:, 1]),
         reached_goal=reached,
