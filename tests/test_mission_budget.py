@@ -31,6 +31,8 @@ from viscert.models.parameters import Gains
 
 #: A turning radius inside the built-in corner's safe interval.
 GOOD_R_L = 3.0
+#: Relative accuracy of an event time located on the dense output (rtol 1e-8 of the replay).
+EVENT_RTOL = 1e-8
 #: Length [m] of the plain hall of issue 10 (it needs more than the old fixed 200 s).
 HALL_LENGTH = 100.0
 
@@ -182,3 +184,35 @@ def test_chunked_clearances_equal_the_whole_array(monkeypatch: pytest.MonkeyPatc
     whole = m.clearance(trace.follower[:, 0], trace.follower[:, 1])
     assert (trace.follower_clearance == whole).all()
     assert (trace.leader_clearance == m.clearance(trace.leader[:, 0], trace.leader[:, 1])).all()
+
+
+def chain_map(cells: int) -> CellMap:
+    """``cells`` straight 3 m cells in a row (a long sequence without corners)."""
+    data = copy.deepcopy(tomllib.loads(default_map_text()))
+    length = 3.0 * cells
+    data["workspace"] = {"x_min_m": 0.0, "x_max_m": length, "y_min_m": 0.0, "y_max_m": 3.0}
+    data["cells"] = [
+        {
+            "name": f"c{i}",
+            "x_min_m": 3.0 * i,
+            "x_max_m": 3.0 * (i + 1),
+            "y_min_m": 0.0,
+            "y_max_m": 3.0,
+        }
+        for i in range(cells)
+    ]
+    data["plan"].update(sequence=[f"c{i}" for i in range(cells)], goal_side="east")
+    data["start"]["leader"].update(x_m=2.5, y_m=1.5)
+    data["start"]["follower"].update(x_m=0.6, y_m=1.5, theta_deg=0.0)
+    return parse_map(data)
+
+
+def test_long_chain_reaches_the_goal() -> None:
+    """100 cells: the leader passes through the goal circle; no step may jump over it."""
+    cellmap = chain_map(100)
+    trace = simulate_mission(cellmap, R_L={})
+    assert trace.outcome is Outcome.EVENT and trace.reached_goal, trace.outcome_reason
+    assert sum("enters" in e for e in trace.events) == 99
+    # L starts on the centre line heading at the goal: its path IS the chord (closed form)
+    assert float(trace.t[-1]) == pytest.approx(chord_time(cellmap), rel=EVENT_RTOL)
+    assert float(trace.t[-1]) < trace.horizon

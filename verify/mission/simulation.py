@@ -61,6 +61,10 @@ MAX_EVENTS = 5000
 MAX_SAMPLES = 250_000
 #: Samples per chunk of the vectorised wall distances (memory ~ chunk x number of walls).
 CHUNK = 4096
+#: Largest step as a fraction of goal_stop / u_L: events are seen as sign changes between
+#: step ends, and the leader passes through the goal circle (it cannot stop), so a longer
+#: step could jump over it (a 100-cell chain did, and ran to its horizon).
+GOAL_STEP_FRACTION = 0.5
 #: What the scalar (math-module) law raises where it is undefined (r = 0, overflow).
 LAW_ERRORS = (ArithmeticError, ValueError)
 #: Stated factor of the replay horizon over the nominal mission time of :func:`mission_horizon`
@@ -451,6 +455,7 @@ def simulate_mission(
                 atol=ATOL,
                 events=events,
                 dense_output=True,
+                max_step=GOAL_STEP_FRACTION * plan.goal_stop / plan.u_L,
             )
         except IntegrationStopped as stop:  # the samples since the last event are lost
             outcome, why = stop.outcome, f"{stop.reason} (after t = {t:.4g} s)"
