@@ -14,6 +14,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from test_sampling import los_closed_form, los_scenarios
+from viscert.invariance.budget import Outcome
 from viscert.invariance.certificate import Counterexample, FaceResult, Verdict
 from viscert.invariance.certify import SAMPLING_ARITHMETIC, certify, field_centre_faces
 from viscert.invariance.sampling import model_for
@@ -85,7 +86,10 @@ def test_sampling_never_certifies(scenario: Scenario) -> None:
         cex = cert.counterexample
         assert cex is not None and cex.hdot >= 0.0
         assert cex.simulation is not None
-        assert cex.simulation["leaves_K"] or "touches" in cex.simulation["status"]
+        sim = cex.simulation
+        if not sim["leaves_K"]:  # it ran its horizon, or its budget ended it (and says so)
+            ran = sim["outcome"] == "completed" and "touches" in sim["status"]
+            assert ran or (Outcome(sim["outcome"]).cut_short and "rests on" in sim["status"])
 
 
 @given(st.one_of(los_scenarios(LawKind.LOS), los_scenarios(LawKind.LOS_MEASURED)))
