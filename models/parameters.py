@@ -180,8 +180,10 @@ class Scenario:
 def default_scenario() -> Scenario:
     """A formation like the paper's: 30 deg half view, 4 m range, r_d = 1.5 m.
 
-    The gains k1 = 2, k2 = 1 are certified for the line-of-sight law; the paper-like
-    k2 = 2 is not (a larger k2 pushes the front corners out: hdot2 grows with k2 there).
+    The gains k1 = 2, k2 = 1 are certified for the line-of-sight law. The paper gives no
+    gains; k2 = 2 is certified with any k1 >= 1.4698 here (the front-corner closed form needs
+    k1 > 1.46795: hdot2 grows with k2 and falls with k1 there), so only small k1 such as
+    the pair (1, 2) fail.
     """
     sensor = Sensor(alpha=math.radians(30.0), L_s=4.0)
     return Scenario(

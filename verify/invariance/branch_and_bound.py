@@ -1,7 +1,11 @@
 """Sound interval branch and bound of the robust margin over each face of dK.
 
 A box of a face is *proved* when an upper bound of max hdot over the box and the leader
-set is < 0, and *refutes* the face when a point in it has a proved robust margin >= 0.
+set is < 0, and *refutes* the face when a point in it has hdot > 0 STRICTLY under an
+admissible leader input, proved with arb (:mod:`viscert.invariance.refutation`). A point
+where hdot = 0 cannot be excluded only touches (13), which is sufficient, not necessary:
+the face is then UNKNOWN with that reason, and the search goes on for at most
+:data:`TOUCH_EXTRA_BOXES` boxes looking for a strict refutation elsewhere.
 The search runs on float64 intervals with outward rounding, all open boxes in one
 vectorised batch; every box it proves is then re-proved with python-flint arb
 (:mod:`viscert.arithmetic.arb`) before the face is called certified. Boxes the arb pass
@@ -22,17 +26,22 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from viscert.arithmetic.arb import float_lower, float_upper
-from viscert.invariance.certificate import Counterexample, FaceResult, Verdict
+from viscert.arithmetic.arb import float_upper
+from viscert.invariance.certificate import FaceResult, Verdict
 from viscert.invariance.margin_enclosure import (
     FacePrograms,
     arb_upper,
-    enclose_arb,
     enclose_float,
     face_programs,
 )
-from viscert.invariance.robust import robust_margin, worst_input
-from viscert.models.numeric import FaceModel, polar_to_cartesian, scenario_vector
+from viscert.invariance.refutation import (
+    PointProof,
+    prove_point,
+    strict_counterexample,
+    touch_reason,
+)
+from viscert.invariance.robust import robust_margin
+from viscert.models.numeric import FaceModel, scenario_vector
 from viscert.models.parameters import LeaderBounds, Scenario
 
 #: The arithmetic every interval certificate names.
@@ -53,6 +62,10 @@ SINGULAR_MIN_WIDTH = 1e-3
 MAX_RECHECK_ROUNDS = 6
 #: How many unresolved boxes a FaceResult lists (the note gives the count and the hull).
 MAX_REPORTED_BOXES = 32
+#: Boxes still searched, after a point with hdot = 0 was found, for a strict refutation.
+TOUCH_EXTRA_BOXES = 20_000
+#: Candidate points (largest float margin first) re-checked in arb per batch.
+ARB_CANDIDATES = 4
 
 
 @dataclass
@@ -72,14 +85,16 @@ class _Search:
     boxes: int = 0
     #: The largest float lower bound of the margin at a point seen so far.
     best: float = -math.inf
+    #: The first point where hdot = 0 could not be excluded (None: none seen).
+    touch: PointProof | None = None
     #: Float-proved boxes (lo, hi, float upper bound), awaiting the arb re-check.
     proved: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
     unresolved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]] = field(
         default_factory=list
     )
 
-    def search(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
-        """Branch and bound from the boxes [lo, hi]; return a refuting point or None."""
+    def search(self, lo: np.ndarray, hi: np.ndarray) -> PointProof | None:
+        """Branch and bound from the boxes [lo, hi]; return a strict refutation or None."""
         while lo.shape[0]:
             room = self.budget - self.boxes
             if room <= 0:
@@ -127,18 +142,28 @@ class _Search:
         values = _corner_margins(self, _corners(lo, hi))
         return float(np.max(values)) if values.size else -math.inf
 
-    def _refute(self, points: np.ndarray, lower: np.ndarray) -> np.ndarray | None:
-        """The best point whose float margin is >= 0, if arb proves its margin >= 0."""
-        candidates = np.flatnonzero(lower >= 0.0)
-        for i in candidates[np.argsort(-lower[candidates])][:4]:
-            if self._arb_point_margin(points[i]) >= 0.0:
-                return points[i]
-        return None
+    def _refute(self, points: np.ndarray, lower: np.ndarray) -> PointProof | None:
+        """The best point whose float margin is >= 0, if arb proves hdot > 0 there.
 
-    def _arb_point_margin(self, x: np.ndarray) -> float:
-        """A proved lower bound of the robust margin at the float point x."""
-        _, at = enclose_arb(self.programs, x, x, self.scenario, self.gains)
-        return float_lower(at.lo)
+        A candidate where arb cannot exclude hdot = 0 is kept as :attr:`touch` (the first
+        one) and caps the remaining budget at :data:`TOUCH_EXTRA_BOXES`.
+        """
+        candidates = np.flatnonzero(lower >= 0.0)
+        for i in candidates[np.argsort(-lower[candidates])][:ARB_CANDIDATES]:
+            proof = prove_point(
+                self.programs,
+                points[i],
+                self.scenario,
+                self.gains[0],
+                self.gains[1],
+                self.leader,
+            )
+            if proof.refutes:
+                return proof
+            if proof.touches and self.touch is None:
+                self.touch = proof
+                self.budget = min(self.budget, self.boxes + TOUCH_EXTRA_BOXES)
+        return None
 
     def recheck(self) -> tuple[float, int, list[tuple[np.ndarray, np.ndarray]]]:
         """Re-prove every float-proved box with arb: (max proved upper bound, count, failures)."""
@@ -193,9 +218,11 @@ def bound_face(
 
     CERTIFIED: every box has an arb-proved upper bound < 0 (``margin`` is the largest,
     within about ``margin_tol`` of max hdot unless boxes reached ``min_width``).
-    REFUTED: a point with arb-proved robust margin >= 0 (``margin`` is its float value).
+    REFUTED: a point and a leader vertex with arb-proved hdot > 0 (``margin`` is its float
+    value, the counterexample carries the proved lower bound).
     UNKNOWN: boxes below ``min_width`` (scaled by the face extent), singular boxes or the
-    ``max_boxes`` budget; they are listed in ``unresolved``.
+    ``max_boxes`` budget; they are listed in ``unresolved``. A point where hdot = 0 could
+    not be excluded is named in ``touch`` (and the note).
     """
     if max_boxes < 1 or not 0.0 < min_width < 1.0:
         raise ValueError(
@@ -260,7 +287,7 @@ def _corner_margins(search: _Search, points: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(values), values, -math.inf)
 
 
-def _refute_corners(search: _Search) -> np.ndarray | None:
+def _refute_corners(search: _Search) -> PointProof | None:
     """Try the corners of the unresolved boxes (the "best corner" refutation)."""
     if not search.unresolved:
         return None
@@ -292,32 +319,19 @@ def _result(
 
 
 def _refuted(
-    model: FaceModel, scenario: Scenario, x: np.ndarray, search: _Search, seconds: float
+    model: FaceModel, scenario: Scenario, proof: PointProof, search: _Search, seconds: float
 ) -> FaceResult:
-    state = model.point(x, scenario)
-    q = polar_to_cartesian(
-        np.float64(state["rho"]), np.float64(state["theta"]), np.float64(state["phi"])
-    )
-    parts = model.parts(*x, *search.scenario)
-    u_L, w_L = worst_input(parts, scenario.leader)
-    hdot = float(robust_margin(parts, scenario.gains.k1, scenario.gains.k2, scenario.leader))
-    counterexample = Counterexample(
-        face=model.face.name,
-        constraint=model.face.constraint.value,
-        q=(float(q[0]), float(q[1]), float(q[2])),
-        v_L=(float(u_L), float(w_L)),
-        hdot=hdot,
-    )
-    coords = ", ".join(f"{v}={float(c):.17g}" for v, c in zip(model.free, x, strict=True))
+    counterexample = strict_counterexample(model, scenario, proof)
+    coords = ", ".join(f"{v}={c:.17g}" for v, c in zip(model.free, proof.free, strict=True))
     return FaceResult(
         name=model.face.name,
         constraint=model.face.constraint.value,
         verdict=Verdict.REFUTED,
-        margin=hdot,
+        margin=counterexample.hdot,
         boxes=search.boxes,
         seconds=seconds,
         counterexample=counterexample,
-        note=f"robust margin >= 0 proved with arb at {coords}",
+        note=f"hdot >= {proof.lower:.6g} > 0 proved with arb at {coords}",
     )
 
 
@@ -347,5 +361,10 @@ def _unknown(model: FaceModel, search: _Search, start: float) -> FaceResult:
         f"{len(rows)} unresolved boxes ({', '.join(reasons)}) within {span}; "
         "the rest is proved in float64 only (arb re-check runs before certifying)"
     )
+    touch = "" if search.touch is None else touch_reason(model.face.name, names, search.touch)
+    if touch:
+        note = f"{touch}; {note}"
     worst = max(r[0] for r in rows)
-    return _result(model, Verdict.UNKNOWN, worst, search, start, note, unresolved=reported)
+    return _result(
+        model, Verdict.UNKNOWN, worst, search, start, note, unresolved=reported, touch=touch
+    )

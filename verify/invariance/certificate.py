@@ -27,7 +27,12 @@ class Verdict(enum.Enum):
 
 @dataclass(frozen=True)
 class Counterexample:
-    """A boundary state and leader input with hdot_k >= 0."""
+    """A boundary state and leader input with hdot_k > 0 STRICTLY (visibility is lost).
+
+    ``hdot`` is the float64 value; ``hdot_lower`` > 0 is the arb-proved lower bound at the
+    exact face point ``face_point`` (the face's free coordinates; ``q`` is its float image)
+    under ``v_L`` (:mod:`viscert.invariance.refutation`). None: not proved (hand-made).
+    """
 
     face: str
     constraint: str
@@ -36,6 +41,10 @@ class Counterexample:
     hdot: float
     #: What a short closed-loop simulation from q under v_L showed (None: not run).
     simulation: dict[str, Any] | None = None
+    hdot_lower: float | None = None
+    hdot_upper: float | None = None
+    face_point: tuple[tuple[str, float], ...] = ()
+    proof: str = ""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -45,6 +54,10 @@ class Counterexample:
             "v_L": list(self.v_L),
             "hdot": self.hdot,
             "simulation": self.simulation,
+            "hdot_lower": self.hdot_lower,
+            "hdot_upper": self.hdot_upper,
+            "face_point": dict(self.face_point),
+            "proof": self.proof,
         }
 
 
@@ -65,9 +78,12 @@ class FaceResult:
     unresolved: tuple[dict[str, Any], ...] = ()
     counterexample: Counterexample | None = None
     note: str = ""
+    #: Not empty when a point with hdot = 0 (within arb precision) was found: the face is
+    #: then UNKNOWN, never REFUTED, because (13) is sufficient, not necessary.
+    touch: str = ""
 
     def to_json(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "name": self.name,
             "constraint": self.constraint,
             "verdict": self.verdict.value,
@@ -76,6 +92,9 @@ class FaceResult:
             "unresolved": list(self.unresolved),
             "note": self.note,
         }
+        if self.touch:
+            out["touch"] = self.touch
+        return out
 
 
 @dataclass(frozen=True)

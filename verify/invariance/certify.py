@@ -9,8 +9,10 @@ only
   if every face is, REFUTED if any face is, else UNKNOWN.
 - ``"auto"``: sampling first (cheap), the interval method only if sampling found nothing.
 
-Every counterexample is re-checked (its margin in 50-digit arithmetic when float64 puts it
-near 0) and simulated (:mod:`viscert.invariance.simulate`).
+A counterexample is reported only when hdot > 0 STRICTLY is proved at it in arb
+(:mod:`viscert.invariance.refutation`); a point with hdot = 0 within arb precision makes the
+face UNKNOWN, with that reason ((13) is sufficient, not necessary). Every counterexample is
+simulated (:mod:`viscert.invariance.simulate`).
 """
 
 from __future__ import annotations
@@ -23,13 +25,14 @@ from types import ModuleType
 import numpy as np
 import sympy as sp
 from viscert.invariance.certificate import Certificate, Counterexample, FaceResult, Verdict
-from viscert.invariance.sampling import (
-    DEFAULT_GRID,
-    FaceSample,
-    checked_margin,
-    falsify,
-    to_counterexample,
+from viscert.invariance.margin_enclosure import face_programs
+from viscert.invariance.refutation import (
+    PointProof,
+    prove_point,
+    strict_counterexample,
+    touch_reason,
 )
+from viscert.invariance.sampling import DEFAULT_GRID, FaceSample, falsify, model_for
 from viscert.invariance.simulate import simulate_counterexample
 from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
@@ -40,8 +43,6 @@ METHODS: tuple[str, ...] = ("auto", "sampling", "interval", "sos")
 SAMPLING_ARITHMETIC = "float64 sampling (not a proof)"
 #: Box budget per face of the interval method.
 DEFAULT_MAX_BOXES = 200_000
-#: A float64 margin above this is a refutation without the 50-digit re-check (per face).
-CHECK_BAND = 1e-6
 #: Refuted faces whose counterexample is simulated before settling on one that only touches.
 SIMULATED_CANDIDATES = 4
 #: How close the field centre's range must come to a face's range to lie on it.
@@ -125,9 +126,10 @@ def _by_sampling(
     margin = max(smp.margin for smp in samples)
     if not refuted:
         reason = (
-            f"no sampled point has margin >= 0 (largest sampled hdot {margin:.6g}); "
+            f"no sampled point has hdot > 0 proved (largest sampled hdot {margin:.6g}); "
             "sampling is not a proof"
         )
+        reason = _touch_prefix(faces, reason)
         return _certificate(
             scenario,
             Verdict.UNKNOWN,
@@ -153,21 +155,48 @@ def _by_sampling(
 
 
 def _sample_result(scenario: Scenario, sample: FaceSample) -> FaceResult:
-    """A face's sampling outcome: REFUTED when its worst sample has a (checked) margin >= 0."""
-    confirmed = sample.margin >= 0.0 and (
-        sample.margin > CHECK_BAND or checked_margin(scenario, sample.face, sample.free) >= 0
-    )
-    note = f"worst sample at {_coords(sample.free)}"
+    """A face's sampling outcome: REFUTED only when arb proves hdot > 0 at its worst sample.
+
+    A worst sample with float margin >= 0 where arb cannot exclude hdot = 0 leaves the face
+    UNKNOWN with the touch reason.
+    """
+    model = model_for(scenario, sample.face)
+    proof = _point_proof(scenario, model, sample) if sample.margin >= 0.0 else None
+    refutes = proof is not None and proof.refutes
+    names = [str(v) for v in model.free]
+    touch = "" if proof is None or not proof.touches else touch_reason(sample.face, names, proof)
+    note = touch or f"worst sample at {_coords(sample.free)}"
     return FaceResult(
         name=sample.face,
         constraint=sample.constraint,
-        verdict=Verdict.REFUTED if confirmed else Verdict.UNKNOWN,
+        verdict=Verdict.REFUTED if refutes else Verdict.UNKNOWN,
         margin=sample.margin,
         boxes=sample.points,
         seconds=sample.seconds,
-        counterexample=to_counterexample(scenario, sample) if confirmed else None,
+        counterexample=strict_counterexample(model, scenario, proof)
+        if proof is not None and refutes
+        else None,
         note=note,
+        touch=touch,
     )
+
+
+def _point_proof(scenario: Scenario, model: FaceModel, sample: FaceSample) -> PointProof:
+    programs = face_programs(model.split, model.free, scenario.leader.forward_only)
+    return prove_point(
+        programs,
+        sample.free,
+        scenario_vector(scenario),
+        scenario.gains.k1,
+        scenario.gains.k2,
+        scenario.leader,
+    )
+
+
+def _touch_prefix(faces: Sequence[FaceResult], reason: str) -> str:
+    """``reason`` after the first face's hdot = 0 note, if any face has one."""
+    touched = [f.touch for f in faces if f.touch]
+    return reason if not touched else f"{touched[0]}; {reason}"
 
 
 def _coords(values: Sequence[float]) -> str:
@@ -220,7 +249,8 @@ def _by_interval(
             arithmetic,
         )
     open_faces = ", ".join(f.name for f in faces if f.verdict is not Verdict.CERTIFIED)
-    reason = _with_centre(scenario, f"boxes left undecided on: {open_faces}")
+    reason = _touch_prefix(faces, f"boxes left undecided on: {open_faces}")
+    reason = _with_centre(scenario, reason)
     return _certificate(
         scenario, Verdict.UNKNOWN, margin, "interval", tuple(faces), None, reason, extra, arithmetic
     )
@@ -263,13 +293,14 @@ def _checked_counterexample(scenario: Scenario, refuted: Sequence[FaceResult]) -
 
 def _refutation_reason(cex: Counterexample, how: str) -> str:
     sim = cex.simulation or {}
+    proved = "" if cex.hdot_lower is None else f" (arb: hdot >= {cex.hdot_lower:.6g})"
     if sim.get("leaves_K"):
         outcome = f"the closed loop leaves K at t = {sim['t_exit']:.3g} s"
     else:
         outcome = f"the closed loop {sim.get('status', 'was not simulated')}"
     return (
-        f"{how} point on face {cex.face} with hdot = {cex.hdot:.6g} >= 0 under the worst "
-        f"leader input {list(cex.v_L)}; simulated from it, {outcome}"
+        f"{how} point on face {cex.face} with hdot = {cex.hdot:.6g} > 0{proved} under the "
+        f"worst leader input {list(cex.v_L)}; simulated from it, {outcome}"
     )
 
 

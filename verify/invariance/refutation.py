@@ -1,0 +1,163 @@
+"""Strict refutation: a boundary point refutes (13) only if hdot > 0 there, proved in arb.
+
+(13) asks hdot_k < 0 on dK; it is sufficient for the invariance of K (Nagumo), not
+necessary. A point with hdot_k = 0 is therefore *not* a counterexample: the trajectory can
+slide along the boundary and stay in K (the line-of-sight side face with k2 = w_LM / alpha
+is such a case). Only hdot_k > 0 STRICTLY, at a boundary point and for one admissible
+leader input, proves that visibility is lost (the state leaves K at once).
+
+:func:`prove_point` decides that sign soundly: the affine parts (c0, c1, c2, b_u, b_w) are
+evaluated by the generated interval program (one sympy source) on python-flint arb balls
+at the exact values of the float inputs -- the face point and every Scenario field are
+binary floats, exact in arb -- and hdot at the worst leader vertex is enclosed in a ball.
+The point refutes iff the ball's lower bound is > 0; a ball that contains 0 after every
+precision of :data:`REFUTATION_PRECISIONS` is "hdot = 0 within arb precision" (UNKNOWN).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from flint import arb, ctx
+from viscert.arithmetic.arb import ArbInterval, ArbIntervals, arb_point, float_lower, float_upper
+from viscert.arithmetic.interval_codegen import run
+from viscert.invariance.certificate import Counterexample
+from viscert.invariance.margin_enclosure import FacePrograms
+from viscert.models.numeric import FaceModel, polar_to_cartesian, scenario_vector
+from viscert.models.parameters import LeaderBounds, Scenario
+
+#: Working precisions [bits] tried in turn until the sign of hdot is decided.
+REFUTATION_PRECISIONS = (64, 256)
+#: The arithmetic a strict refutation names.
+REFUTATION_ARITHMETIC = "arb ball of hdot at the exact float point and inputs (python-flint)"
+#: Why a point with hdot = 0 is reported as UNKNOWN, not REFUTED (the issue's wording).
+NOT_NECESSARY = "(13) is sufficient, not necessary"
+
+
+@dataclass(frozen=True)
+class PointProof:
+    """The arb enclosure [lower, upper] of hdot at one face point under one leader input.
+
+    ``lower`` and ``upper`` are floats rounded outward from the ball; NaN never refutes.
+    """
+
+    free: tuple[float, ...]
+    v_L: tuple[float, float]
+    lower: float
+    upper: float
+    precision: int
+
+    @property
+    def refutes(self) -> bool:
+        """hdot > 0 proved: K is left from this point under ``v_L``."""
+        return self.lower > 0.0
+
+    @property
+    def touches(self) -> bool:
+        """Not refuting, and hdot = 0 is not excluded: the point only touches (13)."""
+        return not self.refutes and not self.upper < 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "hdot_lower": _finite(self.lower),
+            "hdot_upper": _finite(self.upper),
+            "arithmetic": f"{REFUTATION_ARITHMETIC}, {self.precision} bits",
+        }
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def prove_point(
+    programs: FacePrograms,
+    free: Sequence[float],
+    scenario: Sequence[float],
+    k1: float,
+    k2: float,
+    leader: LeaderBounds,
+) -> PointProof:
+    """The arb enclosure of hdot at ``free`` under the worst leader vertex; sound.
+
+    The vertex is chosen from the sign of b_u, b_w at the point (as
+    :func:`viscert.invariance.robust.worst_input`); where a ball of b contains 0 both
+    vertices give the same hdot up to the ball, so either is enclosed soundly.
+    """
+    point = tuple(float(v) for v in free)
+    for bits in REFUTATION_PRECISIONS[:-1]:
+        proof = _at_precision(programs, point, scenario, k1, k2, leader, bits)
+        if proof.refutes or proof.upper < 0.0:
+            return proof
+    return _at_precision(programs, point, scenario, k1, k2, leader, REFUTATION_PRECISIONS[-1])
+
+
+def _at_precision(
+    programs: FacePrograms,
+    point: tuple[float, ...],
+    scenario: Sequence[float],
+    k1: float,
+    k2: float,
+    leader: LeaderBounds,
+    bits: int,
+) -> PointProof:
+    with ctx.workprec(bits):
+        inputs = [arb_point(v) for v in (*point, *scenario)]
+        (c0, c1, c2, b_u, b_w), _ = run(programs.parts, ArbIntervals, inputs)
+        u_L = _vertex(b_u, leader.u_LM, 0.0 if leader.forward_only else -leader.u_LM)
+        w_L = _vertex(b_w, leader.w_LM, -leader.w_LM)
+        terms = ((c0, 1.0), (c1, k1), (c2, k2), (b_u, u_L), (b_w, w_L))
+        hdot = ArbInterval(arb(0), arb(0))
+        for part, weight in terms:
+            hdot = ArbIntervals.add(hdot, ArbIntervals.mul(part, arb_point(weight)))
+    lower = float_lower(hdot.lo) if hdot.lo.is_finite() else -math.inf
+    upper = float_upper(hdot.hi)
+    if not (hdot.lo <= hdot.hi):  # NaN somewhere: nothing is decided
+        lower, upper = -math.inf, math.inf
+    # + 0.0 turns -0.0 into 0.0 (a ball [0, 0] reads "hdot in [0, 0]").
+    return PointProof(point, (u_L, w_L), lower + 0.0, upper + 0.0, bits)
+
+
+def _vertex(b: ArbInterval, high: float, low: float) -> float:
+    """The leader bound maximising b * input: ``high`` unless b is (mostly) negative."""
+    mid = 0.5 * (float(b.lo.mid()) + float(b.hi.mid()))
+    return low if mid < 0.0 else high
+
+
+def touch_reason(face: str, names: Sequence[str], proof: PointProof) -> str:
+    """The UNKNOWN reason of a point where hdot = 0 could not be excluded."""
+    coords = ", ".join(f"{n}={v:.17g}" for n, v in zip(names, proof.free, strict=True))
+    return (
+        f"hdot = 0 within arb precision at {face} ({coords}), v_L = {list(proof.v_L)}, "
+        f"hdot in [{proof.lower:.3g}, {proof.upper:.3g}]: {NOT_NECESSARY}"
+    )
+
+
+def strict_counterexample(
+    model: FaceModel, scenario: Scenario, proof: PointProof
+) -> Counterexample:
+    """The counterexample of a strict refutation: q, the proved v_L and hdot's ball."""
+    x = np.asarray(proof.free, dtype=np.float64)
+    state = model.point(x, scenario)
+    q = polar_to_cartesian(
+        np.float64(state["rho"]), np.float64(state["theta"]), np.float64(state["phi"])
+    )
+    parts = model.parts(*x, *scenario_vector(scenario))
+    k1, k2 = scenario.gains.k1, scenario.gains.k2
+    u_L, w_L = proof.v_L
+    c0, c1, c2, b_u, b_w = (float(p) for p in parts)
+    hdot = c0 + k1 * c1 + k2 * c2 + b_u * u_L + b_w * w_L
+    return Counterexample(
+        face=model.face.name,
+        constraint=model.face.constraint.value,
+        q=(float(q[0]), float(q[1]), float(q[2])),
+        v_L=(float(u_L), float(w_L)),
+        hdot=float(hdot),
+        hdot_lower=proof.lower,
+        hdot_upper=proof.upper,
+        face_point=tuple((str(v), c) for v, c in zip(model.free, proof.free, strict=True)),
+        proof=str(proof.to_json()["arithmetic"]),
+    )
