@@ -212,7 +212,9 @@ def prove_actuator_limits(
                 K_REGION, name=f"{'+' if sign > 0 else '-'}{which} <= {limit:g}"
             )
             model = split_model(region, limit_split(scenario.law.kind, which, sign, limit))
-            out.append(bound_face(model, scenario))
+            quantity = f"{'+' if sign > 0 else '-'}{which} - {limit:g}"
+            why = "the limit is met with equality, not exceeded"
+            out.append(bound_face(model, scenario, quantity=quantity, why=why))
     return tuple(out)
 
 

@@ -35,7 +35,9 @@ from viscert.invariance.margin_enclosure import (
     face_programs,
 )
 from viscert.invariance.refutation import (
+    NOT_NECESSARY,
     PointProof,
+    clip_to_face,
     prove_point,
     strict_counterexample,
     touch_reason,
@@ -150,9 +152,12 @@ class _Search:
         """
         candidates = np.flatnonzero(lower >= 0.0)
         for i in candidates[np.argsort(-lower[candidates])][:ARB_CANDIDATES]:
+            on_face = clip_to_face(self.model.face, points[i], self.scenario)
+            if on_face is None:
+                continue
             proof = prove_point(
                 self.programs,
-                points[i],
+                on_face,
                 self.scenario,
                 self.gains[0],
                 self.gains[1],
@@ -213,6 +218,8 @@ def bound_face(
     min_width: float = DEFAULT_MIN_WIDTH,
     margin_tol: float = DEFAULT_MARGIN_TOL,
     progress: Callable[[int], None] | None = None,
+    quantity: str = "hdot",
+    why: str = NOT_NECESSARY,
 ) -> FaceResult:
     """Certify, refute or leave undecided max hdot < 0 over ``model``'s face; sound.
 
@@ -222,7 +229,8 @@ def bound_face(
     value, the counterexample carries the proved lower bound).
     UNKNOWN: boxes below ``min_width`` (scaled by the face extent), singular boxes or the
     ``max_boxes`` budget; they are listed in ``unresolved``. A point where hdot = 0 could
-    not be excluded is named in ``touch`` (and the note).
+    not be excluded is named in ``touch`` (and the note), as "``quantity`` = 0 ...: ``why``"
+    (another region, such as an actuator limit, names its own quantity).
     """
     if max_boxes < 1 or not 0.0 < min_width < 1.0:
         raise ValueError(
@@ -269,7 +277,7 @@ def bound_face(
         search._leave(
             lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), "arb"
         )
-    return _unknown(model, search, start)
+    return _unknown(model, search, start, quantity, why)
 
 
 def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -335,7 +343,9 @@ def _refuted(
     )
 
 
-def _unknown(model: FaceModel, search: _Search, start: float) -> FaceResult:
+def _unknown(
+    model: FaceModel, search: _Search, start: float, quantity: str, why: str
+) -> FaceResult:
     names = [str(v) for v in model.free]
     rows = []
     for lo, hi, upper, lower, reason in search.unresolved:
@@ -361,7 +371,11 @@ def _unknown(model: FaceModel, search: _Search, start: float) -> FaceResult:
         f"{len(rows)} unresolved boxes ({', '.join(reasons)}) within {span}; "
         "the rest is proved in float64 only (arb re-check runs before certifying)"
     )
-    touch = "" if search.touch is None else touch_reason(model.face.name, names, search.touch)
+    touch = (
+        ""
+        if search.touch is None
+        else touch_reason(model.face.name, names, search.touch, quantity=quantity, why=why)
+    )
     if touch:
         note = f"{touch}; {note}"
     worst = max(r[0] for r in rows)

@@ -28,6 +28,7 @@ from viscert.invariance.certificate import Certificate, Counterexample, FaceResu
 from viscert.invariance.margin_enclosure import face_programs
 from viscert.invariance.refutation import (
     PointProof,
+    clip_to_face,
     prove_point,
     strict_counterexample,
     touch_reason,
@@ -161,7 +162,7 @@ def _sample_result(scenario: Scenario, sample: FaceSample) -> FaceResult:
     UNKNOWN with the touch reason.
     """
     model = model_for(scenario, sample.face)
-    proof = _point_proof(scenario, model, sample) if sample.margin >= 0.0 else None
+    proof = _point_proof(scenario, model, sample.free) if sample.margin >= 0.0 else None
     refutes = proof is not None and proof.refutes
     names = [str(v) for v in model.free]
     touch = "" if proof is None or not proof.touches else touch_reason(sample.face, names, proof)
@@ -181,11 +182,15 @@ def _sample_result(scenario: Scenario, sample: FaceSample) -> FaceResult:
     )
 
 
-def _point_proof(scenario: Scenario, model: FaceModel, sample: FaceSample) -> PointProof:
+def _point_proof(scenario: Scenario, model: FaceModel, free: Sequence[float]) -> PointProof | None:
+    """The arb proof at ``free`` moved onto the face (None: the face has no float point)."""
+    on_face = clip_to_face(model.face, free, scenario_vector(scenario))
+    if on_face is None:
+        return None
     programs = face_programs(model.split, model.free, scenario.leader.forward_only)
     return prove_point(
         programs,
-        sample.free,
+        on_face,
         scenario_vector(scenario),
         scenario.gains.k1,
         scenario.gains.k2,

@@ -12,6 +12,11 @@ at the exact values of the float inputs -- the face point and every Scenario fie
 binary floats, exact in arb -- and hdot at the worst leader vertex is enclosed in a ball.
 The point refutes iff the ball's lower bound is > 0; a ball that contains 0 after every
 precision of :data:`REFUTATION_PRECISIONS` is "hdot = 0 within arb precision" (UNKNOWN).
+
+The searches cover each face with bounds widened a few ulps *outward* (sound for proofs,
+:meth:`viscert.models.numeric.FaceModel.bounds`), so a candidate may lie just off the
+face, where it proves nothing. :func:`clip_to_face` first moves it onto the face, inside
+bounds rounded *inward* from their arb enclosures.
 """
 
 from __future__ import annotations
@@ -19,16 +24,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cache
 from typing import Any
 
 import numpy as np
 from flint import arb, ctx
 from viscert.arithmetic.arb import ArbInterval, ArbIntervals, arb_point, float_lower, float_upper
-from viscert.arithmetic.interval_codegen import run
+from viscert.arithmetic.interval_codegen import Program, compile_program, run
 from viscert.invariance.certificate import Counterexample
 from viscert.invariance.margin_enclosure import FacePrograms
+from viscert.models import symbols as s
 from viscert.models.numeric import FaceModel, polar_to_cartesian, scenario_vector
 from viscert.models.parameters import LeaderBounds, Scenario
+from viscert.models.visibility import Face
 
 #: Working precisions [bits] tried in turn until the sign of hdot is decided.
 REFUTATION_PRECISIONS = (64, 256)
@@ -67,6 +75,35 @@ class PointProof:
             "hdot_upper": _finite(self.upper),
             "arithmetic": f"{REFUTATION_ARITHMETIC}, {self.precision} bits",
         }
+
+
+@cache
+def _bounds_program(face: Face) -> Program:
+    flat = [bound for _, lo, hi in face.free for bound in (lo, hi)]
+    return compile_program(flat, s.SCENARIO)
+
+
+def inner_bounds(face: Face, scenario: Sequence[float]) -> tuple[tuple[float, float], ...]:
+    """Float (lo, hi) of every free coordinate, rounded inward: every such point is on the
+    face exactly (lo > hi: no float point is provably inside)."""
+    with ctx.workprec(REFUTATION_PRECISIONS[0]):
+        values, _ = run(_bounds_program(face), ArbIntervals, [arb_point(v) for v in scenario])
+    return tuple(
+        (float_upper(values[2 * i].hi), float_lower(values[2 * i + 1].lo))
+        for i in range(len(face.free))
+    )
+
+
+def clip_to_face(
+    face: Face, free: Sequence[float], scenario: Sequence[float]
+) -> tuple[float, ...] | None:
+    """``free`` moved onto the face (inside :func:`inner_bounds`); None if that is empty."""
+    out = []
+    for value, (lo, hi) in zip(free, inner_bounds(face, scenario), strict=True):
+        if not lo <= hi:
+            return None
+        out.append(min(max(float(value), lo), hi))
+    return tuple(out)
 
 
 def _finite(value: float) -> float | None:
@@ -127,12 +164,19 @@ def _vertex(b: ArbInterval, high: float, low: float) -> float:
     return low if mid < 0.0 else high
 
 
-def touch_reason(face: str, names: Sequence[str], proof: PointProof) -> str:
-    """The UNKNOWN reason of a point where hdot = 0 could not be excluded."""
+def touch_reason(
+    face: str,
+    names: Sequence[str],
+    proof: PointProof,
+    *,
+    quantity: str = "hdot",
+    why: str = NOT_NECESSARY,
+) -> str:
+    """The UNKNOWN reason of a point where ``quantity`` = 0 could not be excluded."""
     coords = ", ".join(f"{n}={v:.17g}" for n, v in zip(names, proof.free, strict=True))
     return (
-        f"hdot = 0 within arb precision at {face} ({coords}), v_L = {list(proof.v_L)}, "
-        f"hdot in [{proof.lower:.3g}, {proof.upper:.3g}]: {NOT_NECESSARY}"
+        f"{quantity} = 0 within arb precision at {face} ({coords}), v_L = {list(proof.v_L)}, "
+        f"{quantity} in [{proof.lower:.3g}, {proof.upper:.3g}]: {why}"
     )
 
 
