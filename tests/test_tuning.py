@@ -166,3 +166,59 @@ def test_region_figure_is_byte_reproducible(tmp_path) -> None:
     first = plot_region(region, tmp_path / "a", chosen=(2.0, 2.0))
     second = plot_region(region, tmp_path / "b", chosen=(2.0, 2.0))
     assert first[1].read_bytes() == second[1].read_bytes()
+
+
+#: Relative accuracy of the LP solution on an active cut (Clarabel's tolerance, generous).
+LP_RTOL = 1e-6
+
+
+def test_tuned_gains_keep_the_stated_margin_from_the_speed_limit(tuned) -> None:
+    """Closed form: max over K of |u_F| = k1 max(L_s - r_d, r_d - 2 r_0) + u_LM (the far
+    corner). The tuner keeps LIMIT_MARGIN from u_FM, so the proof is not a float tie."""
+    from viscert.gains.tuning import LIMIT_MARGIN
+
+    sc = default_scenario()
+    reach = max(sc.sensor.L_s - sc.formation.r_d, sc.formation.r_d - 2 * sc.formation.r_0)
+    peak = tuned.k1 * reach + sc.leader.u_LM
+    assert tuned.limit_margin == LIMIT_MARGIN > 0.0
+    assert peak <= (1.0 - LIMIT_MARGIN) * U_FM * (1.0 + LP_RTOL)
+    plus_u = next(f for f in tuned.actuators if f.name.startswith("+u_F"))
+    assert plus_u.verdict is Verdict.CERTIFIED
+    assert plus_u.margin >= peak - U_FM  # a proved upper bound of max(u_F - u_FM)
+
+
+def test_cut_edges_keep_only_the_limit_line() -> None:
+    from viscert.report.region_figure import cut_edges
+
+    allowed = [(0.0, 0.0), (1.0, 0.0), (1.0, 5.0), (0.0, 5.0)]  # k1 <= 1 in the box 5 x 5
+    assert cut_edges(allowed, (5.0, 5.0)) == [((1.0, 0.0), (1.0, 5.0))]
+    assert cut_edges([(0.0, 0.0), (5.0, 0.0), (5.0, 5.0), (0.0, 5.0)], (5.0, 5.0)) == []
+
+
+def test_region_figure_draws_the_limits_deterministically(tmp_path) -> None:
+    from viscert.gains.region import GainRegion
+    from viscert.report.region_figure import plot_region
+
+    region = GainRegion(
+        vertices=((1.0, 1.0), (4.0, 1.0), (4.0, 4.0)),
+        halfplanes=(),
+        k2_min=1.0,
+        k2_min_lower=0.9,
+        k1_min=None,
+        k1_min_lower=None,
+        k2_query=None,
+        box=(5.0, 5.0),
+        points=(),
+        empty_reason="",
+        rounds=0,
+        cuts=0,
+        seconds=0.0,
+    )
+    limits = (("actuator limit |u_F| <= 3", ((0.0, 0.0), (3.0, 0.0), (3.0, 5.0), (0.0, 5.0))),)
+    first = plot_region(region, tmp_path / "a", chosen=(2.0, 2.0), limits=limits)
+    second = plot_region(region, tmp_path / "b", chosen=(2.0, 2.0), limits=limits)
+    svg = first[1].read_bytes()
+    assert svg == second[1].read_bytes()
+    assert b"limit: actuator limit" in svg
+    plain = plot_region(region, tmp_path / "c", chosen=(2.0, 2.0))
+    assert b"limit: actuator limit" not in plain[1].read_bytes()

@@ -32,6 +32,8 @@ def tune_json(result: Any) -> dict[str, Any]:
             for f in result.actuators
         ],
         "constraints": list(result.constraints),
+        "limit_margin": result.limit_margin,
+        "ultimate_fill": result.ultimate_fill,
         "program_margin": result.lp_margin,
         "rounds": result.rounds,
         "certificate": result.certificate.to_json(),
@@ -64,6 +66,11 @@ def report(result: Any) -> str:
         else:
             lines.append(f"eps_r: not certified ({u.reason})")
     lines.append("tuned under: " + "; ".join(result.constraints))
+    lines.append(
+        f"margins kept: {result.limit_margin:.2g} (relative) from the actuator limits"
+        f" (LIMIT_MARGIN); the target ultimate set fills {result.ultimate_fill:.0%} of the"
+        " room inside K (ULTIMATE_FILL)"
+    )
     return "\n".join(lines)
 
 
@@ -75,17 +82,17 @@ def plot_tuning(scenario: Any, result: Any, path: str, box: tuple[float, float])
     from viscert.report.region_figure import plot_region
 
     region = gain_region(scenario, k1_max=box[0], k2_max=box[1])
-    boundaries = {
-        name: list(polygon) + list(polygon[:1])
+    limits = tuple(
+        (name, polygon)
         for name, polygon in result.allowed
         if not name.startswith("visibility") and polygon
-    }
+    )
     plot_region(
         region,
         Path(path),
         title=f"tuned gains, law {scenario.law.kind.value}",
         chosen=(result.k1, result.k2),
-        extra_boundaries=boundaries,
+        limits=limits,
     )
 
 

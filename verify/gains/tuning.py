@@ -7,6 +7,14 @@ invariance + attraction of a target ultimate set U kept clear of the collision d
 dK (its faces give affine cuts as well). The sampled program is only a proposal: the chosen
 gains are then re-certified on dK, the actuator limits are proved over all of K and the
 ultimate set is certified, each with the sound interval branch-and-bound.
+
+The tuned gains keep a stated margin from every limit they are proved against. Actuators:
+the program asks |u_F| <= (1 - LIMIT_MARGIN) u_FM (and w_F alike) while the proofs are
+against u_FM, w_FM themselves; without it the optimum sits exactly on a limit (k1 =
+(u_FM - u_LM) / (L_s - r_d) for the speed limit), where a proof can only touch it, and
+float noise decides the verdict. Ultimate set: the program asks invariance of a target box
+that fills only ULTIMATE_FILL of the room between the collision disc and dK, the limit the
+certified U is proved against, so the margin there is 1 - ULTIMATE_FILL of that room.
 """
 
 from __future__ import annotations
@@ -37,6 +45,8 @@ ULTIMATE_FILL = 0.5
 MAX_TUNE_ROUNDS = 8
 #: A sampled program margin is backed off by this factor before certification.
 MARGIN_BACKOFF = 0.98
+#: Relative margin kept from the actuator limits u_FM, w_FM (module docstring).
+LIMIT_MARGIN = 1e-3
 
 
 @dataclass(frozen=True)
@@ -52,25 +62,45 @@ class TuneResult:
     constraints: tuple[str, ...]
     lp_margin: float
     rounds: int
-    #: Per constraint group, the gains its sampled cuts allow (a polygon; for plots).
+    #: Per constraint group, the gains its sampled cuts allow (a polygon; for plots), the
+    #: actuator and ultimate-set groups at their limits (without the margin).
     allowed: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = ()
+    #: The relative margin kept from the actuator limits (:data:`LIMIT_MARGIN`).
+    limit_margin: float = LIMIT_MARGIN
+    #: The share of the room the target ultimate box may fill (:data:`ULTIMATE_FILL`).
+    ultimate_fill: float = ULTIMATE_FILL
 
     @property
     def eps_r(self) -> float | None:
         return None if self.ultimate is None else self.ultimate.eps_r
 
 
-def _groups(scenario: Scenario, u_FM: float | None, w_FM: float | None) -> dict[str, Cuts]:
-    """Cut groups by the constraint they express (the name used in error messages)."""
-    kind = scenario.law.kind
+def _groups(
+    scenario: Scenario, u_FM: float | None, w_FM: float | None, margin: float = LIMIT_MARGIN
+) -> dict[str, Cuts]:
+    """Cut groups by the constraint they express (the name used in error messages).
+
+    The visibility group first, then :func:`limit_groups` with ``margin``.
+    """
     groups: dict[str, Cuts] = {"visibility (hdot < 0 on dK)": sample_cuts(scenario)}
+    groups.update(limit_groups(scenario, u_FM, w_FM, margin))
+    return groups
+
+
+def limit_groups(
+    scenario: Scenario, u_FM: float | None, w_FM: float | None, margin: float
+) -> dict[str, Cuts]:
+    """Cuts of the actuator limits, each tightened to (1 - margin) x limit (``margin`` = 0:
+    the limits themselves), and of the target ultimate box (:func:`ultimate_target`)."""
+    kind = scenario.law.kind
+    groups: dict[str, Cuts] = {}
     for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
         if limit is None:
             continue
         models = tuple(
             split_model(
                 dataclasses.replace(K_REGION, name=f"|{which}|<= {sign:+d}"),
-                limit_split(kind, which, sign, limit),
+                limit_split(kind, which, sign, limit * (1.0 - margin)),
             )
             for sign in (1, -1)
         )
@@ -83,6 +113,17 @@ def _groups(scenario: Scenario, u_FM: float | None, w_FM: float | None) -> dict[
             models, scenario, TUNE_GRID
         )
     return groups
+
+
+def limit_polygons(
+    scenario: Scenario,
+    u_FM: float | None,
+    w_FM: float | None,
+    box: tuple[float, float],
+) -> tuple[tuple[str, tuple[tuple[float, float], ...]], ...]:
+    """Per actuator / ultimate-set limit, the gains its sampled cuts allow (for plots)."""
+    groups = limit_groups(scenario, u_FM, w_FM, 0.0)
+    return tuple((name, _allowed_polygon(cuts, box)) for name, cuts in groups.items())
 
 
 def ultimate_target(scenario: Scenario) -> tuple[float, float] | None:
@@ -151,6 +192,7 @@ def tune(
     say("sampling cuts")
     groups = _groups(scenario, u_FM, w_FM)
     rounds = 0
+    key = "visibility (hdot < 0 on dK)"
     while True:
         rows, coef = _stack(groups)
         res = _solve(rows, coef, box)
@@ -167,7 +209,6 @@ def tune(
         cx = cert.counterexample
         if cert.verdict is not Verdict.REFUTED or cx is None:
             break
-        key = "visibility (hdot < 0 on dK)"
         groups[key] = groups[key].extend(counterexample_cut(scenario, cx))
     actuators = prove_actuator_limits(candidate, u_FM, w_FM, progress=say)
     say("certifying the ultimate set")
@@ -183,7 +224,10 @@ def tune(
         constraints=constraints,
         lp_margin=lp_margin,
         rounds=rounds,
-        allowed=tuple((name, _allowed_polygon(cuts, box)) for name, cuts in groups.items()),
+        allowed=(
+            ("visibility (hdot < 0 on dK)", _allowed_polygon(groups[key], box)),
+            *limit_polygons(scenario, u_FM, w_FM, box),
+        ),
     )
 
 

@@ -23,6 +23,7 @@ from viscert.mission.clearance import ClearanceProof
 from viscert.mission.follower_tube import Reach
 from viscert.mission.leader_tube import LeaderTube
 from viscert.mission.simulation import MissionTrace
+from viscert.mission.verdict import MissionProof
 from viscert.models.parameters import Scenario
 from viscert.models.turning import TurnInterval
 
@@ -120,6 +121,15 @@ class MissionPlan:
     clearance: ClearanceProof | None = None
     #: The box tube behind the proved follower offsets (None: none was computed).
     offset_tube: Reach | None = field(default=None, repr=False, compare=False)
+    #: Every proof behind ``verdict`` with its status (:mod:`viscert.mission.verdict`).
+    proofs: tuple[MissionProof, ...] = ()
+    #: The relative margin the tuned gains keep from the actuator and ultimate-set limits
+    #: (None: the gains were given, not tuned).
+    limit_margin: float | None = None
+    #: (name, allowed gain polygon) of each such limit for the worst cell (for the figure).
+    limits: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = field(
+        default=(), repr=False, compare=False
+    )
 
     @property
     def R_L(self) -> dict[int, float]:
@@ -206,6 +216,8 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "map": {"name": plan.map_name, "digest": plan.map_digest},
         "verdict": plan.verdict.value,
         "reason": plan.reason,
+        # Each proof's status: the verdict is "certified" only if none is refuted/unknown.
+        "proofs": {p.name: p.to_json() for p in plan.proofs},
         "law": sc.law.kind.value,
         "gamma": sc.law.gamma,
         "k1": plan.k1,
@@ -222,6 +234,7 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "forward_only": sc.leader.forward_only,
         "u_FM": plan.u_FM,
         "w_FM": plan.w_FM,
+        "limit_margin": plan.limit_margin,
         "R_L": {str(k): v for k, v in plan.R_L.items()},
         "turns": [turn_json(t) for t in plan.turns],
         "cells": [cell_json(c, plan.k1, plan.k2) for c in plan.cells],

@@ -19,7 +19,9 @@ What is certified, and from what:
 * **Gains**: a larger leader box only shrinks the safe gain set, so the intersection of the
   per-cell regions is the worst cell's; :func:`viscert.gains.tuning.tune` is run once for it and the
   chosen (k1, k2) are certified for every cell with its own bounds (interval method).
-* **Plan**: CERTIFIED iff every cell is and every turn is feasible; the replay
+* **Plan**: CERTIFIED iff every cell is, every turn is feasible, the actuator limits are
+  proved over K and the whole-mission tube proof (:mod:`viscert.mission.clearance`) holds
+  (:mod:`viscert.mission.verdict`; a tube failure is UNKNOWN, naming what would help); the replay
   (:func:`viscert.mission.simulation.simulate_mission`) must then keep h_k <= 0, clear the walls,
   keep
   the line of sight, stay within the actuator limits u_FM, w_FM of the map and reach the goal
@@ -54,6 +56,15 @@ from viscert.mission.turns import (
     stated_offset,
     straight_behind,
     with_replay,
+)
+from viscert.mission.verdict import (
+    ASSUMED,
+    NOT_REQUIRED,
+    MissionProof,
+    limits_proof,
+    status_of,
+    tube_help,
+    tube_proof,
 )
 from viscert.models.cellmap import CellMap
 from viscert.models.errors import ParameterError
@@ -273,9 +284,12 @@ def tune_mission(
     )
     actuators = results[tuned_state[1]].actuators
     clearance = _clearance(cellmap, gains, tube, follower, say)
-    return _assemble(
+    plan = _assemble(
         cellmap, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube, clearance
     )
+    chosen = results[tuned_state[1]]
+    limits = tuple((n, p) for n, p in chosen.allowed if not n.startswith("visibility") and p)
+    return dataclasses.replace(plan, limit_margin=chosen.limit_margin, limits=limits)
 
 
 def _require_turnable(cellmap: CellMap) -> None:
@@ -324,9 +338,14 @@ def check_mission(
     actuators = prove_actuator_limits(worst, cm.u_FM, cm.w_FM, progress=say)
     eps = (None, "not searched (given gains)")
     clearance = _clearance(cm, gains, tube, follower, say)
-    return _assemble(
+    plan = _assemble(
         cm, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube, clearance
     )
+    from viscert.gains.tuning import limit_polygons
+
+    box = (DEFAULT_K1_MAX, DEFAULT_K2_MAX)
+    limits = tuple((n, p) for n, p in limit_polygons(worst, cm.u_FM, cm.w_FM, box) if p)
+    return dataclasses.replace(plan, limits=limits)
 
 
 def _certify_cells(
@@ -421,6 +440,71 @@ def offset_violations(turns: list[TurnPlan]) -> list[str]:
     return out
 
 
+def _proofs(
+    turns: list[TurnPlan],
+    cells: list[CellPlan],
+    actuators: tuple[FaceResult, ...],
+    violated: list[str],
+    problems: list[str],
+    tube: LeaderTube,
+    clearance: ClearanceProof,
+) -> tuple[MissionProof, ...]:
+    """Every proof behind the plan verdict with its status (:mod:`viscert.mission.verdict`)."""
+    bad = [t for t in turns if not t.safe]
+    turn_detail = (
+        f"{len(turns)} turn(s), every R_L inside its safe interval (trailer model)"
+        if not bad
+        else f"turn {bad[0].index}: R_L outside its safe interval or no safe R_L"
+    )
+    undecided = [c for c in cells if c.verdict is not Verdict.CERTIFIED]
+    cell_status = (
+        Verdict.CERTIFIED
+        if not undecided
+        else Verdict.REFUTED
+        if any(c.verdict is Verdict.REFUTED for c in undecided)
+        else Verdict.UNKNOWN
+    )
+    cell_detail = (
+        f"{len(cells)} cell(s) certified (interval method)"
+        if not undecided
+        else "; ".join(f"cell '{c.name}': {c.verdict.value}" for c in undecided)
+    )
+    stated = [t for t in turns if t.offset_source not in (SOURCE_NONE, SOURCE_PROVED)]
+    if violated:
+        offsets = MissionProof("follower_offsets", Verdict.REFUTED.value, "; ".join(violated))
+    elif stated:
+        offsets = MissionProof(
+            "follower_offsets", ASSUMED, f"stated bound ({stated[0].offset_source}), kept in replay"
+        )
+    elif not turns:
+        offsets = MissionProof("follower_offsets", NOT_REQUIRED, "no corner")
+    else:
+        offsets = MissionProof(
+            "follower_offsets", Verdict.CERTIFIED.value, "proved (reachability) or Y = w/2"
+        )
+    leader = (
+        MissionProof("leader_rates", Verdict.CERTIFIED.value, "proved by the leader tube")
+        if tube.failure is None
+        else MissionProof(
+            "leader_rates", ASSUMED, f"sampled x {LEADER_MARGIN:g}: leader tube {tube.failure}"
+        )
+    )
+    replay = (
+        MissionProof("replay", Verdict.CERTIFIED.value, "the replay agrees with the proofs")
+        if not problems
+        else MissionProof("replay", Verdict.UNKNOWN.value, "; ".join(problems))
+    )
+    return (
+        MissionProof("turns", (Verdict.REFUTED if bad else Verdict.CERTIFIED).value, turn_detail),
+        MissionProof("cells", cell_status.value, cell_detail),
+        limits_proof(actuators),
+        offsets,
+        leader,
+        replay,
+        tube_proof(clearance),
+    )
+
+
 def _assemble(
     cellmap: CellMap,
     map_digest: str,
@@ -435,13 +519,15 @@ def _assemble(
     clearance: ClearanceProof,
 ) -> MissionPlan:
     """The plan verdict: safe turns AND certified cells AND the actuator limits proved over K
-    (for the worst cell's leader box), then the replay must agree."""
+    (for the worst cell's leader box), the replay must agree, AND the whole-mission tube
+    proof must hold (else UNKNOWN, naming it and what would help)."""
     bad_turns = [t for t in turns if not t.safe]
     bad_cells = [c for c in cells if c.verdict is not Verdict.CERTIFIED]
     refuted = [c for c in bad_cells if c.verdict is Verdict.REFUTED]
     bad_limits = [a for a in actuators if a.verdict is not Verdict.CERTIFIED]
     problems = replay_problems(trace, cellmap, cells, turns)
     violated = offset_violations(turns)
+    checks = _proofs(turns, cells, actuators, violated, problems, tube, clearance)
     if bad_turns:
         t, iv = bad_turns[0], bad_turns[0].interval
         where = f"turn {t.index} ({t.from_cell} -> {t.to_cell})"
@@ -467,17 +553,23 @@ def _assemble(
     elif bad_cells:
         verdict, reason = Verdict.UNKNOWN, f"cell '{bad_cells[0].name}' not decided"
     elif bad_limits:
-        verdict = (
-            Verdict.REFUTED
-            if any(a.verdict is Verdict.REFUTED for a in bad_limits)
-            else Verdict.UNKNOWN
-        )
+        verdict = Verdict(status_of(checks, "actuators"))
         reason = f"actuator limit {bad_limits[0].name} over K: {bad_limits[0].verdict.value}"
+        if bad_limits[0].touch:
+            reason += f" ({bad_limits[0].touch})"
     elif violated:
         verdict, reason = Verdict.REFUTED, "assumption violated: " + "; ".join(violated)
     elif problems:
         verdict = Verdict.UNKNOWN
         reason = "BUG: the replay contradicts the certified plan: " + "; ".join(problems)
+    elif clearance.verdict is not Verdict.CERTIFIED:
+        verdict = Verdict.UNKNOWN
+        reason = (
+            f"whole-mission tube proof failed: {clearance.reason}; what would help:"
+            f" {tube_help(clearance)}. The other proofs hold (every cell certified, every turn"
+            " inside its R_L interval -- the trailer model's, a design aid, not a proof about"
+            " the closed loop)"
+        )
     else:
         verdict, reason = Verdict.CERTIFIED, "every cell certified, every turn feasible"
         if tube.failure is None:
@@ -487,14 +579,11 @@ def _assemble(
                 f"; leader field rates sampled x {LEADER_MARGIN:g} (stated margin: the leader"
                 f" tube failed: {tube.failure})"
             )
-        if clearance.verdict is Verdict.CERTIFIED:
-            walls = min(clearance.leader_clearance, clearance.follower_clearance)
-            reason += (
-                "; wall clearance, line of sight and view proved over the whole mission by the"
-                f" tubes (clearance >= {walls:.3g} m)"
-            )
-        else:
-            reason += f"; whole-mission tube check: {clearance.reason}"
+        walls = min(clearance.leader_clearance, clearance.follower_clearance)
+        reason += (
+            "; wall clearance, line of sight and view proved over the whole mission by the"
+            f" tubes (clearance >= {walls:.3g} m)"
+        )
         proved = [t for t in turns if t.offset_source == SOURCE_PROVED]
         if proved:
             Y = max(t.interval.geometry.offset for t in proved)
@@ -531,4 +620,5 @@ def _assemble(
         actuators=actuators,
         leader_tube=tube,
         clearance=clearance,
+        proofs=checks,
     )

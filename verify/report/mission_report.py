@@ -138,6 +138,23 @@ def _tube_lines(plan: MissionPlan) -> list[str]:
     ]
 
 
+def proof_table(plan: MissionPlan) -> Table:
+    """Every proof behind the plan verdict: name, status, what it showed."""
+    return ("proof", "status", "detail"), [(p.name, p.status, p.detail) for p in plan.proofs]
+
+
+def _margin_lines(plan: MissionPlan) -> list[str]:
+    from viscert.gains.tuning import ULTIMATE_FILL
+
+    if plan.limit_margin is None:
+        return []
+    return [
+        f"limits: the tuned gains keep a relative margin of {plan.limit_margin:.2g} from the"
+        f" actuator limits they are proved against (LIMIT_MARGIN); the target ultimate set"
+        f" fills {ULTIMATE_FILL:.0%} of the room inside K (ULTIMATE_FILL)"
+    ]
+
+
 def summary_lines(plan: MissionPlan) -> list[str]:
     """The plan verdict, the gains, eps_r and the replay, one fact a line."""
     rep = plan.replay
@@ -149,6 +166,7 @@ def summary_lines(plan: MissionPlan) -> list[str]:
         f" worst cell w_LM = {plan.scenario.leader.w_LM:.4g} rad/s; weakest cell's margin"
         f" {_f(plan.margin)}",
         f"eps_r: {eps}",
+        *_margin_lines(plan),
         *_tube_lines(plan),
         f"replay: max h_k = {_f(rep['max_h'])}, wall clearance {_f(rep['min_wall_clearance'])} m,"
         f" separation {_f(rep['min_separation'])} m, occluded {rep['occluded']},"
@@ -165,7 +183,11 @@ def text_tables(plan: MissionPlan) -> str:
     """What ``viscert tune --map`` prints: the turn table, the cell table, the summary."""
     turns, cells = plan_tables(plan)
     out = ["turns"] + (_fixed(turns) if turns[1] else ["(no corner)"]) + [""]
-    out += ["cells", *_fixed(cells), "", *summary_lines(plan)]
+    out += ["cells", *_fixed(cells), ""]
+    if plan.proofs:
+        out += ["proofs (the plan is certified only if none is unknown or refuted)"]
+        out += [*_fixed(proof_table(plan)), ""]
+    out += summary_lines(plan)
     return "\n".join(out) + "\n"
 
 
@@ -211,12 +233,17 @@ def write_report(plan: MissionPlan, cellmap: CellMap, out_dir: str | Path) -> li
             out / REGION_STEM,
             chosen=(plan.k1, plan.k2),
             title=f"gain region of cell '{worst.name}' (w_LM = {worst.w_LM:.3g} rad/s)",
+            limits=plan.limits,
         )
     turns, cells = plan_tables(plan)
     md = [f"# Mission certificate: {plan.map_name}", ""]
     md += [f"- {line}" for line in summary_lines(plan)] + ["", "## Turns (18)-(19)", ""]
     md += _markdown(turns) if turns[1] else ["No corner in this plan."]
-    md += ["", "## Cells", "", *_markdown(cells), "", "## Assumptions", ""]
+    md += ["", "## Cells", "", *_markdown(cells), ""]
+    if plan.proofs:
+        md += ["## Proofs", "", "The plan is certified only if no proof is unknown or refuted.", ""]
+        md += [*_markdown(proof_table(plan)), ""]
+    md += ["## Assumptions", ""]
     md += [ASSUMPTIONS.format(dt=SAMPLE_DT, margin=LEADER_MARGIN)]
     md += [
         "## Replay (Fig. 6, Fig. 7)",

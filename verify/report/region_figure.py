@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,26 @@ from viscert.report.figures import SVG_SALT
 
 #: Margin around the search box, so points on its edge stay whole.
 PLOT_PAD = 0.03
+#: An edge whose two ends are this close (relative to the box) to one side of the box lies
+#: on that side: it is the box, not a limit, and is not drawn as a limit line.
+ON_BOX_RTOL = 1e-9
+#: Line styles of successive limit lines (deterministic order: the order given).
+LIMIT_STYLES = ("-", "--", "-.", ":")
+
+
+def cut_edges(
+    polygon: list[tuple[float, float]], box: tuple[float, float]
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """The edges of a closed ``polygon`` (the part of the box [0, k1_max] x [0, k2_max] a limit
+    allows) that do not lie on the box's sides: the lines where that limit cuts the box."""
+    tol = ON_BOX_RTOL * max(box)
+    sides = ((0, 0.0), (0, box[0]), (1, 0.0), (1, box[1]))
+
+    def on_side(a: tuple[float, float], b: tuple[float, float]) -> bool:
+        return any(abs(a[i] - v) <= tol and abs(b[i] - v) <= tol for i, v in sides)
+
+    ring = list(polygon) + list(polygon[:1])
+    return [(a, b) for a, b in itertools.pairwise(ring) if not on_side(a, b)]
 
 
 def plot_region(
@@ -19,8 +40,15 @@ def plot_region(
     title: str = "",
     chosen: tuple[float, float] | None = None,
     extra_boundaries: dict[str, list[tuple[float, float]]] | None = None,
+    limits: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = (),
 ) -> list[Path]:
-    """Draw ``region`` and save it as PNG and SVG next to ``path``; return the paths written."""
+    """Draw ``region`` and save it as PNG and SVG next to ``path``; return the paths written.
+
+    ``limits``: (name, allowed polygon) of the actuator and ultimate-set limits
+    (:func:`viscert.gains.tuning.limit_polygons`); each is drawn as the lines where it cuts
+    the box (:func:`cut_edges`), with a legend entry, so a reader sees which limit the
+    chosen gains sit near.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -38,6 +66,18 @@ def plot_region(
         pts = np.array(points)
         if len(pts):
             ax.plot(pts[:, 0], pts[:, 1], lw=1.2, label=name)
+    for index, (name, polygon) in enumerate(limits or ()):
+        edges = cut_edges(list(polygon), region.box)
+        style = LIMIT_STYLES[index % len(LIMIT_STYLES)]
+        for j, (a, b) in enumerate(edges):
+            ax.plot(
+                [a[0], b[0]],
+                [a[1], b[1]],
+                color="tab:purple" if name.startswith("actuator") else "tab:orange",
+                ls=style,
+                lw=1.4,
+                label=f"limit: {name}" if j == 0 else None,
+            )
     if chosen is not None:
         ax.plot([chosen[0]], [chosen[1]], "r*", ms=12, label="chosen gains")
     if region.k2_min is not None:
