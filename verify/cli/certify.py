@@ -231,6 +231,8 @@ def report(cert: Any) -> str:
             "  v_L = [u_L, w_L] = [" + ", ".join(f"{v:.9g}" for v in cex.v_L) + "]",
             f"  hdot = {cex.hdot:.9g}",
         ]
+        if cex.hdot_lower is not None:
+            lines.append(f"  proved: hdot >= {cex.hdot_lower:.9g} > 0 ({cex.proof})")
         sim = cex.simulation
         if sim is not None:
             if sim["leaves_K"]:
