@@ -245,9 +245,9 @@ def _mp_parts(kind: LawKind, include_collision: bool, face: str) -> Callable[...
 def checked_margin(scenario: Scenario, face: str, free: Sequence[float]) -> mpmath.mpf:
     """The robust margin at a face point in :data:`CHECK_DIGITS`-digit arithmetic.
 
-    The inputs (floats) are taken as exact; the result confirms or rejects a float64
-    sample whose margin is near 0. Not a rigorous enclosure, but 50 digits leave no doubt
-    about the sign of a margin that float64 saw as >= 0.
+    The inputs (floats) are taken as exact. Not a rigorous enclosure, so no verdict rests
+    on it: a REFUTED verdict needs hdot > 0 proved in arb
+    (:func:`viscert.invariance.refutation.prove_point`); this is a cross-check for tests.
     """
     fn = _mp_parts(scenario.law.kind, scenario.include_collision, face)
     with mpmath.workdps(CHECK_DIGITS):
