@@ -17,8 +17,8 @@ from viscert.cli.main import main
 from viscert.gains.tuning import LIMIT_MARGIN
 from viscert.invariance.certificate import Verdict
 from viscert.mission.clearance import ClearanceProof
+from viscert.mission.plan import ASSUMED, NOT_REQUIRED
 from viscert.mission.tune import check_mission
-from viscert.mission.verdict import ASSUMED, NOT_REQUIRED
 from viscert.models.map_format import default_map
 from viscert.models.parameters import Gains
 

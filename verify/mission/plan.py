@@ -23,7 +23,6 @@ from viscert.mission.clearance import ClearanceProof
 from viscert.mission.follower_tube import Reach
 from viscert.mission.leader_tube import LeaderTube
 from viscert.mission.simulation import MissionTrace
-from viscert.mission.verdict import MissionProof
 from viscert.models.parameters import Scenario
 from viscert.models.turning import TurnInterval
 
@@ -88,6 +87,25 @@ class CellPlan:
     @property
     def verdict(self) -> Verdict:
         return self.certificate.verdict
+
+
+#: Status of a proof that the plan rests on as a stated assumption, not a proof.
+ASSUMED = "assumed"
+#: Status of a proof the map does not ask for (no actuator limits, no corner).
+NOT_REQUIRED = "not required"
+
+
+@dataclass(frozen=True)
+class MissionProof:
+    """One proof behind the mission verdict: its name, status and what it showed."""
+
+    name: str
+    #: A :class:`Verdict` value, :data:`ASSUMED` or :data:`NOT_REQUIRED`.
+    status: str
+    detail: str
+
+    def to_json(self) -> dict[str, str]:
+        return {"status": self.status, "detail": self.detail}
 
 
 @dataclass(frozen=True)

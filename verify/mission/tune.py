@@ -57,15 +57,7 @@ from viscert.mission.turns import (
     straight_behind,
     with_replay,
 )
-from viscert.mission.verdict import (
-    ASSUMED,
-    NOT_REQUIRED,
-    MissionProof,
-    limits_proof,
-    status_of,
-    tube_help,
-    tube_proof,
-)
+from viscert.mission.verdict import mission_proofs, status_of, tube_help
 from viscert.models.cellmap import CellMap
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import Gains, LeaderBounds, Scenario
@@ -440,71 +432,6 @@ def offset_violations(turns: list[TurnPlan]) -> list[str]:
     return out
 
 
-def _proofs(
-    turns: list[TurnPlan],
-    cells: list[CellPlan],
-    actuators: tuple[FaceResult, ...],
-    violated: list[str],
-    problems: list[str],
-    tube: LeaderTube,
-    clearance: ClearanceProof,
-) -> tuple[MissionProof, ...]:
-    """Every proof behind the plan verdict with its status (:mod:`viscert.mission.verdict`)."""
-    bad = [t for t in turns if not t.safe]
-    turn_detail = (
-        f"{len(turns)} turn(s), every R_L inside its safe interval (trailer model)"
-        if not bad
-        else f"turn {bad[0].index}: R_L outside its safe interval or no safe R_L"
-    )
-    undecided = [c for c in cells if c.verdict is not Verdict.CERTIFIED]
-    cell_status = (
-        Verdict.CERTIFIED
-        if not undecided
-        else Verdict.REFUTED
-        if any(c.verdict is Verdict.REFUTED for c in undecided)
-        else Verdict.UNKNOWN
-    )
-    cell_detail = (
-        f"{len(cells)} cell(s) certified (interval method)"
-        if not undecided
-        else "; ".join(f"cell '{c.name}': {c.verdict.value}" for c in undecided)
-    )
-    stated = [t for t in turns if t.offset_source not in (SOURCE_NONE, SOURCE_PROVED)]
-    if violated:
-        offsets = MissionProof("follower_offsets", Verdict.REFUTED.value, "; ".join(violated))
-    elif stated:
-        offsets = MissionProof(
-            "follower_offsets", ASSUMED, f"stated bound ({stated[0].offset_source}), kept in replay"
-        )
-    elif not turns:
-        offsets = MissionProof("follower_offsets", NOT_REQUIRED, "no corner")
-    else:
-        offsets = MissionProof(
-            "follower_offsets", Verdict.CERTIFIED.value, "proved (reachability) or Y = w/2"
-        )
-    leader = (
-        MissionProof("leader_rates", Verdict.CERTIFIED.value, "proved by the leader tube")
-        if tube.failure is None
-        else MissionProof(
-            "leader_rates", ASSUMED, f"sampled x {LEADER_MARGIN:g}: leader tube {tube.failure}"
-        )
-    )
-    replay = (
-        MissionProof("replay", Verdict.CERTIFIED.value, "the replay agrees with the proofs")
-        if not problems
-        else MissionProof("replay", Verdict.UNKNOWN.value, "; ".join(problems))
-    )
-    return (
-        MissionProof("turns", (Verdict.REFUTED if bad else Verdict.CERTIFIED).value, turn_detail),
-        MissionProof("cells", cell_status.value, cell_detail),
-        limits_proof(actuators),
-        offsets,
-        leader,
-        replay,
-        tube_proof(clearance),
-    )
-
-
 def _assemble(
     cellmap: CellMap,
     map_digest: str,
@@ -527,7 +454,9 @@ def _assemble(
     bad_limits = [a for a in actuators if a.verdict is not Verdict.CERTIFIED]
     problems = replay_problems(trace, cellmap, cells, turns)
     violated = offset_violations(turns)
-    checks = _proofs(turns, cells, actuators, violated, problems, tube, clearance)
+    checks = mission_proofs(
+        turns, cells, actuators, violated, problems, tube, clearance, LEADER_MARGIN
+    )
     if bad_turns:
         t, iv = bad_turns[0], bad_turns[0].interval
         where = f"turn {t.index} ({t.from_cell} -> {t.to_cell})"

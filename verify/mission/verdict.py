@@ -23,28 +23,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from viscert.invariance.certificate import FaceResult, Verdict
 from viscert.mission.clearance import ClearanceProof
-
-#: Status of a proof that the plan rests on as a stated assumption, not a proof.
-ASSUMED = "assumed"
-#: Status of a proof the map does not ask for (no actuator limits).
-NOT_REQUIRED = "not required"
-
-
-@dataclass(frozen=True)
-class MissionProof:
-    """One proof behind the mission verdict: its name, status and what it showed."""
-
-    name: str
-    #: A :class:`Verdict` value, :data:`ASSUMED` or :data:`NOT_REQUIRED`.
-    status: str
-    detail: str
-
-    def to_json(self) -> dict[str, str]:
-        return {"status": self.status, "detail": self.detail}
+from viscert.mission.leader_tube import LeaderTube
+from viscert.mission.plan import ASSUMED, NOT_REQUIRED, CellPlan, MissionProof, TurnPlan
+from viscert.mission.turns import SOURCE_NONE, SOURCE_PROVED
 
 
 def tube_help(clearance: ClearanceProof) -> str:
@@ -86,3 +70,73 @@ def limits_proof(actuators: Sequence[FaceResult]) -> MissionProof:
 
 def status_of(proofs: Sequence[MissionProof], name: str) -> str:
     return next(p.status for p in proofs if p.name == name)
+
+
+def mission_proofs(
+    turns: Sequence[TurnPlan],
+    cells: Sequence[CellPlan],
+    actuators: Sequence[FaceResult],
+    violated: Sequence[str],
+    problems: Sequence[str],
+    tube: LeaderTube,
+    clearance: ClearanceProof,
+    leader_margin: float,
+) -> tuple[MissionProof, ...]:
+    """Every proof behind the plan verdict with its status (module docstring).
+
+    ``leader_margin``: the stated factor on the sampled leader rates used when the leader
+    tube failed (:data:`viscert.mission.tune.LEADER_MARGIN`).
+    """
+    bad = [t for t in turns if not t.safe]
+    turn_detail = (
+        f"{len(turns)} turn(s), every R_L inside its safe interval (trailer model)"
+        if not bad
+        else f"turn {bad[0].index}: R_L outside its safe interval or no safe R_L"
+    )
+    undecided = [c for c in cells if c.verdict is not Verdict.CERTIFIED]
+    cell_status = (
+        Verdict.CERTIFIED
+        if not undecided
+        else Verdict.REFUTED
+        if any(c.verdict is Verdict.REFUTED for c in undecided)
+        else Verdict.UNKNOWN
+    )
+    cell_detail = (
+        f"{len(cells)} cell(s) certified (interval method)"
+        if not undecided
+        else "; ".join(f"cell '{c.name}': {c.verdict.value}" for c in undecided)
+    )
+    stated = [t for t in turns if t.offset_source not in (SOURCE_NONE, SOURCE_PROVED)]
+    if violated:
+        offsets = MissionProof("follower_offsets", Verdict.REFUTED.value, "; ".join(violated))
+    elif stated:
+        offsets = MissionProof(
+            "follower_offsets", ASSUMED, f"stated bound ({stated[0].offset_source}), kept in replay"
+        )
+    elif not turns:
+        offsets = MissionProof("follower_offsets", NOT_REQUIRED, "no corner")
+    else:
+        offsets = MissionProof(
+            "follower_offsets", Verdict.CERTIFIED.value, "proved (reachability) or Y = w/2"
+        )
+    leader = (
+        MissionProof("leader_rates", Verdict.CERTIFIED.value, "proved by the leader tube")
+        if tube.failure is None
+        else MissionProof(
+            "leader_rates", ASSUMED, f"sampled x {leader_margin:g}: leader tube {tube.failure}"
+        )
+    )
+    replay = (
+        MissionProof("replay", Verdict.CERTIFIED.value, "the replay agrees with the proofs")
+        if not problems
+        else MissionProof("replay", Verdict.UNKNOWN.value, "; ".join(problems))
+    )
+    return (
+        MissionProof("turns", (Verdict.REFUTED if bad else Verdict.CERTIFIED).value, turn_detail),
+        MissionProof("cells", cell_status.value, cell_detail),
+        limits_proof(actuators),
+        offsets,
+        leader,
+        replay,
+        tube_proof(clearance),
+    )
