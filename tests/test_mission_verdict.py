@@ -198,3 +198,22 @@ def test_z_corridor_is_not_certified_when_the_tubes_fail(
     assert code == 3 and data["verdict"] == "unknown"
     assert data["reason"].startswith("whole-mission tube proof failed")
     assert "follower wall clearance" in data["reason"] and "R_L" in data["reason"]
+
+
+#: A left-turn radius of the Z corridor inside its safe interval ([2.84, 3.81] m) with
+#: which the tubes prove the mission (with the tuner's midpoint 3.33 m they cannot).
+Z_LEFT_R_L = 3.7
+
+
+def test_z_corridor_with_another_radius_is_proved(tmp_path: Path) -> None:
+    """The hint is actionable: the same gains with another R_L at the left turn certify."""
+    from viscert.models.map_format import load_map
+
+    path = tmp_path / "z.toml"
+    path.write_text(Z_MAP, encoding="utf-8")
+    k1, k2, (right,) = readme_check_mission()
+    plan = check_mission(load_map(str(path)), gains=Gains(k1, k2), R_L={0: right, 1: Z_LEFT_R_L})
+    assert all(t.safe for t in plan.turns)
+    assert plan.clearance is not None and plan.clearance.verdict is Verdict.CERTIFIED
+    assert plan.clearance.follower_clearance > 0.0
+    assert plan.verdict is Verdict.CERTIFIED, plan.reason

@@ -39,8 +39,8 @@ def tube_help(clearance: ClearanceProof) -> str:
         hints.append("tubes that cover the whole mission (a finer follower tube)")
     if any(v < 0.0 for v in walls):
         hints.append(
-            "another R_L inside the safe interval, e.g. a smaller one (check-mission --R-L),"
-            " so that the robots keep clear of the walls at the corners"
+            "another R_L inside the safe interval at the corners (check-mission --R-L; the"
+            " tubes' clearance depends on it, not always in the same direction)"
         )
     if clearance.sight_clearance <= 0.0 or clearance.h_max > 0.0 or any(v < 0.0 for v in walls):
         hints.append("a finer tube (smaller boxes are less conservative)")
