@@ -432,6 +432,16 @@ def offset_violations(turns: list[TurnPlan]) -> list[str]:
     return out
 
 
+def _leader_note(tube: LeaderTube) -> str:
+    """Where the per-cell leader rates come from, for the plan's reason."""
+    if tube.failure is None:
+        return "; leader rates proved (leader tube)"
+    return (
+        f"; leader field rates sampled x {LEADER_MARGIN:g} (stated margin: the leader"
+        f" tube failed: {tube.failure})"
+    )
+
+
 def _assemble(
     cellmap: CellMap,
     map_digest: str,
@@ -497,17 +507,11 @@ def _assemble(
             f"whole-mission tube proof failed: {clearance.reason}; what would help:"
             f" {tube_help(clearance)}. The other proofs hold (every cell certified, every turn"
             " inside its R_L interval -- the trailer model's, a design aid, not a proof about"
-            " the closed loop)"
+            " the closed loop)" + _leader_note(tube)
         )
     else:
         verdict, reason = Verdict.CERTIFIED, "every cell certified, every turn feasible"
-        if tube.failure is None:
-            reason += "; leader rates proved (leader tube)"
-        else:
-            reason += (
-                f"; leader field rates sampled x {LEADER_MARGIN:g} (stated margin: the leader"
-                f" tube failed: {tube.failure})"
-            )
+        reason += _leader_note(tube)
         walls = min(clearance.leader_clearance, clearance.follower_clearance)
         reason += (
             "; wall clearance, line of sight and view proved over the whole mission by the"
