@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from viscert.gains.region import GainRegion
@@ -16,6 +17,57 @@ PLOT_PAD = 0.03
 ON_BOX_RTOL = 1e-9
 #: Line styles of successive limit lines (deterministic order: the order given).
 LIMIT_STYLES = ("-", "--", "-.", ":")
+#: Half width of the zoomed panel around the chosen gains, relative to the larger gain.
+ZOOM_HALF_WIDTH = 0.6
+#: Share of the figure's width left of the legend (one panel, two panels).
+LEGEND_RIGHT = (0.78, 0.72)
+
+
+def _draw(
+    ax: Any,
+    region: GainRegion,
+    chosen: tuple[float, float] | None,
+    extra_boundaries: dict[str, list[tuple[float, float]]],
+    limits: tuple[tuple[str, tuple[tuple[float, float], ...]], ...],
+    *,
+    legend: bool,
+) -> None:
+    """Everything of the figure on one axes; labels (for the legend) only if ``legend``."""
+
+    def label(text: str | None) -> str | None:
+        return text if legend else None
+
+    if region.outer:
+        outer = np.array(region.outer + region.outer[:1])
+        ax.plot(outer[:, 0], outer[:, 1], "k--", lw=1.0, label=label("sampled true boundary"))
+    if region.vertices:
+        inner = np.array(region.vertices + region.vertices[:1])
+        ax.fill(
+            inner[:, 0], inner[:, 1], color="tab:green", alpha=0.3, label=label("certified region")
+        )
+        ax.plot(inner[:, 0], inner[:, 1], "o-", color="tab:green", ms=3, lw=1.0)
+    for name, points in extra_boundaries.items():
+        pts = np.array(points)
+        if len(pts):
+            ax.plot(pts[:, 0], pts[:, 1], lw=1.2, label=label(name))
+    for index, (name, polygon) in enumerate(limits):
+        style = LIMIT_STYLES[index % len(LIMIT_STYLES)]
+        for j, (a, b) in enumerate(cut_edges(list(polygon), region.box)):
+            ax.plot(
+                [a[0], b[0]],
+                [a[1], b[1]],
+                color="tab:purple" if name.startswith("actuator") else "tab:orange",
+                ls=style,
+                lw=1.4,
+                label=label(f"limit: {name}") if j == 0 else None,
+            )
+    if chosen is not None:
+        ax.plot([chosen[0]], [chosen[1]], "r*", ms=12, label=label("chosen gains"))
+    if region.k2_min is not None:
+        text = f"k2_min = {region.k2_min:.4g}"
+        ax.axhline(region.k2_min, color="tab:blue", lw=0.8, ls=":", label=label(text))
+    ax.set_xlabel("k1 [1/s]")
+    ax.set_ylabel("k2 [1/s]")
 
 
 def cut_edges(
@@ -47,51 +99,31 @@ def plot_region(
     ``limits``: (name, allowed polygon) of the actuator and ultimate-set limits
     (:func:`viscert.gains.tuning.limit_polygons`); each is drawn as the lines where it cuts
     the box (:func:`cut_edges`), with a legend entry, so a reader sees which limit the
-    chosen gains sit near.
+    chosen gains sit near; with the chosen gains and limits a second panel zooms in on them.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8.4, 4.8))
-    if region.outer:
-        outer = np.array(region.outer + region.outer[:1])
-        ax.plot(outer[:, 0], outer[:, 1], "k--", lw=1.0, label="sampled true boundary")
-    if region.vertices:
-        inner = np.array(region.vertices + region.vertices[:1])
-        ax.fill(inner[:, 0], inner[:, 1], color="tab:green", alpha=0.3, label="certified region")
-        ax.plot(inner[:, 0], inner[:, 1], "o-", color="tab:green", ms=3, lw=1.0)
-    for name, points in (extra_boundaries or {}).items():
-        pts = np.array(points)
-        if len(pts):
-            ax.plot(pts[:, 0], pts[:, 1], lw=1.2, label=name)
-    for index, (name, polygon) in enumerate(limits or ()):
-        edges = cut_edges(list(polygon), region.box)
-        style = LIMIT_STYLES[index % len(LIMIT_STYLES)]
-        for j, (a, b) in enumerate(edges):
-            ax.plot(
-                [a[0], b[0]],
-                [a[1], b[1]],
-                color="tab:purple" if name.startswith("actuator") else "tab:orange",
-                ls=style,
-                lw=1.4,
-                label=f"limit: {name}" if j == 0 else None,
-            )
-    if chosen is not None:
-        ax.plot([chosen[0]], [chosen[1]], "r*", ms=12, label="chosen gains")
-    if region.k2_min is not None:
-        ax.axhline(
-            region.k2_min, color="tab:blue", lw=0.8, ls=":", label=f"k2_min = {region.k2_min:.4g}"
-        )
+    zoom = chosen is not None and bool(limits)
+    right = LEGEND_RIGHT[1] if zoom else LEGEND_RIGHT[0]
+    fig, axes = plt.subplots(1, 2 if zoom else 1, figsize=(13.6 if zoom else 8.4, 4.8))
+    axes = list(np.atleast_1d(axes))
+    for i, ax in enumerate(axes):
+        _draw(ax, region, chosen, extra_boundaries or {}, limits, legend=i == 0)
+    ax = axes[0]
     pad = PLOT_PAD * max(region.box)
     ax.set_xlim(-pad, region.box[0] + pad)
     ax.set_ylim(-pad, region.box[1] + pad)
-    ax.set_xlabel("k1 [1/s]")
-    ax.set_ylabel("k2 [1/s]")
     ax.set_title(title or "certified gain region")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
-    fig.tight_layout()
+    if zoom and chosen is not None:
+        half = ZOOM_HALF_WIDTH * max(chosen)
+        axes[1].set_xlim(chosen[0] - half, chosen[0] + half)
+        axes[1].set_ylim(chosen[1] - half, chosen[1] + half)
+        axes[1].set_title("near the chosen gains")
+    fig.legend(loc="upper left", bbox_to_anchor=(right, 0.95), fontsize=8, borderaxespad=0.0)
+    fig.tight_layout(rect=(0.0, 0.0, right, 1.0))
     base = Path(path)
     written = []
     for suffix in (".png", ".svg"):
