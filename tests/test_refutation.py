@@ -20,7 +20,7 @@ from viscert.gains.tuning import prove_actuator_limits
 from viscert.invariance.certificate import Verdict
 from viscert.invariance.certify import certify
 from viscert.invariance.margin_enclosure import face_programs
-from viscert.invariance.refutation import NOT_NECESSARY, prove_point
+from viscert.invariance.refutation import NOT_NECESSARY, TOUCH_WIDTH, PointProof, prove_point
 from viscert.invariance.sampling import model_for
 from viscert.models.numeric import scenario_vector
 from viscert.models.parameters import Gains, LeaderBounds, Scenario, default_scenario
@@ -103,6 +103,7 @@ def test_point_proof_sign_matches_the_exact_closed_form(w_LM: float) -> None:
             )
             assert proof.refutes == (exact > 0), (k2, point)
             assert proof.touches == (exact == 0), (k2, point)
+            assert proof.upper - proof.lower <= TOUCH_WIDTH
             assert (proof.upper < 0.0) == (exact < 0), (k2, point)
             assert proof.lower <= exact <= proof.upper
     assert {-1, 1} <= signs  # both sides of the threshold were tested
@@ -135,3 +136,12 @@ def test_an_actuator_limit_met_with_equality_is_not_refuted() -> None:
     cex = below.counterexample
     assert cex is not None and cex.hdot_lower is not None and cex.hdot_lower > 0.0
     assert plus_u_F(peak * (1 + 1e-9)).verdict is Verdict.CERTIFIED
+
+
+def test_a_non_finite_or_wide_ball_is_undecided_not_a_touch() -> None:
+    """A singular point (infinite ball) or a wide ball says nothing about hdot = 0."""
+    for lower, upper in ((-math.inf, math.inf), (-1e-3, 1e-3), (math.nan, math.nan)):
+        proof = PointProof((0.0, 0.0), (0.5, 0.3), lower, upper, 256)
+        assert not proof.refutes and not proof.touches
+    assert PointProof((0.0,), (0.5, 0.3), 0.0, 0.0, 64).touches
+    assert PointProof((0.0,), (0.5, 0.3), 1e-300, 2e-300, 64).refutes

@@ -42,6 +42,10 @@ from viscert.models.visibility import Face
 REFUTATION_PRECISIONS = (64, 256)
 #: The arithmetic a strict refutation names.
 REFUTATION_ARITHMETIC = "arb ball of hdot at the exact float point and inputs (python-flint)"
+#: Widest ball around 0 read as "hdot = 0 within arb precision" (units of hdot); a wider
+#: one (near a singularity) is undecided, not a touch. Far above arb's radius at 64 bits
+#: (~1e-19 relative), far below any margin a design is certified with.
+TOUCH_WIDTH = 1e-12
 #: Why a point with hdot = 0 is reported as UNKNOWN, not REFUTED (the issue's wording).
 NOT_NECESSARY = "(13) is sufficient, not necessary"
 
@@ -66,8 +70,14 @@ class PointProof:
 
     @property
     def touches(self) -> bool:
-        """Not refuting, and hdot = 0 is not excluded: the point only touches (13)."""
-        return not self.refutes and not self.upper < 0.0
+        """hdot = 0 within arb precision: a tight finite ball around 0 (the point only
+        touches (13)). A wide or non-finite ball (a singular point) is merely undecided."""
+        return (
+            self.lower <= 0.0 <= self.upper
+            and math.isfinite(self.lower)
+            and math.isfinite(self.upper)
+            and self.upper - self.lower <= TOUCH_WIDTH
+        )
 
     def to_json(self) -> dict[str, Any]:
         return {
