@@ -89,6 +89,25 @@ class CellPlan:
         return self.certificate.verdict
 
 
+#: Status of a proof that the plan rests on as a stated assumption, not a proof.
+ASSUMED = "assumed"
+#: Status of a proof the map does not ask for (no actuator limits, no corner).
+NOT_REQUIRED = "not required"
+
+
+@dataclass(frozen=True)
+class MissionProof:
+    """One proof behind the mission verdict: its name, status and what it showed."""
+
+    name: str
+    #: A :class:`Verdict` value, :data:`ASSUMED` or :data:`NOT_REQUIRED`.
+    status: str
+    detail: str
+
+    def to_json(self) -> dict[str, str]:
+        return {"status": self.status, "detail": self.detail}
+
+
 @dataclass(frozen=True)
 class MissionPlan:
     """Everything ``viscert tune --map`` reports; see :func:`plan_json` for the file form."""
@@ -120,6 +139,15 @@ class MissionPlan:
     clearance: ClearanceProof | None = None
     #: The box tube behind the proved follower offsets (None: none was computed).
     offset_tube: Reach | None = field(default=None, repr=False, compare=False)
+    #: Every proof behind ``verdict`` with its status (:mod:`viscert.mission.verdict`).
+    proofs: tuple[MissionProof, ...] = ()
+    #: The relative margin the tuned gains keep from the actuator and ultimate-set limits
+    #: (None: the gains were given, not tuned).
+    limit_margin: float | None = None
+    #: (name, allowed gain polygon) of each such limit for the worst cell (for the figure).
+    limits: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = field(
+        default=(), repr=False, compare=False
+    )
 
     @property
     def R_L(self) -> dict[int, float]:
@@ -206,6 +234,8 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "map": {"name": plan.map_name, "digest": plan.map_digest},
         "verdict": plan.verdict.value,
         "reason": plan.reason,
+        # Each proof's status: the verdict is "certified" only if none is refuted/unknown.
+        "proofs": {p.name: p.to_json() for p in plan.proofs},
         "law": sc.law.kind.value,
         "gamma": sc.law.gamma,
         "k1": plan.k1,
@@ -222,6 +252,7 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "forward_only": sc.leader.forward_only,
         "u_FM": plan.u_FM,
         "w_FM": plan.w_FM,
+        "limit_margin": plan.limit_margin,
         "R_L": {str(k): v for k, v in plan.R_L.items()},
         "turns": [turn_json(t) for t in plan.turns],
         "cells": [cell_json(c, plan.k1, plan.k2) for c in plan.cells],

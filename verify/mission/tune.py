@@ -19,7 +19,9 @@ What is certified, and from what:
 * **Gains**: a larger leader box only shrinks the safe gain set, so the intersection of the
   per-cell regions is the worst cell's; :func:`viscert.gains.tuning.tune` is run once for it and the
   chosen (k1, k2) are certified for every cell with its own bounds (interval method).
-* **Plan**: CERTIFIED iff every cell is and every turn is feasible; the replay
+* **Plan**: CERTIFIED iff every cell is, every turn is feasible, the actuator limits are
+  proved over K and the whole-mission tube proof (:mod:`viscert.mission.clearance`) holds
+  (:mod:`viscert.mission.verdict`; a tube failure is UNKNOWN, naming what would help); the replay
   (:func:`viscert.mission.simulation.simulate_mission`) must then keep h_k <= 0, clear the walls,
   keep
   the line of sight, stay within the actuator limits u_FM, w_FM of the map and reach the goal
@@ -55,6 +57,7 @@ from viscert.mission.turns import (
     straight_behind,
     with_replay,
 )
+from viscert.mission.verdict import mission_proofs, status_of, tube_help
 from viscert.models.cellmap import CellMap
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import Gains, LeaderBounds, Scenario
@@ -273,9 +276,12 @@ def tune_mission(
     )
     actuators = results[tuned_state[1]].actuators
     clearance = _clearance(cellmap, gains, tube, follower, say)
-    return _assemble(
+    plan = _assemble(
         cellmap, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube, clearance
     )
+    chosen = results[tuned_state[1]]
+    limits = tuple((n, p) for n, p in chosen.allowed if not n.startswith("visibility") and p)
+    return dataclasses.replace(plan, limit_margin=chosen.limit_margin, limits=limits)
 
 
 def _require_turnable(cellmap: CellMap) -> None:
@@ -324,9 +330,14 @@ def check_mission(
     actuators = prove_actuator_limits(worst, cm.u_FM, cm.w_FM, progress=say)
     eps = (None, "not searched (given gains)")
     clearance = _clearance(cm, gains, tube, follower, say)
-    return _assemble(
+    plan = _assemble(
         cm, map_digest, gains, eps, turns, cells, trace, proved, actuators, tube, clearance
     )
+    from viscert.gains.tuning import limit_polygons
+
+    box = (DEFAULT_K1_MAX, DEFAULT_K2_MAX)
+    limits = tuple((n, p) for n, p in limit_polygons(worst, cm.u_FM, cm.w_FM, box) if p)
+    return dataclasses.replace(plan, limits=limits)
 
 
 def _certify_cells(
@@ -429,6 +440,16 @@ def _ending(trace: MissionTrace) -> str:
     return f"{trace.outcome.value}: {trace.outcome_reason}"
 
 
+def _leader_note(tube: LeaderTube) -> str:
+    """Where the per-cell leader rates come from, for the plan's reason."""
+    if tube.failure is None:
+        return "; leader rates proved (leader tube)"
+    return (
+        f"; leader field rates sampled x {LEADER_MARGIN:g} (stated margin: the leader"
+        f" tube failed: {tube.failure})"
+    )
+
+
 def _assemble(
     cellmap: CellMap,
     map_digest: str,
@@ -443,7 +464,8 @@ def _assemble(
     clearance: ClearanceProof,
 ) -> MissionPlan:
     """The plan verdict: safe turns AND certified cells AND the actuator limits proved over K
-    (for the worst cell's leader box), then the replay must agree."""
+    (for the worst cell's leader box), the replay must agree, AND the whole-mission tube
+    proof must hold (else UNKNOWN, naming it and what would help)."""
     bad_turns = [t for t in turns if not t.safe]
     bad_cells = [c for c in cells if c.verdict is not Verdict.CERTIFIED]
     refuted = [c for c in bad_cells if c.verdict is Verdict.REFUTED]
@@ -451,6 +473,12 @@ def _assemble(
     problems = replay_problems(trace, cellmap, cells, turns)
     replayed = [t for t in turns if trace.reached_goal or t.replay_offset is not None]
     violated = offset_violations(replayed)
+    replay_notes = list(problems)
+    if not trace.reached_goal:
+        replay_notes.append(f"the replay ended before the goal ({_ending(trace)})")
+    checks = mission_proofs(
+        turns, cells, actuators, violated, replay_notes, tube, clearance, LEADER_MARGIN
+    )
     if bad_turns:
         t, iv = bad_turns[0], bad_turns[0].interval
         where = f"turn {t.index} ({t.from_cell} -> {t.to_cell})"
@@ -476,12 +504,10 @@ def _assemble(
     elif bad_cells:
         verdict, reason = Verdict.UNKNOWN, f"cell '{bad_cells[0].name}' not decided"
     elif bad_limits:
-        verdict = (
-            Verdict.REFUTED
-            if any(a.verdict is Verdict.REFUTED for a in bad_limits)
-            else Verdict.UNKNOWN
-        )
+        verdict = Verdict(status_of(checks, "actuators"))
         reason = f"actuator limit {bad_limits[0].name} over K: {bad_limits[0].verdict.value}"
+        if bad_limits[0].touch:
+            reason += f" ({bad_limits[0].touch})"
     elif violated:
         verdict, reason = Verdict.REFUTED, "assumption violated: " + "; ".join(violated)
     elif problems:
@@ -495,23 +521,22 @@ def _assemble(
             f"the mission replay ended before the goal ({_ending(trace)}): every cell and turn"
             " is certified, but the replay does not confirm the plan"
         )
+    elif clearance.verdict is not Verdict.CERTIFIED:
+        verdict = Verdict.UNKNOWN
+        reason = (
+            f"whole-mission tube proof failed: {clearance.reason}; what would help:"
+            f" {tube_help(clearance)}. The other proofs hold (every cell certified, every turn"
+            " inside its R_L interval -- the trailer model's, a design aid, not a proof about"
+            " the closed loop)" + _leader_note(tube)
+        )
     else:
         verdict, reason = Verdict.CERTIFIED, "every cell certified, every turn feasible"
-        if tube.failure is None:
-            reason += "; leader rates proved (leader tube)"
-        else:
-            reason += (
-                f"; leader field rates sampled x {LEADER_MARGIN:g} (stated margin: the leader"
-                f" tube failed: {tube.failure})"
-            )
-        if clearance.verdict is Verdict.CERTIFIED:
-            walls = min(clearance.leader_clearance, clearance.follower_clearance)
-            reason += (
-                "; wall clearance, line of sight and view proved over the whole mission by the"
-                f" tubes (clearance >= {walls:.3g} m)"
-            )
-        else:
-            reason += f"; whole-mission tube check: {clearance.reason}"
+        reason += _leader_note(tube)
+        walls = min(clearance.leader_clearance, clearance.follower_clearance)
+        reason += (
+            "; wall clearance, line of sight and view proved over the whole mission by the"
+            f" tubes (clearance >= {walls:.3g} m)"
+        )
         proved = [t for t in turns if t.offset_source == SOURCE_PROVED]
         if proved:
             Y = max(t.interval.geometry.offset for t in proved)
@@ -548,4 +573,5 @@ def _assemble(
         actuators=actuators,
         leader_tube=tube,
         clearance=clearance,
+        proofs=checks,
     )
