@@ -277,6 +277,7 @@ def _clip(
 def _check_cells(m: CellMap) -> None:
     """Each cell a proper rectangle in the workspace, names unique, no two overlapping."""
     ws = m.workspace
+    # Every check is written so that NaN fails it (``not ok``): NaN passes no comparison.
     if not (ws.x_min < ws.x_max and ws.y_min < ws.y_max):
         raise ParameterError("workspace", ws.corners[::2], "x_min_m < x_max_m, y_min_m < y_max_m")
     for i, c in enumerate(m.cells):
@@ -295,7 +296,7 @@ def _check_cells(m: CellMap) -> None:
             if other.name == c.name:
                 raise ParameterError(f"cells[{i}].name", c.name, "a name no other cell has")
             area = c.overlap_area(other)
-            if area > GEOMETRY_TOL**2:
+            if not area <= GEOMETRY_TOL**2:
                 raise ParameterError(
                     f"cells[{i}]",
                     c.name,
@@ -317,7 +318,7 @@ def _check_plan(m: CellMap) -> None:
             )
     for k, cell in enumerate(plan):
         face = m.exit_face(k)
-        if face.width <= 2.0 * m.r_0:
+        if not face.width > 2.0 * m.r_0:
             raise ParameterError(
                 f"plan.sequence[{k}]",
                 f"exit face of {face.width:g} m",
@@ -325,7 +326,7 @@ def _check_plan(m: CellMap) -> None:
             )
         depth, lateral = exit_frame_extent(cell, face)
         # (10) with p the exit normal: F . n = 2 d^2 - b^2 on the back face, so d > |b|/sqrt 2.
-        if depth <= lateral / math.sqrt(2.0):
+        if not depth > lateral / math.sqrt(2.0):
             raise ParameterError(
                 f"cells[{m.sequence[k]}]",
                 f"depth {depth:g} m",
@@ -336,7 +337,7 @@ def _check_plan(m: CellMap) -> None:
         raise ParameterError("plan.goal_stop_m", m.goal_stop, f"> r_0 = {m.r_0:g} m, < cell depth")
     if not 0.0 < m.u_L <= m.scenario.leader.u_LM:
         raise ParameterError("plan.u_L_mps", m.u_L, f"in (0, u_LM = {m.scenario.leader.u_LM:g}]")
-    if m.k_L <= 0.0:
+    if not m.k_L > 0.0:
         raise ParameterError("plan.k_L_per_s", m.k_L, "a number > 0")
 
 
@@ -346,7 +347,7 @@ def _check_start(m: CellMap) -> None:
 
     L, F = m.start_leader, m.start_follower
     for who, pose in (("leader", L), ("follower", F)):
-        if m.clearance(pose.x, pose.y) < 0.0:
+        if not m.clearance(pose.x, pose.y) >= 0.0:
             raise ParameterError(
                 f"start.{who}",
                 (pose.x, pose.y),
@@ -356,7 +357,7 @@ def _check_start(m: CellMap) -> None:
         raise ParameterError("start.leader", (L.x, L.y), f"a position in '{m.plan_cells[0].name}'")
     q = leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)  # (2)
     h = [float(v) for v in constraint_values()(*q, *scenario_vector(m.scenario))]
-    if max(h) > 0.0:
+    if not all(v <= 0.0 for v in h):
         got = ", ".join(f"h{k + 1} = {v:.3g}" for k, v in enumerate(h))
         raise ParameterError("start.follower", got, "a start in K (h1, h2, h3 <= 0): L in view")
     if m.line_of_sight_blocked(F.x, F.y, L.x, L.y):

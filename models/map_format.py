@@ -25,13 +25,11 @@ from typing import Any
 from viscert.models.cellmap import SIDE_NORMALS, Cell, CellMap, Pose, check_map
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import (
-    FollowerLaw,
-    Formation,
-    Gains,
-    LawKind,
-    LeaderBounds,
+    MAX_RATE_RADPS,
+    MAX_SPEED_MPS,
+    SCENARIO_FIELDS,
     Scenario,
-    Sensor,
+    model_value,
 )
 
 #: Unit suffix of a key -> what it means, for the messages.
@@ -42,6 +40,18 @@ UNITS: dict[str, str] = {
     "_radps": "rad/s",
     "_per_s": "1/s",
 }
+
+
+#: Largest magnitude of any number in a map (coordinates [m], angles [deg], speeds, gains):
+#: far beyond any corridor, and small enough that no distance or area overflows float64 (a
+#: -1e308 coordinate made wall distances NaN, and NaN passes every comparison).
+MAX_MAP_NUMBER = 1e6
+#: Largest follower actuator limit u_FM [m/s] or w_FM [rad/s] a map may state.
+MAX_ACTUATOR = max(MAX_SPEED_MPS, MAX_RATE_RADPS)
+#: Most cells a map may have: the wall and line-of-sight checks are quadratic in the cells.
+MAX_CELLS = 64
+#: Largest map file [bytes] read.
+MAX_MAP_BYTES = 1_000_000
 
 
 def _stem(key: str) -> str:
@@ -90,14 +100,16 @@ class _Table:
         value = self.get(key, optional=optional)
         if value is None and optional:
             return None  # type: ignore[return-value]
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
-            unit = UNITS.get(key[len(_stem(key)) :], "")
-            raise ParameterError(self.field(key), value, f"a finite number in {unit}")
-        return float(value)
+        unit = UNITS.get(key[len(_stem(key)) :], "")
+        expected = f"a finite number in {unit}, |x| <= {MAX_MAP_NUMBER:g}"
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ParameterError(self.field(key), value, expected)
+        if isinstance(value, int) and abs(value) > MAX_MAP_NUMBER:  # no float() overflow
+            raise ParameterError(self.field(key), value, expected)
+        number = float(value)
+        if not (math.isfinite(number) and abs(number) <= MAX_MAP_NUMBER):
+            raise ParameterError(self.field(key), value, expected)
+        return number
 
     def string(self, key: str, *, default: str | None = None) -> str:
         value = self.get(key, optional=default is not None)
@@ -142,60 +154,42 @@ class _Table:
 
 
 #: Scenario field of viscert.models.parameters -> the map key it is read from.
-SCENARIO_KEYS: dict[str, str] = {
-    "alpha": "sensor.alpha_deg",
-    "L_s": "sensor.L_s_m",
-    "r_0": "robot.r_0_m",
-    "r_d": "formation.r_d_m",
-    "u_LM": "leader.u_LM_mps",
-    "w_LM": "leader.w_LM_radps",
-    "forward_only": "leader.forward_only",
-    "k1": "follower.k1_per_s",
-    "k2": "follower.k2_per_s",
-    "law": "follower.law",
-    "gamma": "follower.gamma_deg",
-}
+SCENARIO_KEYS: dict[str, str] = {f.name: f.map_key for f in SCENARIO_FIELDS if f.map_key}
+#: The tables of the scenario keys, in the order they are read.
+SCENARIO_TABLES: tuple[str, ...] = ("robot", "sensor", "formation", "leader", "follower")
 
 
 def _scenario(root: _Table) -> tuple[Scenario, float | None, float | None]:
     """The formation, sensor, leader-bound and follower tables as a Scenario (+ F's limits)."""
-    robot, sensor, formation = root.table("robot"), root.table("sensor"), root.table("formation")
-    leader, follower = root.table("leader"), root.table("follower")
-    alpha_deg, gamma_deg = sensor.number("alpha_deg"), follower.number("gamma_deg", optional=True)
-    if not 0.0 < alpha_deg < 90.0:
-        raise ParameterError("sensor.alpha_deg", alpha_deg, "a half angle in (0, 90) degrees")
-    if gamma_deg is not None and not -180.0 < gamma_deg <= 180.0:
-        raise ParameterError("follower.gamma_deg", gamma_deg, "an angle in (-180, 180] degrees")
-    given = {
-        "alpha": alpha_deg,
-        "L_s": sensor.number("L_s_m"),
-        "r_0": robot.number("r_0_m"),
-        "r_d": formation.number("r_d_m"),
-        "u_LM": leader.number("u_LM_mps"),
-        "w_LM": leader.number("w_LM_radps"),
-        "forward_only": leader.boolean("forward_only", default=False),
-        "k1": follower.number("k1_per_s"),
-        "k2": follower.number("k2_per_s"),
-        "law": follower.string("law", default=LawKind.LOS.value),
-        "gamma": gamma_deg or 0.0,
-    }
-    u_FM = follower.number("u_FM_mps", optional=True)
-    w_FM = follower.number("w_FM_radps", optional=True)
-    for table in (robot, sensor, formation, leader, follower):
+    tables = {name: root.table(name) for name in SCENARIO_TABLES}
+    given: dict[str, object] = {}
+    for f in SCENARIO_FIELDS:
+        if f.map_key is None:
+            continue
+        table_name, key = f.map_key.split(".")
+        table = tables[table_name]
+        if f.kind is bool:
+            value: object = table.boolean(key, default=bool(f.default))
+        elif f.kind is str:
+            value = table.string(key, default=None if f.map_required else str(f.default))
+            if value not in f.choices:
+                raise ParameterError(f.map_key, value, f.expected())
+        else:
+            value = table.number(key, optional=not f.map_required)
+            value = f.default if value is None else f.check(value, user_unit=True, where=f.map_key)
+        given[f.name] = value
+    u_FM = tables["follower"].number("u_FM_mps", optional=True)
+    w_FM = tables["follower"].number("w_FM_radps", optional=True)
+    for table in tables.values():
         table.done()
+    values = {f.name: model_value(f.name, given.get(f.name, f.default)) for f in SCENARIO_FIELDS}
     try:
-        sens = Sensor(math.radians(given["alpha"]), given["L_s"])
-        scenario = Scenario(
-            formation=Formation(given["r_0"], given["r_d"], sens),
-            leader=LeaderBounds(given["u_LM"], given["w_LM"], given["forward_only"]),
-            gains=Gains(given["k1"], given["k2"]),
-            law=FollowerLaw(given["law"], math.radians(given["gamma"])),
-        )
+        scenario = Scenario.from_dict(values)
     except ParameterError as err:
         raise ParameterError(SCENARIO_KEYS[err.field], given[err.field], err.expected) from err
     for key, limit in (("follower.u_FM_mps", u_FM), ("follower.w_FM_radps", w_FM)):
-        if limit is not None and limit <= 0.0:
-            raise ParameterError(key, limit, "a number > 0")
+        if limit is not None and not 0.0 < limit <= MAX_ACTUATOR:
+            raise ParameterError(key, limit, f"a number in (0, {MAX_ACTUATOR:g}]")
     return scenario, u_FM, w_FM
 
 
@@ -213,7 +207,10 @@ def parse_map(data: dict[str, Any]) -> CellMap:
     )
     ws.done()
     cells = []
-    for item in root.table_list("cells"):
+    items = root.table_list("cells")
+    if len(items) > MAX_CELLS:
+        raise ParameterError("cells", f"{len(items)} cells", f"at most {MAX_CELLS} cells")
+    for item in items:
         cells.append(
             Cell(
                 item.string("name"),
@@ -291,16 +288,28 @@ def _check_follower_offset(cellmap: CellMap) -> None:
 
 def load_map(path: str | Path) -> CellMap:
     """Read and validate a TOML map file."""
+    return parse_map(read_toml(path, "map", MAX_MAP_BYTES))
+
+
+def read_toml(path: str | Path, field: str, max_bytes: int) -> dict[str, Any]:
+    """The TOML table of a UTF-8 file of at most ``max_bytes``; ParameterError naming ``field``
+    for an unreadable, too large, non-UTF-8 (UTF-16, Latin-1, binary) or invalid file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with path.open("rb") as handle:
+            data = handle.read(max_bytes + 1)
     except OSError as err:
-        raise ParameterError("map", str(path), f"a readable file ({err.strerror})") from err
+        raise ParameterError(field, str(path), f"a readable file ({err.strerror})") from err
+    if len(data) > max_bytes:
+        raise ParameterError(field, str(path), f"a file of at most {max_bytes} bytes")
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError("map", str(path), f"valid TOML ({err})") from err
-    return parse_map(data)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ParameterError(field, str(path), f"a UTF-8 text file ({err.reason})") from err
+    try:
+        return tomllib.loads(text)
+    except (ValueError, RecursionError) as err:  # TOMLDecodeError, or an int of > 4300 digits
+        raise ParameterError(field, str(path), f"valid TOML ({err})") from err
 
 
 def default_map_text() -> str:

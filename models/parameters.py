@@ -8,26 +8,10 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from viscert.models.errors import ParameterError
-
-
-def _finite(name: str, value: float) -> float:
-    """Return ``value`` as float, or raise when it is not a finite real number."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(name, value, "a finite real number")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ParameterError(name, value, "a finite real number")
-    return number
-
-
-def _positive(name: str, value: float) -> float:
-    number = _finite(name, value)
-    if number <= 0.0:
-        raise ParameterError(name, value, "a number > 0")
-    return number
 
 
 class LawKind(enum.Enum):
@@ -41,6 +25,254 @@ class LawKind(enum.Enum):
     LOS_MEASURED = "los-measured"
 
 
+#: One degree in radians: the scale of the angle fields (user unit deg, model unit rad).
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class ScenarioField:
+    """One field of :class:`Scenario`, with every name it goes by and its allowed range.
+
+        ``name`` is the model's (the JSON key and the sympy symbol); ``flag``, ``key`` and
+        ``map_key`` are the CLI option, the ``--config`` key and the TOML map key. ``default``
+    (for an inverted flag: the flag's default),
+        ``low`` and ``high`` are in the *user's* unit (degrees for angles); ``scale`` converts that
+        unit to the model's (radians), so a model value is ``user value * scale``. ``low_open`` /
+        ``high_open`` say whether the ends are excluded. The upper ends are resource limits as much
+        as physics: beyond them the proofs stop being meaningful in float64.
+    """
+
+    name: str
+    flag: str
+    key: str
+    map_key: str | None
+    kind: type
+    default: object
+    help: str
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = True
+    high_open: bool = False
+    scale: float = 1.0
+    choices: tuple[str, ...] = ()
+    #: The option is the negation of the field (``--no-collision`` of ``include_collision``).
+    inverted: bool = False
+    #: A map must give the key (else ``default`` is used).
+    map_required: bool = True
+
+    def expected(self, *, user_unit: bool = True) -> str:
+        """The allowed range as text, in the user's unit (or the model's)."""
+        if self.kind is bool:
+            return "true or false"
+        if self.kind is str:
+            return "one of " + ", ".join(self.choices)
+        scale = 1.0 if user_unit else self.scale
+        unit = self.unit if user_unit or self.scale == 1.0 else "rad"
+        low = "-inf" if self.low is None else f"{self.low * scale:g}"
+        high = "inf" if self.high is None else f"{self.high * scale:g}"
+        left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
+        return f"a finite real number in {left}{low}, {high}{right}" + (f" {unit}" if unit else "")
+
+    def check(self, value: object, *, user_unit: bool = False, where: str | None = None) -> float:
+        """``value`` as a float if it is a real number in range (model unit unless
+        ``user_unit``), else ParameterError naming ``where`` (default: ``name``)."""
+        where = self.name if where is None else where
+        number = _finite(where, value, self.expected(user_unit=user_unit))
+        scale = 1.0 if user_unit else self.scale
+        low = None if self.low is None else self.low * scale
+        high = None if self.high is None else self.high * scale
+        if low is not None and (number < low or (self.low_open and number == low)):
+            raise ParameterError(where, value, self.expected(user_unit=user_unit))
+        if high is not None and (number > high or (self.high_open and number == high)):
+            raise ParameterError(where, value, self.expected(user_unit=user_unit))
+        return number
+
+
+#: Largest length of the sensor range [m]: well past any camera; keeps float64 meaningful.
+MAX_LENGTH_M = 1e3
+#: Largest leader speed bound [m/s] and turn-rate bound [rad/s].
+MAX_SPEED_MPS = 1e2
+MAX_RATE_RADPS = 1e2
+#: Largest gain [1/s]: beyond it the closed loop is numerically stiff for every method.
+MAX_GAIN_PER_S = 1e3
+
+#: The one table of the scenario fields: the dict/JSON form, the CLI option table, the
+#: ``--config`` keys, the map keys and the symbol values are all derived from it.
+SCENARIO_FIELDS: tuple[ScenarioField, ...] = (
+    ScenarioField(
+        "alpha",
+        "--alpha-deg",
+        "alpha_deg",
+        "sensor.alpha_deg",
+        float,
+        30.0,
+        "half angle of view alpha",
+        "deg",
+        0.0,
+        90.0,
+        high_open=True,
+        scale=DEG,
+    ),
+    ScenarioField(
+        "L_s",
+        "--range",
+        "range",
+        "sensor.L_s_m",
+        float,
+        4.0,
+        "sensor range L_s",
+        "m",
+        0.0,
+        MAX_LENGTH_M,
+    ),
+    ScenarioField(
+        "r_0",
+        "--r0",
+        "r0",
+        "robot.r_0_m",
+        float,
+        0.2,
+        "robot radius r_0",
+        "m",
+        0.0,
+        MAX_LENGTH_M,
+    ),
+    ScenarioField(
+        "r_d",
+        "--rd",
+        "rd",
+        "formation.r_d_m",
+        float,
+        1.5,
+        "desired distance r_d",
+        "m",
+        0.0,
+        MAX_LENGTH_M,
+    ),
+    ScenarioField(
+        "u_LM",
+        "--u-lm",
+        "u_lm",
+        "leader.u_LM_mps",
+        float,
+        0.5,
+        "leader speed bound u_LM",
+        "m/s",
+        0.0,
+        MAX_SPEED_MPS,
+    ),
+    ScenarioField(
+        "w_LM",
+        "--w-lm",
+        "w_lm",
+        "leader.w_LM_radps",
+        float,
+        0.3,
+        "leader turn-rate bound w_LM",
+        "rad/s",
+        0.0,
+        MAX_RATE_RADPS,
+        low_open=False,
+    ),
+    ScenarioField(
+        "forward_only",
+        "--forward-only",
+        "forward_only",
+        "leader.forward_only",
+        bool,
+        False,
+        "0 <= u_L <= u_LM",
+        map_required=False,
+    ),
+    ScenarioField(
+        "k1",
+        "--k1",
+        "k1",
+        "follower.k1_per_s",
+        float,
+        2.0,
+        "speed gain k1",
+        "1/s",
+        0.0,
+        MAX_GAIN_PER_S,
+    ),
+    ScenarioField(
+        "k2",
+        "--k2",
+        "k2",
+        "follower.k2_per_s",
+        float,
+        1.0,
+        "heading gain k2",
+        "1/s",
+        0.0,
+        MAX_GAIN_PER_S,
+    ),
+    ScenarioField(
+        "law",
+        "--law",
+        "law",
+        "follower.law",
+        str,
+        "los",
+        "follower law",
+        choices=tuple(k.value for k in LawKind),
+        map_required=False,
+    ),
+    ScenarioField(
+        "gamma",
+        "--gamma-deg",
+        "gamma_deg",
+        "follower.gamma_deg",
+        float,
+        0.0,
+        "fixed law: direction of the desired position from straight behind L",
+        "deg",
+        -180.0,
+        180.0,
+        scale=DEG,
+        map_required=False,
+    ),
+    ScenarioField(
+        "include_collision",
+        "--no-collision",
+        "no_collision",
+        None,
+        bool,
+        False,
+        "drop h3 = 2 r_0 - r <= 0",
+        inverted=True,
+    ),
+)
+#: The table by model name.
+FIELDS: dict[str, ScenarioField] = {f.name: f for f in SCENARIO_FIELDS}
+
+
+def _finite(name: str, value: object, expected: str = "a finite real number") -> float:
+    """Return ``value`` as float, or raise when it is not a finite real number.
+
+    A huge int (a 400-digit TOML integer) is not a float64 and is rejected, not an
+    OverflowError.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(name, value, expected)
+    try:
+        number = float(value)
+    except OverflowError:
+        raise ParameterError(name, value, expected) from None
+    if not math.isfinite(number):
+        raise ParameterError(name, value, expected)
+    return number
+
+
+def _positive(name: str, value: float) -> float:
+    number = _finite(name, value)
+    if not number > 0.0:
+        raise ParameterError(name, value, "a number > 0")
+    return FIELDS[name].check(number)
+
+
 @dataclass(frozen=True)
 class Sensor:
     """Camera of F: half angle of view ``alpha`` in (0, pi/2) [rad] and range ``L_s`` > 0 [m]."""
@@ -49,10 +281,7 @@ class Sensor:
     L_s: float
 
     def __post_init__(self) -> None:
-        alpha = _finite("alpha", self.alpha)
-        if not 0.0 < alpha < math.pi / 2:
-            raise ParameterError("alpha", self.alpha, "a half angle in (0, pi/2) rad")
-        object.__setattr__(self, "alpha", alpha)
+        object.__setattr__(self, "alpha", FIELDS["alpha"].check(self.alpha))
         object.__setattr__(self, "L_s", _positive("L_s", self.L_s))
 
     @property
@@ -91,10 +320,7 @@ class LeaderBounds:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "u_LM", _positive("u_LM", self.u_LM))
-        w_LM = _finite("w_LM", self.w_LM)
-        if w_LM < 0.0:
-            raise ParameterError("w_LM", self.w_LM, "a number >= 0")
-        object.__setattr__(self, "w_LM", w_LM)
+        object.__setattr__(self, "w_LM", FIELDS["w_LM"].check(self.w_LM))
         if not isinstance(self.forward_only, bool):
             raise ParameterError("forward_only", self.forward_only, "true or false")
 
@@ -134,10 +360,7 @@ class FollowerLaw:
             except ValueError as err:
                 choices = ", ".join(k.value for k in LawKind)
                 raise ParameterError("law", self.kind, f"one of {choices}") from err
-        gamma = _finite("gamma", self.gamma)
-        if not -math.pi < gamma <= math.pi:
-            raise ParameterError("gamma", self.gamma, "an angle in (-pi, pi] rad")
-        object.__setattr__(self, "gamma", gamma)
+        object.__setattr__(self, "gamma", FIELDS["gamma"].check(self.gamma))
 
 
 @dataclass(frozen=True)
@@ -163,18 +386,74 @@ class Scenario:
 
     def symbol_values(self) -> dict[str, float]:
         """The numeric value of every scenario symbol of :mod:`viscert.models.symbols`, by name."""
-        sensor = self.formation.sensor
         return {
-            "alpha": sensor.alpha,
-            "L_s": sensor.L_s,
-            "r_0": self.formation.r_0,
-            "r_d": self.formation.r_d,
-            "u_LM": self.leader.u_LM,
-            "w_LM": self.leader.w_LM,
-            "k1": self.gains.k1,
-            "k2": self.gains.k2,
-            "gamma": self.law.gamma,
+            f.name: value
+            for f, value in zip(SCENARIO_FIELDS, self.to_dict().values(), strict=True)
+            if f.kind is float
         }
+
+    def to_dict(self) -> dict[str, object]:
+        """Every field by model name, in model units (the JSON form of a certificate's inputs)."""
+        return {f.name: _read(self, f.name) for f in SCENARIO_FIELDS}
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, object]) -> Scenario:
+        """The validated scenario of :meth:`to_dict`'s form (model units, every field)."""
+        missing = [f.name for f in SCENARIO_FIELDS if f.name not in values]
+        if missing:
+            raise ParameterError(missing[0], None, "a value (the key is missing)")
+        unknown = sorted(set(values) - set(FIELDS))
+        if unknown:
+            raise ParameterError(unknown[0], values[unknown[0]], "a scenario field")
+        v = values
+        sensor = Sensor(alpha=v["alpha"], L_s=v["L_s"])  # type: ignore[arg-type]
+        return cls(
+            formation=Formation(r_0=v["r_0"], r_d=v["r_d"], sensor=sensor),  # type: ignore[arg-type]
+            leader=LeaderBounds(v["u_LM"], v["w_LM"], v["forward_only"]),  # type: ignore[arg-type]
+            gains=Gains(v["k1"], v["k2"]),  # type: ignore[arg-type]
+            law=FollowerLaw(v["law"], v["gamma"]),  # type: ignore[arg-type]
+            include_collision=v["include_collision"],  # type: ignore[arg-type]
+        )
+
+
+def _read(scenario: Scenario, name: str) -> object:
+    """The value of field ``name`` of ``scenario`` in model units (the law as its string)."""
+    where = {
+        "alpha": scenario.formation.sensor,
+        "L_s": scenario.formation.sensor,
+        "r_0": scenario.formation,
+        "r_d": scenario.formation,
+        "u_LM": scenario.leader,
+        "w_LM": scenario.leader,
+        "forward_only": scenario.leader,
+        "k1": scenario.gains,
+        "k2": scenario.gains,
+        "gamma": scenario.law,
+        "include_collision": scenario,
+    }
+    if name == "law":
+        return scenario.law.kind.value
+    return getattr(where[name], name)
+
+
+def user_value(name: str, model_value: object) -> object:
+    """A model value in the user's unit (radians -> degrees; the collision flag inverted)."""
+    f = FIELDS[name]
+    if f.inverted:
+        return not model_value
+    if f.kind is float:
+        return float(model_value) / f.scale if f.scale != 1.0 else model_value  # type: ignore[arg-type]
+    return model_value
+
+
+def model_value(name: str, user: object) -> object:
+    """A user-unit value (degrees, ``no_collision``) in model units; validated by the model."""
+    f = FIELDS[name]
+    if f.inverted:
+        return not user
+    if f.kind is float and f.scale != 1.0:
+        return f.check(user, user_unit=True, where=f.key) * f.scale
+    return user
 
 
 def default_scenario() -> Scenario:
@@ -183,10 +462,4 @@ def default_scenario() -> Scenario:
     The gains k1 = 2, k2 = 1 are certified for the line-of-sight law; the paper-like
     k2 = 2 is not (a larger k2 pushes the front corners out: hdot2 grows with k2 there).
     """
-    sensor = Sensor(alpha=math.radians(30.0), L_s=4.0)
-    return Scenario(
-        formation=Formation(r_0=0.2, r_d=1.5, sensor=sensor),
-        leader=LeaderBounds(u_LM=0.5, w_LM=0.3),
-        gains=Gains(k1=2.0, k2=1.0),
-        law=FollowerLaw(LawKind.LOS),
-    )
+    return Scenario.from_dict({f.name: model_value(f.name, f.default) for f in SCENARIO_FIELDS})

@@ -15,6 +15,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import (
+    MAX_GAIN_PER_S,
+    MAX_RATE_RADPS,
+    MAX_SPEED_MPS,
     FollowerLaw,
     Formation,
     Gains,
@@ -195,16 +198,17 @@ def valid_fields(draw: st.DrawFn) -> dict[str, object]:
     front = Sensor(alpha, L_s).front_distance
     r_0 = draw(st.floats(min_value=front * 1e-3, max_value=front / 2, exclude_max=True))
     r_d = draw(st.floats(min_value=2.0 * r_0, max_value=front, exclude_max=True))
-    positive = st.floats(min_value=1e-6, max_value=1e6)
+    positive = st.floats(min_value=1e-6, max_value=MAX_SPEED_MPS)
+    gain = st.floats(min_value=1e-6, max_value=MAX_GAIN_PER_S)
     return {
         "alpha": alpha,
         "L_s": L_s,
         "r_0": r_0,
         "r_d": r_d,
         "u_LM": draw(positive),
-        "w_LM": draw(st.floats(min_value=0.0, max_value=1e6)),
-        "k1": draw(positive),
-        "k2": draw(positive),
+        "w_LM": draw(st.floats(min_value=0.0, max_value=MAX_RATE_RADPS)),
+        "k1": draw(gain),
+        "k2": draw(gain),
         "gamma": draw(st.floats(min_value=-math.pi, max_value=math.pi, exclude_min=True)),
         "law": draw(st.sampled_from([*LawKind, *(k.value for k in LawKind)])),
         "forward_only": draw(st.booleans()),

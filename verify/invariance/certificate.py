@@ -139,22 +139,8 @@ def finite_json(value: Any) -> Any:
 
 
 def scenario_json(scenario: Scenario) -> dict[str, Any]:
-    """Every input of a certificate, with the names of the CLI and config file."""
-    sensor = scenario.formation.sensor
-    return {
-        "alpha": sensor.alpha,
-        "L_s": sensor.L_s,
-        "r_0": scenario.formation.r_0,
-        "r_d": scenario.formation.r_d,
-        "u_LM": scenario.leader.u_LM,
-        "w_LM": scenario.leader.w_LM,
-        "forward_only": scenario.leader.forward_only,
-        "k1": scenario.gains.k1,
-        "k2": scenario.gains.k2,
-        "law": scenario.law.kind.value,
-        "gamma": scenario.law.gamma,
-        "include_collision": scenario.include_collision,
-    }
+    """Every input of a certificate, by model name (the field table of the parameters)."""
+    return scenario.to_dict()
 
 
 def package_version() -> str:

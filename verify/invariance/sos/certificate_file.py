@@ -19,14 +19,7 @@ from viscert.invariance.sos.exact import ExactCertificate, Matrix, check
 from viscert.invariance.sos.polynomial import Monomial, Poly
 from viscert.invariance.sos.putinar import Condition
 from viscert.models.errors import ParameterError
-from viscert.models.parameters import (
-    FollowerLaw,
-    Formation,
-    Gains,
-    LeaderBounds,
-    Scenario,
-    Sensor,
-)
+from viscert.models.parameters import Scenario
 
 FORMAT = "viscert-sos/1"
 
@@ -100,16 +93,9 @@ def dumps(scenario: Scenario, degree: int, certs: tuple[ExactCertificate, ...]) 
 
 def scenario_from_json(data: dict[str, Any]) -> Scenario:
     """The scenario of a certificate's ``inputs``/``scenario`` block (validated)."""
-    sensor = Sensor(alpha=data["alpha"], L_s=data["L_s"])
-    return Scenario(
-        formation=Formation(r_0=data["r_0"], r_d=data["r_d"], sensor=sensor),
-        leader=LeaderBounds(
-            u_LM=data["u_LM"], w_LM=data["w_LM"], forward_only=data["forward_only"]
-        ),
-        gains=Gains(k1=data["k1"], k2=data["k2"]),
-        law=FollowerLaw(data["law"], gamma=data["gamma"]),
-        include_collision=data["include_collision"],
-    )
+    if not isinstance(data, dict):
+        raise ParameterError("scenario", type(data).__name__, "an object of scenario fields")
+    return Scenario.from_dict(data)
 
 
 def _frac(text: str) -> Fraction:
