@@ -16,26 +16,29 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 from viscert.cli.scenario_options import add_scenario_options
+from viscert.models.parameters import FIELDS, SCENARIO_FIELDS
 
-#: Long option names (with underscores) and the kind of value each takes.
-FLOAT_KEYS = ("alpha_deg", "range", "rd", "r0", "u_lm", "w_lm", "k1", "k2", "gamma_deg")
-BOOL_KEYS = ("forward_only", "no_collision")
+#: Long option names (with underscores) and the kind of value each takes: the scenario's from
+#: the field table of viscert.models.parameters, then the method's.
+FLOAT_KEYS = tuple(f.key for f in SCENARIO_FIELDS if f.kind is float)
+BOOL_KEYS = tuple(f.key for f in SCENARIO_FIELDS if f.kind is bool)
 INT_KEYS = ("grid", "max_boxes")
 CHOICE_KEYS = {
-    "law": ("los", "fixed", "los-measured"),
+    **{f.key: f.choices for f in SCENARIO_FIELDS if f.kind is str},
     "method": ("auto", "sampling", "interval", "sos"),
 }
 KEYS = (*FLOAT_KEYS, *BOOL_KEYS, *INT_KEYS, *CHOICE_KEYS)
 #: A field of the model's ParameterError -> the option it came from.
-FIELD_TO_KEY = {
-    "alpha": "alpha_deg",
-    "L_s": "range",
-    "r_d": "rd",
-    "r_0": "r0",
-    "u_LM": "u_lm",
-    "w_LM": "w_lm",
-    "gamma": "gamma_deg",
-}
+FIELD_TO_KEY = {f.name: f.key for f in SCENARIO_FIELDS}
+#: Largest ``grid`` (sampling points per face coordinate: grid^2 points per face in memory).
+MAX_GRID = 4096
+#: Largest ``max_boxes`` (interval boxes per face): a budget, not a memory bound.
+MAX_MAX_BOXES = 10_000_000
+#: The allowed range of each integer key.
+INT_RANGES = {"grid": (2, MAX_GRID), "max_boxes": (1, MAX_MAX_BOXES)}
+#: Largest --config file [bytes].
+MAX_CONFIG_BYTES = 100_000
+_NAME_OF_KEY = {f.key: f.name for f in SCENARIO_FIELDS}
 #: Progress on stderr: shown on a TTY, or once a run has taken this long [s].
 PROGRESS_AFTER = 2.0
 #: Least time between two progress lines [s].
@@ -63,24 +66,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
 
 
 def default_settings() -> dict[str, Any]:
-    """The defaults of every key, from :func:`viscert.models.parameters.default_scenario`."""
+    """The defaults of every key: the field table's, then the method's."""
     from viscert.invariance.certify import DEFAULT_GRID, DEFAULT_MAX_BOXES
-    from viscert.models.parameters import default_scenario
 
-    sc = default_scenario()
     return {
-        "alpha_deg": math.degrees(sc.sensor.alpha),
-        "range": sc.sensor.L_s,
-        "rd": sc.formation.r_d,
-        "r0": sc.formation.r_0,
-        "u_lm": sc.leader.u_LM,
-        "w_lm": sc.leader.w_LM,
-        "forward_only": sc.leader.forward_only,
-        "k1": sc.gains.k1,
-        "k2": sc.gains.k2,
-        "law": sc.law.kind.value,
-        "gamma_deg": math.degrees(sc.law.gamma),
-        "no_collision": not sc.include_collision,
+        **{f.key: f.default for f in SCENARIO_FIELDS},
         "method": "auto",
         "grid": DEFAULT_GRID,
         "max_boxes": DEFAULT_MAX_BOXES,
@@ -88,24 +78,22 @@ def default_settings() -> dict[str, Any]:
 
 
 def checked(key: str, value: object) -> object:
-    """``value`` for ``key`` if it has the right type, else ParameterError naming ``key``."""
+    """``value`` for ``key`` if it has the right type and range, else ParameterError naming
+    ``key``; the scenario keys are held to the field table (user units, e.g. degrees)."""
     from viscert.models.errors import ParameterError
 
     if key not in KEYS:
         raise ParameterError(key, value, "a known key (one of " + ", ".join(KEYS) + ")")
     if key in FLOAT_KEYS:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ParameterError(key, value, "a number")
-        if not math.isfinite(value):
-            raise ParameterError(key, value, "a finite number")
-        return float(value)
+        return FIELDS[_NAME_OF_KEY[key]].check(value, user_unit=True, where=key)
     if key in BOOL_KEYS:
         if not isinstance(value, bool):
             raise ParameterError(key, value, "true or false")
         return value
     if key in INT_KEYS:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ParameterError(key, value, "an integer")
+        low, high = INT_RANGES[key]
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise ParameterError(key, value, f"an integer in [{low}, {high}]")
         return value
     choices = CHOICE_KEYS[key]
     if value not in choices:
@@ -115,18 +103,19 @@ def checked(key: str, value: object) -> object:
 
 def read_config(path: str) -> dict[str, object]:
     """The checked keys of a TOML file; ParameterError for an unreadable or invalid one."""
-    import tomllib
+    from viscert.models.map_format import read_toml
 
-    from viscert.models.errors import ParameterError
-
-    try:
-        with open(path, "rb") as handle:
-            table = tomllib.load(handle)
-    except OSError as err:
-        raise ParameterError("config", path, f"a readable file ({err.strerror})") from err
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise ParameterError("config", path, f"valid TOML ({err})") from err
+    table = read_toml(path, "config", MAX_CONFIG_BYTES)
     return {key: checked(key, value) for key, value in table.items()}
+
+
+def given_flags(args: argparse.Namespace) -> dict[str, Any]:
+    """The keys given as flags on the command line, checked."""
+    return {
+        key: checked(key, getattr(args, key))
+        for key in KEYS
+        if getattr(args, key, None) is not None
+    }
 
 
 def settings(args: argparse.Namespace) -> dict[str, Any]:
@@ -134,38 +123,18 @@ def settings(args: argparse.Namespace) -> dict[str, Any]:
     values = default_settings()
     if args.config is not None:
         values.update(read_config(args.config))
-    for key in KEYS:
-        flag = getattr(args, key, None)
-        if flag is not None:
-            values[key] = checked(key, flag)
+    values.update(given_flags(args))
     return values
 
 
 def build_scenario(values: dict[str, Any]) -> Any:
     """The validated Scenario; errors name the option (alpha_deg, rd, ...), not the field."""
     from viscert.models.errors import ParameterError
-    from viscert.models.parameters import (
-        FollowerLaw,
-        Formation,
-        Gains,
-        LawKind,
-        LeaderBounds,
-        Scenario,
-        Sensor,
-    )
+    from viscert.models.parameters import Scenario, model_value
 
-    if not 0.0 < values["alpha_deg"] < 90.0:
-        raise ParameterError("alpha_deg", values["alpha_deg"], "a half angle in (0, 90) deg")
-    if not -180.0 < values["gamma_deg"] <= 180.0:
-        raise ParameterError("gamma_deg", values["gamma_deg"], "an angle in (-180, 180] deg")
     try:
-        sensor = Sensor(alpha=math.radians(values["alpha_deg"]), L_s=values["range"])
-        return Scenario(
-            formation=Formation(r_0=values["r0"], r_d=values["rd"], sensor=sensor),
-            leader=LeaderBounds(values["u_lm"], values["w_lm"], values["forward_only"]),
-            gains=Gains(values["k1"], values["k2"]),
-            law=FollowerLaw(LawKind(values["law"]), math.radians(values["gamma_deg"])),
-            include_collision=not values["no_collision"],
+        return Scenario.from_dict(
+            {f.name: model_value(f.name, values[f.key]) for f in SCENARIO_FIELDS}
         )
     except ParameterError as err:
         key = FIELD_TO_KEY.get(err.field, err.field)

@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
+import re
 import sys
+import warnings
 from collections.abc import Sequence
+from typing import Any, NoReturn
 
 from viscert.cli.exit_codes import ExitCode
 from viscert.models.errors import ParameterError
@@ -28,20 +32,69 @@ COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports usage errors as one line and exit code 2."""
+#: numpy's floating-point warnings at extreme valid values: noise for a CLI user (every check
+#: fails closed on the NaN or inf they announce, so nothing is lost by not printing them).
+NUMPY_NOISE = r"(overflow|invalid value|divide by zero|underflow) encountered"
 
-    def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"viscert: error: {message}\n")
+
+def _is_number(text: str) -> bool:
+    """True for ``-inf``, ``-nan``, ``-1e308``: argparse would take them for options."""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def usage_message(message: str) -> str:
+    """argparse's usage error as ``FIELD: got X, expected Y`` (the contract of every error)."""
+    if match := re.fullmatch(r"argument (\S+): (\S+: got .*)", message, re.DOTALL):
+        return match[2]  # one of our type functions: already in the form
+    if match := re.fullmatch(r"argument (\S+): expected (.*) arguments?", message):
+        values = "value" if match[2] == "one" else "values"
+        return f"{match[1]}: got nothing, expected {match[2]} {values}"
+    if match := re.fullmatch(r"argument (\S+): invalid choice: (.*) \(choose from (.*)\)", message):
+        return f"{match[1]}: got {match[2]}, expected one of {match[3]}"
+    if match := re.fullmatch(r"argument (\S+): ignored explicit argument (.*)", message):
+        return f"{match[1]}: got {match[2]}, expected no value (a flag)"
+    if match := re.fullmatch(r"argument (\S+): (.*)", message, re.DOTALL):
+        return f"{match[1]}: got an invalid value ({match[2]}), expected a valid value (see --help)"
+    if match := re.fullmatch(r"the following arguments are required: (.*)", message):
+        first = match[1].split(",")[0].strip()
+        return f"{first}: got nothing, expected a value (required: {match[1]})"
+    if match := re.fullmatch(r"unrecognized arguments: (.*)", message, re.DOTALL):
+        first = match[1].split()[0] if match[1].split() else "arguments"
+        field = first if first.startswith("-") else "arguments"
+        return f"{field}: got {match[1]!r}, expected only the options of the command (see --help)"
+    return f"arguments: got {message!r}, expected valid options (see --help)"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as one ``FIELD: got X, expected Y`` line and exit
+    code 2, never abbreviates a long option (``--alpha`` is not ``--alpha-deg``), and takes a
+    number-like word (``-inf``, ``-1e308``) as a value, not an option."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs["allow_abbrev"] = False
+        super().__init__(*args, **kwargs)
+
+    def _parse_optional(self, arg_string: str) -> Any:
+        if arg_string.startswith("-") and _is_number(arg_string):
+            return None
+        return super()._parse_optional(arg_string)
+
+    def error(self, message: str) -> NoReturn:
+        line = " ".join(usage_message(message).split())
+        sys.stderr.write(f"viscert: error: {line}\n")
         raise SystemExit(ExitCode.BAD_INPUT)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = Parser(
         prog="viscert",
         description="Certify that a follower robot keeps its leader in view.",
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_parser(sub)
@@ -49,13 +102,34 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Parse, run one command; the exit code of :class:`ExitCode`, whatever happens.
+
+    Bad input (ParameterError) is one line and 2; an interrupt is 130 (the writers leave no
+    half-written file); any other exception on input that passed validation is a crash, which
+    is not a refutation: one line with its reason and UNKNOWN (3), never a traceback.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.run(args))
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=NUMPY_NOISE, category=RuntimeWarning)
+            return int(args.run(args))
     except ParameterError as err:
-        sys.stderr.write(f"viscert: error: {err}\n")
+        sys.stderr.write(f"viscert: error: {_one_line(str(err))}\n")
         return ExitCode.BAD_INPUT
+    except KeyboardInterrupt:
+        sys.stderr.write("viscert: interrupted\n")
+        return ExitCode.INTERRUPTED
+    except Exception as err:  # the contract: a crash is "unknown", not "refuted"
+        reason = _one_line(f"{args.command} failed: {type(err).__name__}: {err}")
+        if getattr(args, "json", False):
+            sys.stdout.write(json.dumps({"verdict": "unknown", "reason": reason}) + "\n")
+        sys.stderr.write(f"viscert: unknown: {reason}\n")
+        return ExitCode.UNKNOWN
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":

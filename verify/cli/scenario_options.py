@@ -1,12 +1,29 @@
-"""The scenario options shared by ``certify``, ``region`` and ``tune``.
+"""The scenario options shared by ``certify``, ``region`` and ``tune``, from the field table.
 
-All default to None so that :func:`viscert.cli.certify.settings` can layer defaults,
-then a ``--config`` TOML file, then the flags.
+Every option of :data:`viscert.models.parameters.SCENARIO_FIELDS` becomes a flag; all default
+to None so that :func:`viscert.cli.certify.settings` can layer defaults, then a ``--config``
+TOML file, then the flags (and ``tune --map`` can tell a given flag from an absent one).
 """
 
 from __future__ import annotations
 
 import argparse
+
+from viscert.cli.option_types import integer, number
+from viscert.models.parameters import SCENARIO_FIELDS, ScenarioField
+
+#: The fields that are the gains (left out where the command chooses them).
+GAIN_FIELDS = ("k1", "k2")
+
+
+def _help(f: ScenarioField) -> str:
+    """The field's help with its unit and default (the ``--no-collision`` kind has neither)."""
+    if f.kind is bool:
+        return f.help
+    if f.kind is str:
+        return f"{f.help}: {', '.join(f.choices)} (default {f.default})"
+    unit = f" [{f.unit}]" if f.unit else ""
+    return f"{f.help}{unit} (default {f.default:g})"
 
 
 def add_scenario_options(
@@ -14,27 +31,26 @@ def add_scenario_options(
 ) -> None:
     """Add the sensor, formation, leader and law options (and the gains, the method) to ``p``."""
     add = p.add_argument
-    add("--alpha-deg", type=float, help="half angle of view alpha [deg] (default 30)")
-    add("--range", type=float, help="sensor range L_s [m] (default 4)")
-    add("--rd", type=float, help="desired distance r_d [m] (default 1.5)")
-    add("--r0", type=float, help="robot radius r_0 [m] (default 0.2)")
-    add("--u-lm", type=float, help="leader speed bound u_LM [m/s] (default 0.5)")
-    add("--w-lm", type=float, help="leader turn-rate bound w_LM [rad/s] (default 0.3)")
-    add("--forward-only", action="store_const", const=True, help="0 <= u_L <= u_LM")
-    if gains:
-        add("--k1", type=float, help="speed gain k1 (default 2)")
-        add("--k2", type=float, help="heading gain k2 (default 1)")
-    add("--law", help="follower law: los, fixed or los-measured (default los)")
-    add(
-        "--gamma-deg",
-        type=float,
-        help="fixed law: direction of the desired position from "
-        "straight behind L [deg] (default 0)",
-    )
-    add("--no-collision", action="store_const", const=True, help="drop h3 = 2 r_0 - r <= 0")
+    for f in SCENARIO_FIELDS:
+        if f.name in GAIN_FIELDS and not gains:
+            continue
+        if f.kind is bool:
+            add(f.flag, dest=f.key, action="store_const", const=True, help=_help(f))
+        elif f.kind is str:
+            add(f.flag, dest=f.key, help=_help(f))
+        else:
+            add(f.flag, dest=f.key, type=number(f.flag), help=_help(f))
     if method:
-        add("--method", help="auto, sampling or interval (default auto)")
-        add("--grid", type=int, help="sampling points per face coordinate (default 512)")
-        add("--max-boxes", type=int, help="interval boxes per face (default 200000)")
+        add("--method", help="auto, sampling, interval or sos (default auto)")
+        add(
+            "--grid",
+            type=integer("--grid"),
+            help="sampling points per face coordinate (default 512)",
+        )
+        add(
+            "--max-boxes",
+            type=integer("--max-boxes"),
+            help="interval boxes per face (default 200000)",
+        )
     add("--config", metavar="FILE.toml", help="read the same keys from a TOML file")
     add("--json", action="store_true", help="print the JSON result alone on stdout")
