@@ -275,15 +275,18 @@ def parse_map(data: dict[str, Any]) -> CellMap:
 
 def _check_follower_offset(cellmap: CellMap) -> None:
     """plan.follower_offset_m: 0 <= Y <= half the free width of every face L leaves by."""
-    y = cellmap.follower_offset
+    check_follower_offset(cellmap, cellmap.follower_offset, "plan.follower_offset_m")
+
+
+def check_follower_offset(cellmap: CellMap, y: float | None, field: str) -> None:
+    """A stated offset bound Y (map key or ``--follower-offset``): 0 <= Y <= half the free
+    width of every face L leaves by; the same rule wherever Y is written."""
     if y is None:
         return
     faces = [cellmap.exit_face(k) for k in range(len(cellmap.sequence) - 1)]
     half = min((f.width / 2 - cellmap.r_0 for f in faces), default=math.inf)
     if not 0.0 <= y <= half:
-        raise ParameterError(
-            "plan.follower_offset_m", y, f"a bound in [0, {half:g}] m (half the free width)"
-        )
+        raise ParameterError(field, y, f"a bound in [0, {half:g}] m (half the free width)")
 
 
 def load_map(path: str | Path) -> CellMap:
@@ -320,3 +323,32 @@ def default_map_text() -> str:
 def default_map() -> CellMap:
     """The built-in default map, used when no map is given."""
     return parse_map(tomllib.loads(default_map_text()))
+
+
+def with_overrides(
+    cellmap: CellMap,
+    scenario: Scenario | None = None,
+    *,
+    u_FM: float | None = None,
+    w_FM: float | None = None,
+) -> CellMap:
+    """``cellmap`` with another scenario and/or actuator limits, validated like a parsed map.
+
+    The command line's scenario flags override the map's values (``tune --map --r0 0.5``);
+    the result passes every check of :func:`parse_map` again, so a flag cannot bypass what the
+    same value in the map would fail.
+    """
+    import dataclasses
+
+    for key, limit in (("--u-fm", u_FM), ("--w-fm", w_FM)):
+        if limit is not None and not 0.0 < limit <= MAX_ACTUATOR:
+            raise ParameterError(key, limit, f"a number in (0, {MAX_ACTUATOR:g}]")
+    changed = dataclasses.replace(
+        cellmap,
+        scenario=cellmap.scenario if scenario is None else scenario,
+        u_FM=cellmap.u_FM if u_FM is None else u_FM,
+        w_FM=cellmap.w_FM if w_FM is None else w_FM,
+    )
+    check_map(changed)
+    _check_follower_offset(changed)
+    return changed

@@ -222,6 +222,9 @@ def run(args: argparse.Namespace) -> int:
 
     sos_file = getattr(args, "sos_file", None)
     if sos_file is not None:
+        from viscert.cli.output_paths import check_output_file
+
+        check_output_file("sos_file", sos_file)
         return _certify_sos_to_file(scenario, sos_file, args.json, values["method"])
     progress = None if args.json else StderrProgress(sys.stderr)
     try:
@@ -253,11 +256,15 @@ def _certify_sos_to_file(scenario: Any, path: str, as_json: bool, method: str) -
     # The same certificate as `certify --method sos` gives (viscert.invariance.certify adds this
     # too).
     cert = dataclasses.replace(base, extra={**base.extra, "requested_method": method})
+    text = cert.dumps() if as_json else report(cert)
     if run.certificates:
+        from pathlib import Path
+
+        from viscert.report.atomic_files import write_texts
+
         try:
-            with open(path, "w", encoding="utf-8") as handle:
-                handle.write(dumps(scenario, run.degree, run.certificates))
+            write_texts({Path(path): dumps(scenario, run.degree, run.certificates)})
         except OSError as err:
             raise ParameterError("sos_file", path, f"a writable path ({err.strerror})") from err
-    sys.stdout.write((cert.dumps() if as_json else report(cert)) + "\n")
+    sys.stdout.write(text + "\n")
     return exit_code(cert.verdict)

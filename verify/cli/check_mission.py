@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 
+from viscert.cli.option_types import number
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Register ``check-mission``."""
@@ -29,12 +31,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         metavar="FILE",
         help="TOML map (default: the built-in corridor)",
     )
-    add("--k1", type=float, required=True, help="speed gain k1 of (12a) [1/s]")
-    add("--k2", type=float, required=True, help="heading gain k2 of (12b) [1/s]")
+    add("--k1", type=number("--k1"), required=True, help="speed gain k1 of (12a) [1/s]")
+    add("--k2", type=number("--k2"), required=True, help="heading gain k2 of (12b) [1/s]")
     add(
         "--R-L",
         dest="R_L",
-        type=float,
+        type=number("--R-L"),
         nargs="*",
         default=[],
         metavar="R",
@@ -42,7 +44,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     )
     add(
         "--follower-offset",
-        type=float,
+        type=number("--follower-offset"),
         help="a stated bound on F's lateral offset from L's line of travel at the exit face "
         "[m] (an assumption; default: the bound viscert proves)",
     )

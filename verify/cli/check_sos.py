@@ -26,22 +26,33 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.set_defaults(run=run)
 
 
+def _read(path: str) -> str:
+    """The file's text: readable, at most MAX_FILE_BYTES, UTF-8 (else ParameterError)."""
+    from viscert.invariance.sos.certificate_file import MAX_FILE_BYTES
+    from viscert.models.errors import ParameterError
+
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_FILE_BYTES + 1)
+    except OSError as err:
+        raise ParameterError("file", path, f"a readable file ({err.strerror})") from err
+    if len(data) > MAX_FILE_BYTES:
+        raise ParameterError("file", path, f"a file of at most {MAX_FILE_BYTES} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ParameterError("file", path, f"a UTF-8 JSON file ({err.reason})") from err
+
+
 def run(args: argparse.Namespace) -> int:
     from viscert.invariance.sos.certificate_file import verify_text
     from viscert.models.errors import ParameterError
 
     try:
-        with open(args.file, encoding="utf-8") as handle:
-            text = handle.read()
-    except OSError as err:
-        sys.stderr.write(
-            f"viscert: error: file: got {args.file!r}, expected a readable file ({err})\n"
-        )
-        return EXIT_BAD_FILE
-    try:
+        text = _read(args.file)
         ok, messages = verify_text(text)
     except ParameterError as err:
-        sys.stderr.write(f"viscert: error: {err}\n")
+        sys.stderr.write(f"viscert: error: {' '.join(str(err).split())}\n")
         return EXIT_BAD_FILE
     for line in messages:
         print(line)

@@ -123,7 +123,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as err:  # the contract: a crash is "unknown", not "refuted"
         reason = _one_line(f"{args.command} failed: {type(err).__name__}: {err}")
         if getattr(args, "json", False):
-            sys.stdout.write(json.dumps({"verdict": "unknown", "reason": reason}) + "\n")
+            sys.stdout.write(
+                json.dumps({"verdict": "unknown", "reason": reason}, allow_nan=False) + "\n"
+            )
         sys.stderr.write(f"viscert: unknown: {reason}\n")
         return ExitCode.UNKNOWN
 

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 from viscert.cli.exit_codes import exit_code
+from viscert.cli.output_paths import check_output_dir
 from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
 from viscert.invariance.certificate import Verdict
 from viscert.mission.plan import MissionPlan, plan_json
@@ -17,7 +19,8 @@ from viscert.mission.tune import check_mission, tune_mission
 from viscert.mission.turns import corners
 from viscert.models.cellmap import CellMap
 from viscert.models.errors import ParameterError
-from viscert.models.parameters import Gains
+from viscert.models.map_format import MAX_MAP_NUMBER, check_follower_offset
+from viscert.models.parameters import MAX_GAIN_PER_S, Gains
 
 Progress = Callable[[str], None]
 
@@ -40,21 +43,62 @@ def _load(spec: str) -> tuple[CellMap, str]:
 def _box(name: str, value: float | None, default: float) -> float:
     if value is None:
         return default
-    if not (math.isfinite(value) and value > 0.0):
-        raise ParameterError(name, value, "a finite number > 0")
+    if not (math.isfinite(value) and 0.0 < value <= MAX_GAIN_PER_S):
+        raise ParameterError(name, value, f"a finite number in (0, {MAX_GAIN_PER_S:g}]")
     return float(value)
+
+
+def _outputs(args: object) -> tuple[Path, Path | None]:
+    """``--out`` and ``--report``, checked before any work (both may not exist yet)."""
+    out = check_output_dir("--out", getattr(args, "out", None) or ".")
+    report = getattr(args, "report", None)
+    return out, None if report is None else check_output_dir("--report", report)
+
+
+def _map_overrides(args: object, cellmap: CellMap) -> CellMap:
+    """The map with the scenario flags and --u-fm/--w-fm given on the command line applied.
+
+    A flag that applies overrides the map's value and is held to the same checks (the field
+    table's range, then every map check); an absent flag leaves the map's value.
+    """
+    from viscert.cli.certify import build_scenario, given_flags
+    from viscert.models.map_format import with_overrides
+    from viscert.models.parameters import SCENARIO_FIELDS, user_value
+
+    flags = given_flags(args)  # type: ignore[arg-type]
+    scenario = None
+    if flags:
+        model = cellmap.scenario.to_dict()
+        values = {f.key: user_value(f.name, model[f.name]) for f in SCENARIO_FIELDS}
+        scenario = build_scenario({**values, **flags})
+    return with_overrides(
+        cellmap,
+        scenario,
+        u_FM=_actuator("--u-fm", getattr(args, "u_fm", None)),
+        w_FM=_actuator("--w-fm", getattr(args, "w_fm", None)),
+    )
+
+
+def _actuator(flag: str, value: float | None) -> float | None:
+    if value is not None and not math.isfinite(value):
+        raise ParameterError(flag, value, "a finite number > 0")
+    return value
 
 
 def run_map(args: object) -> int:
     """``viscert tune --map [FILE]``: certify, write the files, print; the exit status.
 
-    Nothing is written before the plan is known, nor when the input is bad (ParameterError
-    propagates to :func:`viscert.cli.main.main`, which prints one line and exits 2).
+    Every input and output location is checked before the plan is computed; nothing is
+    written when the input is bad (ParameterError propagates to :func:`viscert.cli.main.main`,
+    which prints one line and exits 2).
     """
     k1_max = _box("--k1-max", getattr(args, "k1_max", None), DEFAULT_K1_MAX)
     k2_max = _box("--k2-max", getattr(args, "k2_max", None), DEFAULT_K2_MAX)
     offset = _offset_option(args)
+    outputs = _outputs(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
+    cellmap = _map_overrides(args, cellmap)
+    check_follower_offset(cellmap, offset, "--follower-offset")
     plan = tune_mission(
         cellmap,
         follower_offset=offset,
@@ -63,18 +107,23 @@ def run_map(args: object) -> int:
         map_digest=digest,
         progress=_progress(args, "tune"),
     )
-    return _emit(plan, cellmap, args, "tune")
+    return _emit(plan, cellmap, args, "tune", outputs)
 
 
 def run_check(args: object) -> int:
     """``viscert check-mission``: certify the given gains and radii; same output as run_map."""
     gains = Gains(getattr(args, "k1", None), getattr(args, "k2", None))  # ParameterError
     offset = _offset_option(args)
+    outputs = _outputs(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
+    check_follower_offset(cellmap, offset, "--follower-offset")
     radii = list(getattr(args, "R_L", []) or [])
     at = corners(cellmap)
     if len(radii) != len(at):
         raise ParameterError("--R-L", radii, f"one radius per corner ({len(at)} in this map)")
+    for radius in radii:
+        if not (math.isfinite(radius) and 0.0 < radius <= MAX_MAP_NUMBER):
+            raise ParameterError("--R-L", radius, f"finite radii in (0, {MAX_MAP_NUMBER:g}] m")
     plan = check_mission(
         cellmap,
         gains=gains,
@@ -83,12 +132,12 @@ def run_check(args: object) -> int:
         map_digest=digest,
         progress=_progress(args, "check-mission"),
     )
-    return _emit(plan, cellmap, args, "check-mission")
+    return _emit(plan, cellmap, args, "check-mission", outputs)
 
 
 def _offset_option(args: object) -> float | None:
     offset = getattr(args, "follower_offset", None)
-    if offset is not None and not (math.isfinite(offset) and offset >= 0.0):
+    if offset is not None and not (math.isfinite(offset) and 0.0 <= offset <= MAX_MAP_NUMBER):
         raise ParameterError("--follower-offset", offset, "a finite number >= 0 [m]")
     return offset
 
@@ -102,19 +151,29 @@ def _progress(args: object, command: str) -> Progress | None:
     return lambda message: sys.stderr.write(f"viscert {command}: {message}\n")
 
 
-def _emit(plan: MissionPlan, cellmap: CellMap, args: object, command: str) -> int:
-    """Write the parameter files (and the report), print the tables or JSON; the exit status."""
+def _emit(
+    plan: MissionPlan,
+    cellmap: CellMap,
+    args: object,
+    command: str,
+    outputs: tuple[Path, Path | None],
+) -> int:
+    """Write the report, then the parameter files; print the tables or JSON; the exit status.
+
+    The report comes first: if drawing it fails, no ``certified_params.*`` claims a plan
+    whose report is missing. Both are written atomically (:mod:`viscert.report.atomic_files`).
+    """
     import sys
 
     from viscert.report.mission_report import text_tables, write_report
     from viscert.report.params_files import dumps_json, write_params
 
-    write_params(plan, getattr(args, "out", "."))
-    report_dir = getattr(args, "report", None)
-    if report_dir:
+    out_dir, report_dir = outputs
+    text = dumps_json(plan_json(plan)) if getattr(args, "json", False) else text_tables(plan)
+    if report_dir is not None:
         write_report(plan, cellmap, report_dir)
+    write_params(plan, out_dir)
     if plan.replay_problems and plan.verdict is Verdict.UNKNOWN:
         sys.stderr.write(f"viscert {command}: {plan.reason}\n")  # loud, even with --json
-    as_json = bool(getattr(args, "json", False))
-    sys.stdout.write(dumps_json(plan_json(plan)) if as_json else text_tables(plan))
+    sys.stdout.write(text)
     return exit_code(plan.verdict)

@@ -15,6 +15,7 @@ import math
 import sys
 from typing import Any
 
+from viscert.cli.option_types import number
 from viscert.cli.scenario_options import add_scenario_options
 
 
@@ -28,9 +29,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     # Vertices are certified by the interval method; --method is not offered.
     add_scenario_options(p, gains=False, method=False)
     add = p.add_argument
-    add("--k2", dest="k2_query", type=float, help="report the least certified k1 at this k2")
-    add("--k1-max", type=float, help="search box: largest k1 (default 20)")
-    add("--k2-max", type=float, help="search box: largest k2 (default 20)")
+    add(
+        "--k2",
+        dest="k2_query",
+        type=number("--k2"),
+        help="report the least certified k1 at this k2",
+    )
+    add("--k1-max", type=number("--k1-max"), help="search box: largest k1 (default 20)")
+    add("--k2-max", type=number("--k2-max"), help="search box: largest k2 (default 20)")
     add("--plot", metavar="FILE", help="draw the region into FILE.png and FILE.svg")
     add(
         "--method",
@@ -52,6 +58,7 @@ def scenario_from(args: argparse.Namespace) -> Any:
 def box_from(args: argparse.Namespace) -> tuple[float, float]:
     from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
     from viscert.models.errors import ParameterError
+    from viscert.models.parameters import MAX_GAIN_PER_S
 
     box = []
     for name, value, default in (
@@ -59,8 +66,8 @@ def box_from(args: argparse.Namespace) -> tuple[float, float]:
         ("k2_max", args.k2_max, DEFAULT_K2_MAX),
     ):
         value = default if value is None else value
-        if not (math.isfinite(value) and value > 0.0):
-            raise ParameterError(name, value, "a finite number > 0")
+        if not (math.isfinite(value) and 0.0 < value <= MAX_GAIN_PER_S):
+            raise ParameterError(name, value, f"a finite number in (0, {MAX_GAIN_PER_S:g}]")
         box.append(float(value))
     return box[0], box[1]
 
@@ -110,11 +117,15 @@ def report(region: Any) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from viscert.cli.certify import StderrProgress
+    from viscert.cli.output_paths import check_plot_stem
     from viscert.gains.region import default_certifier, gain_region
+    from viscert.invariance.certificate import finite_json
     from viscert.models.errors import ParameterError
 
     scenario = scenario_from(args)
     k1_max, k2_max = box_from(args)
+    if args.plot is not None:
+        check_plot_stem("--plot", args.plot)
     if args.k2_query is not None and not (0.0 < args.k2_query <= k2_max):
         raise ParameterError("k2", args.k2_query, f"a number in (0, k2_max = {k2_max:g}]")
     progress = None if args.json else StderrProgress(sys.stderr)
@@ -143,14 +154,16 @@ def run(args: argparse.Namespace) -> int:
     if region.empty:
         sys.stderr.write(f"viscert: error: no certified gains: {region.empty_reason}\n")
         return 2
-    if args.plot:
+    text = json.dumps(
+        finite_json(region_json(region, scenario)), sort_keys=True, indent=2, allow_nan=False
+    )
+    if args.plot is not None:
         from pathlib import Path
 
+        from viscert.report.atomic_files import build_files
         from viscert.report.region_figure import plot_region
 
-        plot_region(
-            region, Path(args.plot), title=f"certified gains, law {scenario.law.kind.value}"
-        )
-    text = json.dumps(region_json(region, scenario), sort_keys=True, indent=2)
+        title = f"certified gains, law {scenario.law.kind.value}"
+        build_files(Path(args.plot), lambda stem: plot_region(region, stem, title=title))
     sys.stdout.write((text if args.json else report(region)) + "\n")
     return 0

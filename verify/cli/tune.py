@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 
+from viscert.cli.option_types import number
 from viscert.cli.scenario_options import add_scenario_options
 
 
@@ -25,10 +26,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     # The gains are what tune chooses; re-certification always uses the interval method.
     add_scenario_options(p, gains=False, method=False)
     add = p.add_argument
-    add("--u-fm", type=float, help="follower speed limit |u_F| <= u_FM over K [m/s]")
-    add("--w-fm", type=float, help="follower turn-rate limit |w_F| <= w_FM over K [rad/s]")
-    add("--k1-max", type=float, help="search box: largest k1 (default 20)")
-    add("--k2-max", type=float, help="search box: largest k2 (default 20)")
+    add("--u-fm", type=number("--u-fm"), help="follower speed limit |u_F| <= u_FM over K [m/s]")
+    add(
+        "--w-fm",
+        type=number("--w-fm"),
+        help="follower turn-rate limit |w_F| <= w_FM over K [rad/s]",
+    )
+    add("--k1-max", type=number("--k1-max"), help="search box: largest k1 (default 20)")
+    add("--k2-max", type=number("--k2-max"), help="search box: largest k2 (default 20)")
     add(
         "--plot",
         metavar="FILE",
@@ -43,17 +48,49 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         help="certify a corridor mission (TOML map; no FILE: the built-in corridor)",
     )
     add("--report", metavar="DIR", help="with --map: write a report with figures into DIR")
-    add("--out", metavar="DIR", default=".", help="with --map: where certified_params.* go")
+    add(
+        "--out",
+        metavar="DIR",
+        help="with --map: where certified_params.* go (default: the current directory)",
+    )
     add(
         "--follower-offset",
-        type=float,
+        type=number("--follower-offset"),
         help="with --map: a stated bound on F's lateral offset from L's line of travel at "
         "the exit face [m] (an assumption; default: the bound viscert proves)",
     )
     p.set_defaults(run=run)
 
 
+#: Options that apply only with --map, and only without it (a flag that does not apply to the
+#: chosen mode is an error, not a silent no-op).
+MAP_ONLY: dict[str, str] = {
+    "follower_offset": "--follower-offset",
+    "out": "--out",
+    "report": "--report",
+}
+SCENARIO_ONLY: dict[str, tuple[str, str]] = {
+    "plot": ("--plot", "no --map (with --map, --report DIR draws the figures)"),
+    "config": ("--config", "no --map (the map holds the scenario; override its values by flags)"),
+}
+
+
+def check_mode(args: argparse.Namespace) -> None:
+    """ParameterError for an option given that the chosen mode (with or without --map) ignores."""
+    from viscert.models.errors import ParameterError
+
+    if args.map is None:
+        for dest, flag in MAP_ONLY.items():
+            if getattr(args, dest) is not None:
+                raise ParameterError(flag, getattr(args, dest), "to be used with --map")
+    else:
+        for dest, (flag, expected) in SCENARIO_ONLY.items():
+            if getattr(args, dest) is not None:
+                raise ParameterError(flag, getattr(args, dest), expected)
+
+
 def run(args: argparse.Namespace) -> int:
+    check_mode(args)
     if args.map is not None:
         from viscert.cli.mission import run_map
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from typing import Any
 
@@ -72,6 +73,7 @@ def plot_tuning(scenario: Any, result: Any, path: str, box: tuple[float, float])
     from pathlib import Path
 
     from viscert.gains.region import gain_region
+    from viscert.report.atomic_files import build_files
     from viscert.report.region_figure import plot_region
 
     region = gain_region(scenario, k1_max=box[0], k2_max=box[1])
@@ -80,36 +82,55 @@ def plot_tuning(scenario: Any, result: Any, path: str, box: tuple[float, float])
         for name, polygon in result.allowed
         if not name.startswith("visibility") and polygon
     }
-    plot_region(
-        region,
+    build_files(
         Path(path),
-        title=f"tuned gains, law {scenario.law.kind.value}",
-        chosen=(result.k1, result.k2),
-        extra_boundaries=boundaries,
+        lambda stem: plot_region(
+            region,
+            stem,
+            title=f"tuned gains, law {scenario.law.kind.value}",
+            chosen=(result.k1, result.k2),
+            extra_boundaries=boundaries,
+        ),
     )
+
+
+def _limit(flag: str, value: float | None) -> float | None:
+    """An actuator limit flag: None (no limit) or finite in (0, MAX_ACTUATOR]."""
+    from viscert.models.errors import ParameterError
+    from viscert.models.map_format import MAX_ACTUATOR
+
+    if value is not None and not (math.isfinite(value) and 0.0 < value <= MAX_ACTUATOR):
+        raise ParameterError(flag, value, f"a finite number in (0, {MAX_ACTUATOR:g}]")
+    return value
 
 
 def run_scenario(args: argparse.Namespace) -> int:
     from viscert.cli.certify import StderrProgress
+    from viscert.cli.output_paths import check_plot_stem
     from viscert.gains.tuning import tune
+    from viscert.invariance.certificate import finite_json
 
     scenario = scenario_from(args)
     k1_max, k2_max = box_from(args)
+    u_FM = _limit("--u-fm", args.u_fm)
+    w_FM = _limit("--w-fm", args.w_fm)
+    if args.plot is not None:
+        check_plot_stem("--plot", args.plot)
     progress = None if args.json else StderrProgress(sys.stderr)
     try:
         result = tune(
             scenario,
             k1_max=k1_max,
             k2_max=k2_max,
-            u_FM=args.u_fm,
-            w_FM=args.w_fm,
+            u_FM=u_FM,
+            w_FM=w_FM,
             progress=None if progress is None else (lambda stage: progress(stage)),
         )
     finally:
         if progress is not None:
             progress.close()
-    if args.plot:
+    text = json.dumps(finite_json(tune_json(result)), sort_keys=True, indent=2, allow_nan=False)
+    if args.plot is not None:
         plot_tuning(scenario, result, args.plot, (k1_max, k2_max))
-    text = json.dumps(tune_json(result), sort_keys=True, indent=2)
     sys.stdout.write((text if args.json else report(result)) + "\n")
     return 0 if certified(result) else 3

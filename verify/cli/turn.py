@@ -8,6 +8,16 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
+
+from viscert.cli.option_types import number
+from viscert.models.parameters import MAX_LENGTH_M
+
+
+def LENGTH(flag: str) -> Callable[[str], float]:
+    """A length option of a corner [m]: finite, in (0, MAX_LENGTH_M] (``--rd 1e308`` hung)."""
+    return number(flag, low=0.0, high=MAX_LENGTH_M, unit="m")
+
 
 EXIT_FEASIBLE = 0
 EXIT_INFEASIBLE = 1
@@ -37,13 +47,17 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         description="Safe interval of the leader's turning radius at a corner, for every "
         "follower position with |y_F| <= Y, beside the paper's (18)/(19).",
     )
-    p.add_argument("--r0", type=float, required=True, help="robot radius r_0")
-    p.add_argument("--rd", type=float, required=True, help="desired L-F distance r_d")
-    p.add_argument("--width", type=float, required=True, help="free width w_i of cell i")
-    p.add_argument("--next-width", type=float, required=True, help="free width w_{i+1}")
+    p.add_argument("--r0", type=LENGTH("--r0"), required=True, help="robot radius r_0")
+    p.add_argument("--rd", type=LENGTH("--rd"), required=True, help="desired L-F distance r_d")
+    p.add_argument(
+        "--width", type=LENGTH("--width"), required=True, help="free width w_i of cell i"
+    )
+    p.add_argument(
+        "--next-width", type=LENGTH("--next-width"), required=True, help="free width w_{i+1}"
+    )
     p.add_argument(
         "--follower-offset",
-        type=float,
+        type=number("--follower-offset", low=0.0, high=MAX_LENGTH_M, low_open=False, unit="m"),
         default=None,
         metavar="Y",
         help="largest |lateral offset| of F from L's line of travel at the exit "
@@ -103,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     """Print the interval (table or JSON); 0 feasible, 1 infeasible (ParameterError: 2)."""
     out = result_dict(args)
     if args.json:
-        print(json.dumps(out, sort_keys=True))
+        print(json.dumps(out, sort_keys=True, allow_nan=False))
     else:
         for key in TABLE_KEYS:
             value = out[key]

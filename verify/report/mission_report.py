@@ -194,13 +194,22 @@ ASSUMPTIONS = """\
 
 
 def write_report(plan: MissionPlan, cellmap: CellMap, out_dir: str | Path) -> list[Path]:
-    """``report.md`` with the tables, the summary and the figures; returns the paths written."""
+    """``report.md`` with the tables, the summary and the figures; returns the paths written.
+
+    Built whole in a temporary directory, then renamed into ``out_dir``
+    (:func:`viscert.report.atomic_files.build_directory`): an interrupt or a failure leaves no
+    half-written report and no empty folder.
+    """
+    from viscert.report.atomic_files import build_directory
+
+    return build_directory(Path(out_dir), lambda tmp: _write_report(plan, cellmap, tmp))
+
+
+def _write_report(plan: MissionPlan, cellmap: CellMap, out: Path) -> list[Path]:
     from viscert.mission.tune import LEADER_MARGIN, SAMPLE_DT
     from viscert.report.figures import mission_figures, plot_offset
     from viscert.report.region_figure import plot_region
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     written = mission_figures(plan.trace, cellmap, plan.scenario, out)
     if plan.offset_tube is not None and plan.turns:
         written += plot_offset(plan, out, stem=OFFSET_STEM)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from viscert.mission.plan import MissionPlan, finite_or_none, plan_json
+from viscert.report.atomic_files import write_texts
 
 JSON_NAME = "certified_params.json"
 YAML_NAME = "certified_params.yaml"
@@ -65,8 +66,32 @@ def _yaml_scalar(value: object) -> str:
         mantissa, e, exponent = repr(value).partition("e")
         return (mantissa if "." in mantissa else mantissa + ".0") + e + exponent
     if isinstance(value, str):
-        return json.dumps(value)  # a JSON string is a valid double-quoted YAML scalar
+        return yaml_string(value)
     raise TypeError(f"not a ROS 2 parameter value: {value!r}")
+
+
+def yaml_string(text: str) -> str:
+    """``text`` as an ASCII double-quoted YAML scalar that libyaml reads back exactly.
+
+    json.dumps writes an emoji as a UTF-16 surrogate pair (``\\ud83d\\ude00``), which YAML
+    rejects; here every non-printable or non-ASCII character is ``\\xXX``, ``\\uXXXX`` or
+    ``\\UXXXXXXXX`` (YAML 1.1 and 1.2 double-quoted escapes).
+    """
+    out = ['"']
+    for char in text:
+        code = ord(char)
+        if char in ('"', "\\"):
+            out.append("\\" + char)
+        elif 0x20 <= code < 0x7F:
+            out.append(char)
+        elif code <= 0xFF:
+            out.append(f"\\x{code:02x}")
+        elif code <= 0xFFFF:
+            out.append(f"\\u{code:04x}")
+        else:
+            out.append(f"\\U{code:08x}")
+    out.append('"')
+    return "".join(out)
 
 
 def dumps_ros_yaml(params: Mapping[str, Any], *, node: str = ROS_NODE) -> str:
@@ -85,16 +110,14 @@ def dumps_ros_yaml(params: Mapping[str, Any], *, node: str = ROS_NODE) -> str:
 
 
 def write_params(plan: MissionPlan, out_dir: str | Path) -> list[Path]:
-    """Write both files into ``out_dir`` (created); return their paths."""
+    """Write both files into ``out_dir`` (created) as one atomic pair; return their paths.
+
+    Both texts are built first (a non-finite value fails here, before any file), then both
+    temporaries are written, then both renamed: never a new JSON beside an old YAML.
+    """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     texts = {
-        JSON_NAME: dumps_json(plan_json(plan)),
-        YAML_NAME: dumps_ros_yaml(ros_parameters(plan)),
+        out / JSON_NAME: dumps_json(plan_json(plan)),
+        out / YAML_NAME: dumps_ros_yaml(ros_parameters(plan)),
     }
-    paths = []
-    for name, text in texts.items():
-        path = out / name
-        path.write_text(text, encoding="utf-8")
-        paths.append(path)
-    return paths
+    return write_texts(texts)

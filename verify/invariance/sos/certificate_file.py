@@ -11,6 +11,7 @@ positive definiteness test, is rejected.
 from __future__ import annotations
 
 import json
+import re
 from fractions import Fraction
 from typing import Any
 
@@ -22,6 +23,15 @@ from viscert.models.errors import ParameterError
 from viscert.models.parameters import Scenario
 
 FORMAT = "viscert-sos/1"
+#: Reader limits: a file is untrusted input. The largest file [bytes] (a degree-4 file is
+#: ~100 kB), the SOS degrees a file may claim (even, as sigma_0's; ``"degree": 1000`` hung the
+#: re-derivation), the most digits of a numerator or denominator (Fraction("1e999999999")
+#: would build a billion-digit integer), and the deepest JSON nesting (the format needs 6).
+MAX_FILE_BYTES = 32_000_000
+MIN_DEGREE, MAX_DEGREE = 4, 10
+MAX_RATIONAL_DIGITS = 1000
+MAX_NESTING = 16
+_RATIONAL = re.compile(rf"-?[0-9]{{1,{MAX_RATIONAL_DIGITS}}}(/[0-9]{{1,{MAX_RATIONAL_DIGITS}}})?")
 
 
 def _q(x: Fraction) -> str:
@@ -88,7 +98,7 @@ def to_json(scenario: Scenario, degree: int, certs: tuple[ExactCertificate, ...]
 
 
 def dumps(scenario: Scenario, degree: int, certs: tuple[ExactCertificate, ...]) -> str:
-    return json.dumps(to_json(scenario, degree, certs), indent=1, sort_keys=True)
+    return json.dumps(to_json(scenario, degree, certs), indent=1, sort_keys=True, allow_nan=False)
 
 
 def scenario_from_json(data: dict[str, Any]) -> Scenario:
@@ -99,9 +109,41 @@ def scenario_from_json(data: dict[str, Any]) -> Scenario:
 
 
 def _frac(text: str) -> Fraction:
-    if not isinstance(text, str):
-        raise ParameterError("rational", text, 'a string "p/q"')
+    if not isinstance(text, str) or not _RATIONAL.fullmatch(text):
+        shown = text if not isinstance(text, str) or len(text) <= 40 else text[:40] + "..."
+        raise ParameterError(
+            "rational", shown, f'a string "p/q" of at most {MAX_RATIONAL_DIGITS} digits each'
+        )
     return Fraction(text)
+
+
+def _nesting(text: str) -> int:
+    """The deepest bracket nesting of a JSON text, outside strings (no recursion)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for char in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif char == "\\":
+                escaped = True
+            elif char == '"':
+                in_string = False
+        elif char == '"':
+            in_string = True
+        elif char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
+def _degree(value: object) -> int:
+    ok = isinstance(value, int) and not isinstance(value, bool)
+    if not (ok and MIN_DEGREE <= value <= MAX_DEGREE and value % 2 == 0):  # type: ignore[operator]
+        raise ParameterError("degree", value, f"an even integer in [{MIN_DEGREE}, {MAX_DEGREE}]")
+    return value  # type: ignore[return-value]
 
 
 def _mono(m: list[int]) -> Monomial:
@@ -151,12 +193,20 @@ def verify_text(text: str) -> tuple[bool, list[str]]:
     """(all conditions verified, messages). Raises ParameterError on a malformed file."""
     from viscert.invariance.sos import sos_conditions
 
+    if len(text) > MAX_FILE_BYTES:
+        raise ParameterError(
+            "certificate file", f"{len(text)} characters", f"at most {MAX_FILE_BYTES}"
+        )
+    if _nesting(text) > MAX_NESTING:
+        raise ParameterError("certificate file", "deeper nesting", f"at most {MAX_NESTING} levels")
     try:
         data = json.loads(text)
+        if not isinstance(data, dict):
+            raise ParameterError("certificate file", type(data).__name__, "a JSON object")
         if data.get("format") != FORMAT:
             raise ParameterError("format", data.get("format"), FORMAT)
         scenario = scenario_from_json(data["scenario"])
-        degree = data["degree"]
+        degree = _degree(data["degree"])
         k1, k2 = _frac(data["k1"]), _frac(data["k2"])
         if (Fraction(scenario.gains.k1), Fraction(scenario.gains.k2)) != (k1, k2):
             raise ParameterError("k1, k2", (data["k1"], data["k2"]), "the scenario's gains")
@@ -169,7 +219,15 @@ def verify_text(text: str) -> tuple[bool, list[str]]:
                 continue
             entries.append(entry)
             certs.append(_certificate(entry, model[key], k1, k2))
-    except (AttributeError, KeyError, TypeError, ValueError, ZeroDivisionError) as err:
+    except (
+        AttributeError,
+        KeyError,
+        TypeError,
+        ValueError,
+        ZeroDivisionError,
+        RecursionError,
+        OverflowError,
+    ) as err:
         if isinstance(err, ParameterError):
             raise
         raise ParameterError("certificate file", repr(err), f"a {FORMAT} JSON file") from err
