@@ -109,7 +109,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     is not a refutation: one line with its reason and UNKNOWN (3), never a traceback.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:  # a usage error (2, one line written) or --help (0)
+        return int(done.code or 0) if isinstance(done.code, int) else ExitCode.BAD_INPUT
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=NUMPY_NOISE, category=RuntimeWarning)

@@ -14,9 +14,13 @@ from viscert.cli.option_types import number
 from viscert.models.parameters import MAX_LENGTH_M
 
 
-def LENGTH(flag: str) -> Callable[[str], float]:
-    """A length option of a corner [m]: finite, in (0, MAX_LENGTH_M] (``--rd 1e308`` hung)."""
-    return number(flag, low=0.0, high=MAX_LENGTH_M, unit="m")
+def LENGTH(field: str) -> Callable[[str], float]:
+    """A length option of a corner [m]: finite, in (0, MAX_LENGTH_M] (``--rd 1e308`` hung).
+
+    Errors name the field of :class:`viscert.models.turning.TurnGeometry` (``r0``, ``rd``...),
+    as its own checks do.
+    """
+    return number(field, low=0.0, high=MAX_LENGTH_M, unit="m")
 
 
 EXIT_FEASIBLE = 0
@@ -47,17 +51,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         description="Safe interval of the leader's turning radius at a corner, for every "
         "follower position with |y_F| <= Y, beside the paper's (18)/(19).",
     )
-    p.add_argument("--r0", type=LENGTH("--r0"), required=True, help="robot radius r_0")
-    p.add_argument("--rd", type=LENGTH("--rd"), required=True, help="desired L-F distance r_d")
+    p.add_argument("--r0", type=LENGTH("r0"), required=True, help="robot radius r_0")
+    p.add_argument("--rd", type=LENGTH("rd"), required=True, help="desired L-F distance r_d")
+    p.add_argument("--width", type=LENGTH("width"), required=True, help="free width w_i of cell i")
     p.add_argument(
-        "--width", type=LENGTH("--width"), required=True, help="free width w_i of cell i"
-    )
-    p.add_argument(
-        "--next-width", type=LENGTH("--next-width"), required=True, help="free width w_{i+1}"
+        "--next-width", type=LENGTH("next_width"), required=True, help="free width w_{i+1}"
     )
     p.add_argument(
         "--follower-offset",
-        type=number("--follower-offset", low=0.0, high=MAX_LENGTH_M, low_open=False, unit="m"),
+        type=number("follower_offset", low=0.0, high=MAX_LENGTH_M, low_open=False, unit="m"),
         default=None,
         metavar="Y",
         help="largest |lateral offset| of F from L's line of travel at the exit "
