@@ -213,10 +213,28 @@ def report(cert: Any) -> str:
     return "\n".join(lines)
 
 
+#: The budget flags each method ignores (given on the command line, they are an error).
+UNUSED_BY_METHOD = {"sos": ("grid", "max_boxes"), "sampling": ("max_boxes",)}
+
+
+def _check_method_options(args: argparse.Namespace, method: str) -> None:
+    """A budget flag the chosen method does not use is an error, not a silent no-op.
+
+    Only flags: a ``--config`` file may be shared by runs of several methods.
+    """
+    from viscert.models.errors import ParameterError
+
+    for key in UNUSED_BY_METHOD.get(method, ()):
+        if getattr(args, key, None) is not None:
+            flag = "--" + key.replace("_", "-")
+            raise ParameterError(flag, getattr(args, key), f"no {flag} with --method {method}")
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate everything, certify, then print (nothing is written before the result)."""
     values = settings(args)
     scenario = build_scenario(values)
+    _check_method_options(args, values["method"])
     from viscert.cli.exit_codes import exit_code
     from viscert.invariance.certify import certify
 
