@@ -317,7 +317,7 @@ def read_toml(path: str | Path, field: str, max_bytes: int) -> dict[str, Any]:
 
 def default_map_text() -> str:
     """The TOML text of the built-in default map (an L-shaped corridor like Fig. 6)."""
-    return resources.files("models").joinpath("data/default_map.toml").read_text("utf-8")
+    return resources.files("viscert.models").joinpath("data/default_map.toml").read_text("utf-8")
 
 
 def default_map() -> CellMap:

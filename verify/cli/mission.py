@@ -121,9 +121,9 @@ def run_check(args: object) -> int:
     at = corners(cellmap)
     if len(radii) != len(at):
         raise ParameterError("--R-L", radii, f"one radius per corner ({len(at)} in this map)")
-    for radius in radii:
-        if not (math.isfinite(radius) and 0.0 < radius <= MAX_MAP_NUMBER):
-            raise ParameterError("--R-L", radius, f"finite radii in (0, {MAX_MAP_NUMBER:g}] m")
+    for k, radius in enumerate(radii):  # before any progress line (the model checks it late)
+        if not (math.isfinite(radius) and radius > 0.0):
+            raise ParameterError(f"R_L[{k}]", radius, "a finite radius > 0 m")
     plan = check_mission(
         cellmap,
         gains=gains,

@@ -152,7 +152,10 @@ def run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     if region.empty:
-        sys.stderr.write(f"viscert: error: no certified gains: {region.empty_reason}\n")
+        sys.stderr.write(
+            f"viscert: error: gains: got none in the box k1 <= {k1_max:g}, k2 <= {k2_max:g},"
+            f" expected certified gains ({region.empty_reason})\n"
+        )
         return 2
     text = json.dumps(
         finite_json(region_json(region, scenario)), sort_keys=True, indent=2, allow_nan=False
