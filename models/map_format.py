@@ -291,28 +291,44 @@ def check_follower_offset(cellmap: CellMap, y: float | None, field: str) -> None
 
 def load_map(path: str | Path) -> CellMap:
     """Read and validate a TOML map file."""
-    return parse_map(read_toml(path, "map", MAX_MAP_BYTES))
+    return load_map_bytes(path)[0]
+
+
+def load_map_bytes(path: str | Path) -> tuple[CellMap, bytes]:
+    """Read and validate a TOML map file; the map and the bytes it was read from (one read,
+    so the digest is of what was validated)."""
+    data = read_limited(path, "map", MAX_MAP_BYTES)
+    return parse_map(toml_of_bytes(data, str(path), "map")), data
 
 
 def read_toml(path: str | Path, field: str, max_bytes: int) -> dict[str, Any]:
     """The TOML table of a UTF-8 file of at most ``max_bytes``; ParameterError naming ``field``
     for an unreadable, too large, non-UTF-8 (UTF-16, Latin-1, binary) or invalid file."""
-    path = Path(path)
+    return toml_of_bytes(read_limited(path, field, max_bytes), str(path), field)
+
+
+def read_limited(path: str | Path, field: str, max_bytes: int) -> bytes:
+    """The bytes of a readable file of at most ``max_bytes`` (ParameterError naming ``field``)."""
     try:
-        with path.open("rb") as handle:
+        with Path(path).open("rb") as handle:
             data = handle.read(max_bytes + 1)
     except OSError as err:
         raise ParameterError(field, str(path), f"a readable file ({err.strerror})") from err
     if len(data) > max_bytes:
         raise ParameterError(field, str(path), f"a file of at most {max_bytes} bytes")
+    return data
+
+
+def toml_of_bytes(data: bytes, name: str, field: str) -> dict[str, Any]:
+    """The TOML table of UTF-8 ``data`` (ParameterError naming ``field`` and the file ``name``)."""
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise ParameterError(field, str(path), f"a UTF-8 text file ({err.reason})") from err
+        raise ParameterError(field, name, f"a UTF-8 text file ({err.reason})") from err
     try:
         return tomllib.loads(text)
     except (ValueError, RecursionError) as err:  # TOMLDecodeError, or an int of > 4300 digits
-        raise ParameterError(field, str(path), f"valid TOML ({err})") from err
+        raise ParameterError(field, name, f"valid TOML ({err})") from err
 
 
 def default_map_text() -> str:

@@ -28,15 +28,13 @@ Progress = Callable[[str], None]
 def _load(spec: str) -> tuple[CellMap, str]:
     """The map (``""``: the built-in one) and the sha256 digest of its file's bytes."""
     import hashlib
-    from pathlib import Path
 
-    from viscert.models.map_format import default_map, default_map_text, load_map
+    from viscert.models.map_format import default_map, default_map_text, load_map_bytes
 
     if spec == "":
         data, cellmap = default_map_text().encode("utf-8"), default_map()
     else:
-        cellmap = load_map(spec)  # ParameterError names an unreadable file
-        data = Path(spec).read_bytes()
+        cellmap, data = load_map_bytes(spec)  # ParameterError names an unreadable file
     return cellmap, "sha256:" + hashlib.sha256(data).hexdigest()
 
 

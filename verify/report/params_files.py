@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from viscert.mission.plan import MissionPlan, finite_or_none, plan_json
+from viscert.models.parameters import SCENARIO_FIELDS
 from viscert.report.atomic_files import write_texts
 
 JSON_NAME = "certified_params.json"
@@ -30,23 +31,23 @@ def dumps_json(data: Mapping[str, Any]) -> str:
 
 def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
     """The flat parameters a follower node needs (scalars and homogeneous arrays)."""
-    sc = plan.scenario
     corners = [t for t in plan.turns if t.R_L is not None]
+    # The numeric scenario fields of the table (radians), but the plan's gains, not the
+    # scenario's: the plan chose them.
+    scenario = {
+        f.name: float(value)  # type: ignore[arg-type]
+        for f, value in zip(SCENARIO_FIELDS, plan.scenario.to_dict().values(), strict=True)
+        if f.kind is float and f.name not in ("k1", "k2")
+    }
     return {
         "certified": plan.verdict.value == "certified",
         "verdict": plan.verdict.value,
         "map_name": plan.map_name,
         "map_digest": plan.map_digest,
-        "law": sc.law.kind.value,
-        "gamma": float(sc.law.gamma),
+        "law": plan.scenario.law.kind.value,
+        **scenario,
         "k1": float(plan.k1),
         "k2": float(plan.k2),
-        "r_d": float(sc.formation.r_d),
-        "r_0": float(sc.formation.r_0),
-        "alpha": float(sc.sensor.alpha),
-        "L_s": float(sc.sensor.L_s),
-        "u_LM": float(sc.leader.u_LM),
-        "w_LM": float(sc.leader.w_LM),
         "eps_r": finite_or_none(plan.eps_r),
         "turn_index": [t.index for t in corners],
         "turn_R_L": [float(t.R_L) for t in corners if t.R_L is not None],
