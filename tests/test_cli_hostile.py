@@ -478,3 +478,14 @@ def test_map_override_applies_and_is_revalidated() -> None:
         _map_overrides(args(r0=0.8), m)
     with pytest.raises(ParameterError, match=r"^plan\.u_L_mps"):  # u_L = 0.3 > u_LM
         _map_overrides(args(u_lm=0.2), m)
+
+
+def test_params_file_name_taken_by_a_directory_fails_before_work(capsys, tmp_path, monkeypatch):
+    import viscert.cli.mission as mission
+
+    monkeypatch.setattr(mission, "tune_mission", lambda *a, **k: pytest.fail("work started"))
+    (tmp_path / "certified_params.yaml").mkdir()
+    code, out, err = run(capsys, "tune", "--map", "--out", str(tmp_path))
+    assert code == 2 and "certified_params.yaml" in err
+    assert_contract(code, out, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["certified_params.yaml"]

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from viscert.cli.exit_codes import exit_code
-from viscert.cli.output_paths import check_output_dir
+from viscert.cli.output_paths import check_output_dir, check_output_file
 from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
 from viscert.invariance.certificate import Verdict
 from viscert.mission.plan import MissionPlan, plan_json
@@ -48,7 +48,11 @@ def _box(name: str, value: float | None, default: float) -> float:
 
 def _outputs(args: object) -> tuple[Path, Path | None]:
     """``--out`` and ``--report``, checked before any work (both may not exist yet)."""
+    from viscert.report.params_files import JSON_NAME, YAML_NAME
+
     out = check_output_dir("--out", getattr(args, "out", None) or ".")
+    for name in (JSON_NAME, YAML_NAME):  # e.g. a directory of that name would fail the rename
+        check_output_file("--out", out / name)
     report = getattr(args, "report", None)
     return out, None if report is None else check_output_dir("--report", report)
 
