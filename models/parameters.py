@@ -33,13 +33,13 @@ DEG = math.pi / 180.0
 class ScenarioField:
     """One field of :class:`Scenario`, with every name it goes by and its allowed range.
 
-        ``name`` is the model's (the JSON key and the sympy symbol); ``flag``, ``key`` and
-        ``map_key`` are the CLI option, the ``--config`` key and the TOML map key. ``default``
-    (for an inverted flag: the flag's default),
-        ``low`` and ``high`` are in the *user's* unit (degrees for angles); ``scale`` converts that
-        unit to the model's (radians), so a model value is ``user value * scale``. ``low_open`` /
-        ``high_open`` say whether the ends are excluded. The upper ends are resource limits as much
-        as physics: beyond them the proofs stop being meaningful in float64.
+    ``name`` is the model's (the JSON key and the sympy symbol); ``flag``, ``key`` and
+    ``map_key`` are the CLI option, the ``--config`` key and the TOML map key. ``default``
+    (for an inverted flag: the flag's), ``low`` and ``high`` are in the *user's* unit (degrees
+    for angles); ``scale`` converts that unit to the model's (radians): a model value is
+    ``user value * scale``. ``low_open`` / ``high_open`` say whether the ends are excluded.
+    The upper ends are resource limits as much as physics: past them no proof or replay is
+    meaningful in float64 (``--k1 1e308`` ran for minutes).
     """
 
     name: str
