@@ -89,13 +89,13 @@ class ScenarioField:
         return number
 
 
-#: Largest length of the sensor range [m]: well past any camera; keeps float64 meaningful.
-MAX_LENGTH_M = 1e3
-#: Largest leader speed bound [m/s] and turn-rate bound [rad/s].
-MAX_SPEED_MPS = 1e2
-MAX_RATE_RADPS = 1e2
-#: Largest gain [1/s]: beyond it the closed loop is numerically stiff for every method.
-MAX_GAIN_PER_S = 1e3
+#: Upper ends of the lengths [m], leader speed [m/s] and turn rate [rad/s] bounds and gains
+#: [1/s]: far past any robot, even in millimetres (the notebooks rescale units by 1000), yet
+#: far from float64 overflow (1e308 ran for minutes or produced NaN).
+MAX_LENGTH_M = 1e6
+MAX_SPEED_MPS = 1e6
+MAX_RATE_RADPS = 1e6
+MAX_GAIN_PER_S = 1e6
 
 #: The one table of the scenario fields: the dict/JSON form, the CLI option table, the
 #: ``--config`` keys, the map keys and the symbol values are all derived from it.
