@@ -15,6 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from viscert.mission.plan import MissionPlan, finite_or_none, plan_json
+from viscert.models.parameters import SCENARIO_FIELDS
+from viscert.report.atomic_files import write_texts
 
 JSON_NAME = "certified_params.json"
 YAML_NAME = "certified_params.yaml"
@@ -29,23 +31,23 @@ def dumps_json(data: Mapping[str, Any]) -> str:
 
 def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
     """The flat parameters a follower node needs (scalars and homogeneous arrays)."""
-    sc = plan.scenario
     corners = [t for t in plan.turns if t.R_L is not None]
+    # The numeric scenario fields of the table (radians), but the plan's gains, not the
+    # scenario's: the plan chose them.
+    scenario = {
+        f.name: float(value)  # type: ignore[arg-type]
+        for f, value in zip(SCENARIO_FIELDS, plan.scenario.to_dict().values(), strict=True)
+        if f.kind is float and f.name not in ("k1", "k2")
+    }
     return {
         "certified": plan.verdict.value == "certified",
         "verdict": plan.verdict.value,
         "map_name": plan.map_name,
         "map_digest": plan.map_digest,
-        "law": sc.law.kind.value,
-        "gamma": float(sc.law.gamma),
+        "law": plan.scenario.law.kind.value,
+        **scenario,
         "k1": float(plan.k1),
         "k2": float(plan.k2),
-        "r_d": float(sc.formation.r_d),
-        "r_0": float(sc.formation.r_0),
-        "alpha": float(sc.sensor.alpha),
-        "L_s": float(sc.sensor.L_s),
-        "u_LM": float(sc.leader.u_LM),
-        "w_LM": float(sc.leader.w_LM),
         "eps_r": finite_or_none(plan.eps_r),
         "turn_index": [t.index for t in corners],
         "turn_R_L": [float(t.R_L) for t in corners if t.R_L is not None],
@@ -65,8 +67,32 @@ def _yaml_scalar(value: object) -> str:
         mantissa, e, exponent = repr(value).partition("e")
         return (mantissa if "." in mantissa else mantissa + ".0") + e + exponent
     if isinstance(value, str):
-        return json.dumps(value)  # a JSON string is a valid double-quoted YAML scalar
+        return yaml_string(value)
     raise TypeError(f"not a ROS 2 parameter value: {value!r}")
+
+
+def yaml_string(text: str) -> str:
+    """``text`` as an ASCII double-quoted YAML scalar that libyaml reads back exactly.
+
+    json.dumps writes an emoji as a UTF-16 surrogate pair (``\\ud83d\\ude00``), which YAML
+    rejects; here every non-printable or non-ASCII character is ``\\xXX``, ``\\uXXXX`` or
+    ``\\UXXXXXXXX`` (YAML 1.1 and 1.2 double-quoted escapes).
+    """
+    out = ['"']
+    for char in text:
+        code = ord(char)
+        if char in ('"', "\\"):
+            out.append("\\" + char)
+        elif 0x20 <= code < 0x7F:
+            out.append(char)
+        elif code <= 0xFF:
+            out.append(f"\\x{code:02x}")
+        elif code <= 0xFFFF:
+            out.append(f"\\u{code:04x}")
+        else:
+            out.append(f"\\U{code:08x}")
+    out.append('"')
+    return "".join(out)
 
 
 def dumps_ros_yaml(params: Mapping[str, Any], *, node: str = ROS_NODE) -> str:
@@ -85,16 +111,14 @@ def dumps_ros_yaml(params: Mapping[str, Any], *, node: str = ROS_NODE) -> str:
 
 
 def write_params(plan: MissionPlan, out_dir: str | Path) -> list[Path]:
-    """Write both files into ``out_dir`` (created); return their paths."""
+    """Write both files into ``out_dir`` (created) as one atomic pair; return their paths.
+
+    Both texts are built first (a non-finite value fails here, before any file), then both
+    temporaries are written, then both renamed: never a new JSON beside an old YAML.
+    """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     texts = {
-        JSON_NAME: dumps_json(plan_json(plan)),
-        YAML_NAME: dumps_ros_yaml(ros_parameters(plan)),
+        out / JSON_NAME: dumps_json(plan_json(plan)),
+        out / YAML_NAME: dumps_ros_yaml(ros_parameters(plan)),
     }
-    paths = []
-    for name, text in texts.items():
-        path = out / name
-        path.write_text(text, encoding="utf-8")
-        paths.append(path)
-    return paths
+    return write_texts(texts)
