@@ -25,6 +25,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "viscert.cli.turn",
     "viscert.cli.check_sos",
     "viscert.cli.check_mission",
+    "viscert.cli.reach",
+    "viscert.cli.falsify",
 )
 
 
