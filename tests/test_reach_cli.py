@@ -1,0 +1,79 @@
+"""``viscert reach`` and ``viscert falsify`` end to end: JSON keys, files, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+from viscert.cli.main import main
+
+
+def _run(capsys, argv: list[str]) -> tuple[int, str, str]:
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_reach_certified_default_is_invariant(capsys, tmp_path) -> None:
+    boxes = tmp_path / "boxes.json"
+    code, out, err = _run(
+        capsys, ["reach", "--json", "--samples", "20", "--boxes", str(boxes), "--query=-1.5,0,0"]
+    )
+    assert code == 0, err
+    result = json.loads(out)
+    assert {"inner_fraction", "outer_fraction", "boxes", "verdict", "timing"} <= set(result)
+    assert result["verdict"] == "invariant" and result["inner_fraction"] == 1.0
+    assert result["outer_fraction"] == 0.0
+    assert result["query"]["answer"] == "inside"
+    written = json.loads(boxes.read_text())
+    assert written["boxes"] == result["boxes"] and written["boxes"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (["reach", "--query", "1,2"], "query"),
+        (["reach", "--query", "1,nan,2"], "query"),
+        (["reach", "--samples", "0"], "samples"),
+        (["reach", "--seed", "-1"], "seed"),
+        (["reach", "--rd", "9"], "rd"),
+        (["falsify"], "from"),
+        (["falsify", "--from", "a,b,c"], "from"),
+        (["falsify", "--from=-2,0,0", "--horizon", "-1"], "horizon"),
+        (["falsify", "--from=-2,0,0", "--intervals", "0"], "intervals"),
+    ],
+)
+def test_bad_input_exits_2_naming_the_field(capsys, argv, field) -> None:
+    code, out, err = _run(capsys, argv)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith(f"viscert: error: {field}: got ")
+
+
+def test_reach_boxes_in_a_missing_folder_is_bad_input_and_writes_nothing(capsys, tmp_path):
+    target = tmp_path / "missing" / "boxes.json"
+    code, _, err = _run(capsys, ["reach", "--boxes", str(target)])
+    assert code == 2 and err.startswith("viscert: error: boxes: got ")
+    assert not target.exists() and not os.path.exists(target.parent)
+
+
+def test_falsify_fixed_law_leaves_k_with_replay(capsys) -> None:
+    code, out, err = _run(
+        capsys,
+        [
+            "falsify",
+            "--law",
+            "fixed",
+            "--from=-2,0.3,0.1",
+            "--horizon",
+            "2",
+            "--intervals",
+            "10",
+            "--json",
+        ],
+    )
+    assert code == 1, err
+    result = json.loads(out)
+    assert result["leaves_K"] and result["replay"]["leaves_K"]
+    assert result["exit_time"] == result["replay"]["t_exit"]
+    assert len(result["leader"]["u_L"]) == 10
