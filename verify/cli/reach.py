@@ -5,12 +5,16 @@ Same scenario flags as ``certify``. JSON keys: ``inner_fraction`` (sound lower b
 ``gap``, ``boxes`` (the inner boxes, polar), ``verdict`` (invariant / partial / empty),
 ``members``, ``outer``, ``query`` (with --query) and ``timing``. Exit 0 on success, 2 on bad
 input; a --query answer ``outside`` exits 1, ``unknown`` 3.
+
+Tube mode (``--horizon T --from X,Y,BETA [--from-radius d]``): JSON ``verdict`` (kept / lost /
+unknown), ``proved_until``, ``witness``; exit 0 kept, 1 lost, 3 unknown.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from typing import Any
@@ -31,6 +35,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.add_argument("--boxes", metavar="FILE", help="write the inner boxes as JSON (atomic)")
     p.add_argument("--samples", type=int, help="Monte Carlo samples of the outer estimate")
     p.add_argument("--seed", type=int, help="seed of the Monte Carlo sample (default 0)")
+    p.add_argument("--plot", metavar="FILE", help="draw x-y slices at several beta (.svg/.png)")
+    p.add_argument("--horizon", type=float, help="tube mode: prove K kept on [0, T] from --from")
+    p.add_argument("--from", dest="start", metavar="X,Y,BETA", help="tube mode: start state")
+    p.add_argument("--from-radius", type=float, help="tube mode: half width d of the start box")
     p.set_defaults(run=run)
 
 
@@ -50,7 +58,44 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         raise ParameterError("seed", out["seed"], "an integer >= 0")
     if args.boxes is not None:
         check_writable("boxes", args.boxes)
+    if args.plot is not None:
+        check_writable("plot", args.plot)
+        if not args.plot.lower().endswith((".svg", ".png")):
+            from viscert.models.errors import ParameterError
+
+            raise ParameterError("plot", args.plot, "a file name ending in .svg or .png")
     return out
+
+
+def _tube_options(args: argparse.Namespace) -> tuple[tuple[float, float, float], float, float]:
+    from viscert.cli.reach_options import parse_state, positive
+    from viscert.models.errors import ParameterError
+
+    horizon = float(positive("horizon", args.horizon))
+    if args.start is None:
+        raise ParameterError("from", None, "a start state X,Y,BETA with --horizon")
+    centre = parse_state("from", args.start)
+    radius = 0.0 if args.from_radius is None else args.from_radius
+    if isinstance(radius, bool) or not math.isfinite(radius) or radius < 0:
+        raise ParameterError("from_radius", radius, "a finite number >= 0")
+    return centre, float(radius), horizon
+
+
+def run_tube(args: argparse.Namespace, scenario: Any) -> int:
+    """``--horizon T --from X,Y,BETA [--from-radius d]``: the finite-horizon tube."""
+    from viscert.reachability.tube import tube
+
+    centre, radius, horizon = _tube_options(args)
+    result = tube(scenario, centre, radius, horizon)
+    out = result.to_json()
+    if args.json:
+        sys.stdout.write(json.dumps(out, sort_keys=True, allow_nan=False) + "\n")
+    else:
+        sys.stdout.write(
+            f"verdict:      {result.verdict}\nproved until: {result.proved_until:.4g} s of "
+            f"{horizon:g} s\nreason:       {result.reason}\n"
+        )
+    return {"kept": 0, "lost": 1, "unknown": 3}[result.verdict]
 
 
 def query(scenario: Any, inner: Any, state: tuple[float, float, float]) -> dict[str, Any]:
@@ -89,6 +134,12 @@ def run(args: argparse.Namespace) -> int:
 
     values = settings(args)
     scenario = build_scenario(values)
+    if args.horizon is not None or args.start is not None or args.from_radius is not None:
+        if args.horizon is None:
+            from viscert.models.errors import ParameterError
+
+            raise ParameterError("horizon", None, "a horizon T > 0 with --from")
+        return run_tube(args, scenario)
     options = _options(args)
     start = time.perf_counter()
     inner = inner_estimate(scenario)
@@ -130,6 +181,11 @@ def run(args: argparse.Namespace) -> int:
             "members": result["members"],
         }
         write_atomic("boxes", args.boxes, (json.dumps(payload, indent=1) + "\n").encode())
+    if args.plot is not None:
+        from viscert.report.kernel_figure import kernel_figure
+
+        fmt = "svg" if args.plot.lower().endswith(".svg") else "png"
+        write_atomic("plot", args.plot, kernel_figure(scenario, inner, fmt))
     if args.json:
         sys.stdout.write(json.dumps(result, sort_keys=True, allow_nan=False) + "\n")
     else:

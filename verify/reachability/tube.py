@@ -1,0 +1,234 @@
+"""Finite-horizon tubes: is K kept on [0, T] from a start box, for EVERY admissible leader?
+
+The start box |x - X|, |y - Y|, |beta - BETA| <= d is enclosed in polar coordinates by
+outward-rounded interval arithmetic, then carried forward by the Müller box tube of
+:mod:`viscert.arithmetic.face_lifting` on the polar closed loop (the leader input is the
+whole box, so the tube holds every admissible leader signal; sign() switches enter as their
+Filippov set). On each step the tube lies in the hull of the step's end boxes; the step is
+*kept* when that hull lies in K with a stated slack. ``proved_until`` is the end of the last
+kept step. If the tube stops short of T, the worst-leader search (screen + CasADi, every
+result replayed with the exact law) looks for an actual loss from the box centre and corners.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+import numpy as np
+import sympy as sp
+from viscert.arithmetic.face_lifting import lift
+from viscert.arithmetic.interval import Interval, NumpyIntervals
+from viscert.arithmetic.interval_codegen import Program, compile_program
+from viscert.models import symbols as s
+from viscert.models.closed_loop import polar_closed_loop
+from viscert.models.numeric import scenario_vector
+from viscert.models.parameters import LawKind, Scenario
+
+#: Step h [s] of the box tube.
+TUBE_STEP = 0.01
+#: Budgets: steps and wall time of one tube.
+MAX_TUBE_STEPS = 20_000
+MAX_TUBE_SECONDS = 30.0
+#: Slack [m, rad] by which a tube box must lie inside K (covers float cos / products).
+KEEP_SLACK = 1e-9
+#: Outward widening of the polar start box [m, rad].
+START_WIDENING = 1e-12
+
+
+@cache
+def polar_program(kind: LawKind) -> Program:
+    """Interval program of the polar closed loop f(rho, theta, phi, u_L, w_L, *scenario)."""
+    rates = polar_closed_loop(kind).rates
+    return compile_program(list(rates), (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+
+
+def polar_box(
+    centre: tuple[float, float, float], radius: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """An enclosure (lo, hi) of (rho, theta, phi) over the Cartesian box; None if it
+    contains L (rho = 0) or its bearing interval is not inside (-pi, pi).
+
+    theta is represented as psi + pi with psi = atan2(-y, -x) (no branch cut behind L,
+    where followers are); the closed loop is 2 pi-periodic in theta, so any representative
+    is valid. phi = psi - beta, shifted by a multiple of 2 pi into (-pi, pi), where wrap() is
+    the identity.
+    """
+    X, Y, B = centre
+    iv = NumpyIntervals
+    x = Interval(np.float64(X - radius), np.float64(X + radius))
+    y = Interval(np.float64(Y - radius), np.float64(Y + radius))
+    beta = Interval(np.float64(B - radius), np.float64(B + radius))
+    x, y, beta = (_widen(v) for v in (x, y, beta))
+    if x.lo <= 0.0 <= x.hi and y.lo <= 0.0 <= y.hi:
+        return None
+    rho = iv.sqrt(iv.add(iv.mul(x, x), iv.mul(y, y)))
+    psi, smooth = iv.atan2(iv.neg(y), iv.neg(x))
+    if not bool(np.all(smooth)):
+        # F ahead of L: the cut of atan2(-y, -x) is in the box; use theta = atan2(y, x).
+        theta, smooth = iv.atan2(y, x)
+        if not bool(np.all(smooth)):
+            return None
+        psi = iv.add(theta, iv.const(-sp.pi))
+    theta = iv.add(psi, iv.const(sp.pi))
+    phi = iv.add(psi, iv.neg(beta))
+    turns = round(0.5 * float(phi.lo + phi.hi) / math.pi / 2.0)
+    if turns:  # wrap() by an exact multiple of 2 pi (outward rounded constant)
+        phi = iv.add(phi, iv.mul(iv.const(sp.Integer(-2 * turns)), iv.const(sp.pi)))
+    if not (-math.pi < float(phi.lo) and float(phi.hi) < math.pi):
+        return None
+    lo = np.array([float(rho.lo), float(theta.lo), float(phi.lo)])
+    hi = np.array([float(rho.hi), float(theta.hi), float(phi.hi)])
+    return lo - START_WIDENING, hi + START_WIDENING
+
+
+def _widen(a: Interval) -> Interval:
+    return Interval(np.nextafter(a.lo, -np.inf), np.nextafter(a.hi, np.inf))
+
+
+def box_in_k(scenario: Scenario, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """True when every polar state of the box is in K with KEEP_SLACK to spare."""
+    sensor = scenario.sensor
+    phi_abs_hi = max(abs(lo[2]), abs(hi[2]))
+    phi_abs_lo = 0.0 if lo[2] <= 0.0 <= hi[2] else min(abs(lo[2]), abs(hi[2]))
+    if phi_abs_hi > sensor.alpha - KEEP_SLACK:
+        return False
+    if scenario.include_collision and lo[0] < 2 * scenario.formation.r_0 + KEEP_SLACK:
+        return False
+    if lo[0] <= 0.0:
+        return False
+    # h2: rho cos(phi) <= D, worst at the largest rho and the smallest |phi|.
+    return bool(hi[0] * math.cos(phi_abs_lo) <= sensor.front_distance - KEEP_SLACK)
+
+
+@dataclass(frozen=True)
+class TubeResult:
+    """``verdict`` kept / lost / unknown, ``proved_until`` [s], the witness if lost."""
+
+    verdict: str
+    proved_until: float
+    horizon: float
+    reason: str
+    witness: dict[str, Any] | None
+    steps: int
+    seconds: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "verdict": self.verdict,
+            "proved_until": self.proved_until,
+            "horizon": self.horizon,
+            "reason": self.reason,
+            "witness": self.witness,
+            "tube_steps": self.steps,
+            "tube_step": TUBE_STEP,
+            "timing": {"total": self.seconds},
+        }
+
+
+def tube(
+    scenario: Scenario,
+    centre: tuple[float, float, float],
+    radius: float,
+    horizon: float,
+    *,
+    step: float = TUBE_STEP,
+    search: bool = True,
+) -> TubeResult:
+    """Prove K kept on [0, horizon] from the box, or say until when, and look for a loss."""
+    start = time.perf_counter()
+    box = polar_box(centre, radius)
+    if box is None:
+        return _finish(
+            scenario,
+            centre,
+            radius,
+            horizon,
+            0.0,
+            0,
+            start,
+            search,
+            "the start box contains L or straddles phi = +-pi",
+        )
+    lo, hi = box
+    if not box_in_k(scenario, lo, hi):
+        return _finish(
+            scenario,
+            centre,
+            radius,
+            horizon,
+            0.0,
+            0,
+            start,
+            search,
+            "the start box is not inside K",
+        )
+    program = polar_program(scenario.law.kind)
+    u_lo, u_hi = scenario.leader.u_L_interval
+    w = scenario.leader.w_LM
+    inputs = [(u_lo, u_hi), (-w, w), *((p, p) for p in scenario_vector(scenario))]
+    t, n = 0.0, 0
+    reason = "kept on the whole horizon"
+    while t < horizon:
+        if n >= MAX_TUBE_STEPS or time.perf_counter() - start > MAX_TUBE_SECONDS:
+            reason = "tube budget (steps or wall time) spent"
+            break
+        h = min(step, horizon - t)
+        nxt = lift(program, lo, hi, h, inputs)
+        if nxt is None:
+            reason = f"no consistent tube step at t = {t:.4g} s"
+            break
+        new_lo, new_hi = nxt
+        if not box_in_k(scenario, np.minimum(lo, new_lo), np.maximum(hi, new_hi)):
+            reason = f"the tube reaches dK on the step after t = {t:.4g} s"
+            break
+        lo, hi, t, n = new_lo, new_hi, t + h, n + 1
+    if t >= horizon:
+        return TubeResult("kept", horizon, horizon, reason, None, n, time.perf_counter() - start)
+    return _finish(scenario, centre, radius, horizon, t, n, start, search, reason)
+
+
+def _finish(
+    scenario: Scenario,
+    centre: tuple[float, float, float],
+    radius: float,
+    horizon: float,
+    proved: float,
+    steps: int,
+    start: float,
+    search: bool,
+    reason: str,
+) -> TubeResult:
+    """Search the centre and the corners of the start box for a replayed loss before T."""
+    if search:
+        witness = _loss(scenario, centre, radius, horizon)
+        if witness is not None:
+            return TubeResult(
+                "lost", proved, horizon, reason, witness, steps, time.perf_counter() - start
+            )
+    return TubeResult("unknown", proved, horizon, reason, None, steps, time.perf_counter() - start)
+
+
+def _loss(
+    scenario: Scenario, centre: tuple[float, float, float], radius: float, horizon: float
+) -> dict[str, Any] | None:
+    from viscert.reachability.falsify import falsify
+    from viscert.reachability.kernel import find_witness
+
+    points = [centre] + [
+        tuple(c + d * radius for c, d in zip(centre, signs, strict=True))
+        for signs in itertools.product((-1.0, 1.0), repeat=3)
+    ]
+    found = find_witness(scenario, np.array(points, dtype=float), horizon=horizon)
+    for witness in found:
+        exit_time = None if witness is None else witness.replay.t_exit
+        if witness is not None and exit_time is not None and exit_time <= horizon:
+            return witness.to_json(trajectory=False)
+    worst = falsify(scenario, centre, horizon=horizon)
+    if worst.replay.leaves_K and worst.replay.t_exit is not None:
+        return worst.to_json()
+    return None
