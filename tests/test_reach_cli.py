@@ -77,3 +77,38 @@ def test_falsify_fixed_law_leaves_k_with_replay(capsys) -> None:
     assert result["leaves_K"] and result["replay"]["leaves_K"]
     assert result["exit_time"] == result["replay"]["t_exit"]
     assert len(result["leader"]["u_L"]) == 10
+
+
+def test_reach_tube_mode_json(capsys) -> None:
+    code, out, err = _run(
+        capsys, ["reach", "--horizon", "1", "--from=-1.5,0,0", "--from-radius", "0.05", "--json"]
+    )
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["verdict"] == "kept" and result["proved_until"] == 1.0
+    assert result["witness"] is None
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (["reach", "--from=-1.5,0,0"], "horizon"),
+        (["reach", "--horizon", "1"], "from"),
+        (["reach", "--horizon", "0", "--from=-1.5,0,0"], "horizon"),
+        (["reach", "--horizon", "1", "--from=-1.5,0,0", "--from-radius", "-1"], "from_radius"),
+        (["reach", "--plot", "figure.pdf"], "plot"),
+    ],
+)
+def test_tube_and_plot_bad_input(capsys, argv, field) -> None:
+    code, out, err = _run(capsys, argv)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith(f"viscert: error: {field}: got ")
+
+
+@pytest.mark.parametrize("suffix", [".svg", ".png"])
+def test_reach_plot_is_deterministic(capsys, tmp_path, suffix) -> None:
+    files = [tmp_path / f"a{suffix}", tmp_path / f"b{suffix}"]
+    for path in files:
+        code, _, err = _run(capsys, ["reach", "--samples", "5", "--plot", str(path)])
+        assert code == 0, err
+    assert files[0].read_bytes() == files[1].read_bytes() and files[0].stat().st_size > 1000

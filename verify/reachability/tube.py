@@ -73,7 +73,7 @@ def polar_box(
         theta, smooth = iv.atan2(y, x)
         if not bool(np.all(smooth)):
             return None
-        psi = iv.add(theta, iv.const(-sp.pi))
+        psi = iv.add(theta, iv.neg(iv.const(sp.pi)))
     theta = iv.add(psi, iv.const(sp.pi))
     phi = iv.add(psi, iv.neg(beta))
     turns = round(0.5 * float(phi.lo + phi.hi) / math.pi / 2.0)

@@ -1,0 +1,84 @@
+"""Finite-horizon tubes: a kept box is never left under bang-bang leaders; losses replay."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from viscert.models.numeric import polar_to_cartesian
+from viscert.models.parameters import FollowerLaw, LawKind, default_scenario
+from viscert.reachability.replay import LeaderSignal, replay
+from viscert.reachability.screen import candidate_signals, screen
+from viscert.reachability.tube import box_in_k, polar_box, tube
+
+from tests.test_reach_family import formation_k15
+
+#: Start states drawn from a kept box, and random bang-bang leaders tried on them.
+BOX_STATES = 64
+RANDOM_SIGNALS = 8
+
+
+def test_polar_box_encloses_the_cartesian_box() -> None:
+    rng = np.random.default_rng(4)
+    assert polar_box((0.01, 0.0, 0.0), 0.05) is None  # contains L
+    for centre in ((-1.5, 0.2, 0.1), (1.0, 2.0, -2.0), (2.0, -0.01, 3.1)):
+        lo, hi = polar_box(centre, 0.05)
+        for _ in range(200):
+            q = np.array(centre) + rng.uniform(-0.05, 0.05, 3)
+            rho = math.hypot(q[0], q[1])
+            phi = math.remainder(math.atan2(-q[1], -q[0]) - q[2], 2 * math.pi)
+            theta = math.atan2(q[1], q[0])
+            turns = [theta + 2 * math.pi * k for k in (-1, 0, 1)]
+            assert lo[0] <= rho <= hi[0] and lo[2] <= phi <= hi[2]
+            assert any(lo[1] <= t <= hi[1] for t in turns)
+
+
+def test_box_in_k_rejects_boxes_that_touch_the_boundary() -> None:
+    scenario = default_scenario()
+    alpha, D = scenario.sensor.alpha, scenario.sensor.front_distance
+    assert box_in_k(scenario, np.array([1.0, 3.0, -0.1]), np.array([1.2, 3.1, 0.1]))
+    assert not box_in_k(scenario, np.array([1.0, 3.0, -0.1]), np.array([1.2, 3.1, alpha]))
+    assert not box_in_k(scenario, np.array([1.0, 3.0, -0.1]), np.array([D, 3.1, 0.1]))
+    assert not box_in_k(scenario, np.array([0.3, 3.0, -0.1]), np.array([1.2, 3.1, 0.1]))
+
+
+def test_kept_box_is_never_left_by_bang_bang_leaders() -> None:
+    """Under-tuned formation, a box near the front: kept for T, so no leader may break it."""
+    scenario = formation_k15()
+    centre = tuple(float(v) for v in polar_to_cartesian(3.8, 2.9, 0.3))
+    radius, horizon = 0.03, 1.0
+    result = tube(scenario, centre, radius, horizon, search=False)
+    assert result.verdict == "kept" and result.proved_until == horizon
+    rng = np.random.default_rng(9)
+    states = np.array(centre) + rng.uniform(-radius, radius, (BOX_STATES, 3))
+    u_lo, u_hi = scenario.leader.u_L_interval
+    w = scenario.leader.w_LM
+    signals = candidate_signals(scenario, horizon)
+    for _ in range(RANDOM_SIGNALS):
+        times = np.sort(rng.uniform(0, horizon, 4))
+        inputs = tuple(
+            (float(rng.choice([u_lo, u_hi])), float(rng.choice([-w, w]))) for _ in range(5)
+        )
+        signals.append(LeaderSignal((0.0, *map(float, times), horizon), inputs))
+    for signal in signals:
+        assert np.all(np.isinf(screen(scenario, states, signal)))
+
+
+def test_fixed_law_box_is_lost_with_a_replayed_witness() -> None:
+    scenario = dataclasses.replace(default_scenario(), law=FollowerLaw(LawKind.FIXED))
+    result = tube(scenario, (-1.0, 0.1, 0.0), 0.02, 5.0)
+    assert result.verdict == "lost" and result.witness is not None
+    assert result.witness["replay"]["leaves_K"]
+    assert result.witness["replay"]["t_exit"] <= 5.0
+    leader = result.witness["leader"]
+    signal = LeaderSignal(
+        tuple(leader["times"]), tuple(zip(leader["u_L"], leader["w_L"], strict=True))
+    )
+    again = replay(scenario, tuple(result.witness["q0"]), signal)
+    assert again.leaves_K and result.proved_until <= again.t_exit
+
+
+def test_certified_formation_box_is_kept() -> None:
+    result = tube(default_scenario(), (-1.5, 0.0, 0.0), 0.05, 2.0, search=False)
+    assert result.verdict == "kept" and result.steps > 0
