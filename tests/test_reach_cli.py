@@ -42,6 +42,7 @@ def test_reach_certified_default_is_invariant(capsys, tmp_path) -> None:
         (["falsify", "--from", "a,b,c"], "from"),
         (["falsify", "--from=-2,0,0", "--horizon", "-1"], "horizon"),
         (["falsify", "--from=-2,0,0", "--intervals", "0"], "intervals"),
+        (["falsify", "--from=-2,0,0", "--plot", "x.txt"], "plot"),
     ],
 )
 def test_bad_input_exits_2_naming_the_field(capsys, argv, field) -> None:

@@ -26,6 +26,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.add_argument("--from", dest="start", metavar="X,Y,BETA", help="start state (required)")
     p.add_argument("--horizon", type=float, help="horizon T [s] (default 3)")
     p.add_argument("--intervals", type=int, help="piecewise-constant intervals (default 20)")
+    p.add_argument("--plot", metavar="FILE", help="draw the replayed path, input and h_k(t)")
     p.set_defaults(run=run)
 
 
@@ -42,7 +43,19 @@ def run(args: argparse.Namespace) -> int:
     horizon = positive("horizon", DEFAULT_HORIZON if args.horizon is None else args.horizon)
     intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
     positive("intervals", intervals, integer=True)
+    if args.plot is not None:
+        from viscert.cli.reach_options import check_writable
+
+        check_writable("plot", args.plot)
+        if not args.plot.lower().endswith((".svg", ".png")):
+            raise ParameterError("plot", args.plot, "a file name ending in .svg or .png")
     result = falsify(scenario, start, horizon=float(horizon), intervals=int(intervals))
+    if args.plot is not None:
+        from viscert.cli.reach_options import write_atomic
+        from viscert.report.falsify_figure import falsify_figure
+
+        fmt = "svg" if args.plot.lower().endswith(".svg") else "png"
+        write_atomic("plot", args.plot, falsify_figure(result, fmt))
     out = {**result.to_json(), "timing": {"total": result.seconds}}
     if args.json:
         sys.stdout.write(json.dumps(out, sort_keys=True, allow_nan=False) + "\n")

@@ -39,7 +39,7 @@ OUTER_SEED = 0
 #: Horizon [s] of the screened and replayed leader signals.
 WITNESS_HORIZON = 10.0
 #: Wall time [s] for confirming witnesses; samples left over count as unknown.
-WITNESS_BUDGET = 30.0
+WITNESS_BUDGET = 15.0
 #: A queried state must be inside a member by this much (polar rounding) to be ``inside``.
 QUERY_TOL = 1e-9
 #: Confidence of the Monte Carlo interval.
