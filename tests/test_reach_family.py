@@ -166,3 +166,23 @@ def test_front_corner_member_of_k15_is_refuted_and_a_capped_one_certified() -> N
     assert certify_member(scenario, whole).verdict is Verdict.REFUTED
     capped = dataclasses.replace(whole, cap=4.8)
     assert certify_member(scenario, capped).verdict is Verdict.CERTIFIED
+
+
+def test_member_faces_cover_the_member_boundary_at_the_junctions() -> None:
+    """The front piece and the cap both reach the exact junction acos(D'/R') (50 digits), and
+    the side faces reach the corner rho = min(R', D'/cos alpha')."""
+    import mpmath
+
+    scenario = formation_k15()
+    member = Member(math.radians(29.0), 4.3, 4.75, 0.6)
+    with mpmath.workdps(50):
+        junction = mpmath.acos(mpmath.mpf(member.front) / mpmath.mpf(member.cap))
+        corner = min(mpmath.mpf(member.cap), mpmath.mpf(member.front) / mpmath.cos(member.alpha))
+    faces = {m.face.name: m.bounds(sc) for m, sc in member_faces(scenario, member)}
+    names = {m.face.name: m for m, _ in member_faces(scenario, member)}
+    front_phi = faces["front"][[str(v) for v in names["front"].free].index("phi")]
+    cap_phi = faces["cap+"][[str(v) for v in names["cap+"].free].index("phi")]
+    assert front_phi[1] >= junction and cap_phi[0] <= junction
+    assert cap_phi[1] >= member.alpha
+    side_rho = faces["side+"][[str(v) for v in names["side+"].free].index("rho")]
+    assert side_rho[1] >= corner and side_rho[0] <= member.rho_lo

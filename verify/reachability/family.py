@@ -38,6 +38,9 @@ from viscert.models.visibility import Constraint, Face
 MEMBER_MAX_BOXES = 20_000
 #: A member whose cap is within this relative distance of the front edge has no cap.
 CAP_RTOL = 1e-12
+#: Overlap [rad] of the front piece and the cap at their junction phi = acos(D' / R'): the
+#: float junction may be off by ulps, and checking a little more of either face is sound.
+JUNCTION_OVERLAP = 1e-9
 #: The faces of the modified scenario's K that are faces of the member.
 SIDE_FACES = ("side+", "side-", "collision")
 
@@ -120,7 +123,8 @@ def cap_split(kind: LawKind) -> AffineSplit:
 def _cap_face(member: Member, sign: int) -> Face:
     """The cap piece rho = R', sign phi in [cap_angle, alpha] (exact 53-bit bounds)."""
     rho = sp.Float(member.cap, 17)
-    inner, outer = sp.Float(member.cap_angle, 17), sp.Float(member.alpha, 17)
+    inner = sp.Float(max(member.cap_angle - JUNCTION_OVERLAP, 0.0), 17)
+    outer = sp.Float(member.alpha, 17)
     phi = (s.phi, inner, outer) if sign > 0 else (s.phi, -outer, -inner)
     return dataclasses.replace(
         CAP_TEMPLATE,
@@ -141,7 +145,8 @@ def member_faces(scenario: Scenario, member: Member) -> list[tuple[object, Scena
     ]
     if angle > 0.0:
         # The front piece |phi| <= angle: the front face of K(alpha = angle, L_s = D'/cos).
-        front = _modified(scenario, angle, member.front / math.cos(angle), member.rho_lo)
+        reach = min(angle + JUNCTION_OVERLAP, member.alpha) if angle < member.alpha else angle
+        front = _modified(scenario, reach, member.front / math.cos(reach), member.rho_lo)
         out += [(m, front) for m in face_models(kind, True) if m.face.name == "front"]
     if angle < member.alpha:
         for sign in (+1, -1):

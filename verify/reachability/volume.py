@@ -25,6 +25,9 @@ from viscert.reachability.family import Member
 
 #: |phi| cells of the inner boxes (per sign of phi).
 PHI_CELLS = 400
+#: Relative shrink of every box's rho_hi, so that float rounding of D / cos(p0) cannot put a
+#: box edge outside its member.
+BOX_SHRINK = 1e-12
 
 
 def k_volume(scenario: Scenario) -> float:
