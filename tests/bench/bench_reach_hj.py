@@ -56,7 +56,7 @@ def constraints(xp, x, y, beta, *, alpha, L_s, r_0):
     return (xp.abs(phi) - alpha, rho - L_s * math.cos(alpha) / xp.cos(phi), 2 * r_0 - rho)
 
 
-def run(k1: float) -> dict[str, float]:
+def run(k1: float, grid_size: int = GRID, horizon: float = HORIZON) -> dict[str, float]:
     import hj_reachability as hj
     import jax.numpy as jnp
 
@@ -100,7 +100,7 @@ def run(k1: float) -> dict[str, float]:
     L = f["L_s"] * 1.1
     grid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
         hj.sets.Box(jnp.array([-L, -L, -math.pi]), jnp.array([L, L, math.pi])),
-        (GRID, GRID, GRID),
+        (grid_size,) * 3,
         periodic_dims=2,
     )
     X, Y, B = (grid.states[..., i] for i in range(3))
@@ -113,7 +113,7 @@ def run(k1: float) -> dict[str, float]:
     )
     start = time.perf_counter()
     values = hj.solve(
-        settings, Loop(), grid, jnp.array([0.0, -HORIZON]), target, progress_bar=False
+        settings, Loop(), grid, jnp.array([0.0, -horizon]), target, progress_bar=False
     )
     final = values[-1].block_until_ready()
     seconds = time.perf_counter() - start
@@ -123,11 +123,16 @@ def run(k1: float) -> dict[str, float]:
         "k1": k1,
         "seconds": round(seconds, 1),
         "viable_fraction": round(viable, 4),
-        "grid": GRID,
-        "horizon": HORIZON,
+        "grid": grid_size,
+        "horizon": horizon,
     }
 
 
 if __name__ == "__main__":
+    import sys
+
+    # Optional: grid points per axis and horizon [s], e.g. ``31 2`` for a quick run.
+    size = int(sys.argv[1]) if len(sys.argv) > 1 else GRID
+    span = float(sys.argv[2]) if len(sys.argv) > 2 else HORIZON
     for gain in (1.5, 3.0):
-        print(run(gain), flush=True)
+        print(run(gain, size, span), flush=True)
