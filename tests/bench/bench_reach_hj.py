@@ -72,11 +72,16 @@ def run(k1: float, grid_size: int = GRID, horizon: float = HORIZON) -> dict[str,
             )
 
         def _rates(self, state, d):
-            return jnp.stack(
+            # Inside the collision disc (outside K) the law is singular at rho = 0, and a grid
+            # node there would make the CFL step NaN: hold those nodes still.
+            x, y = state[0], state[1]
+            inside = x * x + y * y < f["r_0"] ** 2
+            xs, ys = jnp.where(inside, f["r_0"], x), jnp.where(inside, 0.0, y)
+            rates = jnp.stack(
                 closed_loop(
                     jnp,
-                    state[0],
-                    state[1],
+                    xs,
+                    ys,
                     state[2],
                     d[0],
                     d[1],
@@ -86,6 +91,7 @@ def run(k1: float, grid_size: int = GRID, horizon: float = HORIZON) -> dict[str,
                     u_LM=f["u_LM"],
                 )
             )
+            return jnp.where(inside, 0.0, rates)
 
         def open_loop_dynamics(self, state, time):
             return self._rates(state, jnp.zeros(2))
