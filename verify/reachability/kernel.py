@@ -89,7 +89,9 @@ def inner_estimate(scenario: Scenario) -> InnerEstimate:
         boxes = tuple(inner_boxes([whole], whole.alpha))
         return InnerEstimate(True, (result,), boxes, 1.0, time.perf_counter() - start)
     found: list[MemberResult] = []
-    rho_lo = max(whole.rho_lo, 2 * scenario.formation.r_0, _least_range(scenario))
+    # Members keep a collision face at 2 r_0 even without h3 in K: the laws are singular at
+    # rho = 0, where no side face could be certified.
+    rho_lo = 2 * scenario.formation.r_0
     for fraction in ALPHA_FRACTIONS:
         alpha = whole.alpha * fraction
         top = whole.front / math.cos(alpha)
@@ -110,11 +112,6 @@ def inner_estimate(scenario: Scenario) -> InnerEstimate:
     boxes = tuple(inner_boxes([m.member for m in found], whole.alpha))
     covered = sum(b.volume() for b in boxes) / volume
     return InnerEstimate(False, tuple(found), boxes, min(covered, 1.0), time.perf_counter() - start)
-
-
-def _least_range(scenario: Scenario) -> float:
-    """Without the collision face a member still needs rho_lo > 0: use 2 r_0."""
-    return 2 * scenario.formation.r_0
 
 
 def _try(scenario: Scenario, member: Member) -> MemberResult | None:
