@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
-import casadi as ca
 import mpmath  # sympy's own dependency
 import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 from viscert.models import symbols as s
+
+if TYPE_CHECKING:  # CasADi is imported where a Function is built: ~0.4 s off every start-up
+    import casadi as ca
 
 FloatArray = NDArray[np.float64]
 
@@ -53,6 +56,8 @@ def to_numpy(
 
 
 def _casadi_wrap(a: ca.SX) -> ca.SX:
+    import casadi as ca
+
     return math.pi - ca.fmod(ca.fmod(math.pi - a, 2 * math.pi) + 2 * math.pi, 2 * math.pi)
 
 
@@ -71,6 +76,8 @@ class _CasadiTranslator:
         return value
 
     def _build(self, e: sp.Expr) -> ca.SX:
+        import casadi as ca
+
         if isinstance(e, sp.Symbol):
             return self.env[e]
         if e is sp.pi:
@@ -118,6 +125,8 @@ def to_casadi(name: str, exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) ->
 
     Vectorise with ``fn.map(n)`` (inputs become 1 x n rows).
     """
+    import casadi as ca
+
     inputs = [ca.SX.sym(str(a)) for a in args]
     translate = _CasadiTranslator(dict(zip(args, inputs, strict=True)))
     outputs = [translate(sp.sympify(e)) for e in exprs]

@@ -2,7 +2,8 @@
 
 A :class:`FaceModel` carries, for one face of dK, the affine parts
 (c0, c1, c2, b_u, b_w) of hdot as a numpy callable and a CasADi Function of
-(free face coordinates..., scenario constants...). :func:`closed_loop_rhs` is the
+(free face coordinates..., scenario constants...); the CasADi form is built on first use, so
+that CasADi is not imported by a certifier run that never needs it. :func:`closed_loop_rhs` is the
 Cartesian closed loop (7) + (12) for simulations.
 """
 
@@ -12,8 +13,8 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
+from typing import TYPE_CHECKING
 
-import casadi as ca
 import numpy as np
 import sympy as sp
 from viscert.models import symbols as s
@@ -22,6 +23,9 @@ from viscert.models.codegen import FloatArray, to_casadi, to_numpy
 from viscert.models.lie import AffineSplit, face_split
 from viscert.models.parameters import LawKind, Scenario
 from viscert.models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
+
+if TYPE_CHECKING:  # CasADi is built on first use of FaceModel.casadi_parts (only tests use it)
+    import casadi as ca
 
 #: Ulps each face bound is moved outward (a libm cos/division error is below 2 ulps).
 BOUND_ULPS = 4
@@ -36,7 +40,11 @@ class FaceModel:
     #: The symbolic arguments of the generated functions: free coordinates, then scenario.
     args: tuple[sp.Symbol, ...]
     parts: Callable[..., tuple[FloatArray, ...]]
-    casadi_parts: ca.Function
+
+    @property
+    def casadi_parts(self) -> ca.Function:
+        """The same parts as a CasADi Function of ``args``, built (and cached) on first use."""
+        return _casadi_parts(self.face, self.split, self.args)
 
     @property
     def free(self) -> tuple[sp.Symbol, ...]:
@@ -114,14 +122,13 @@ def face_model(kind: LawKind, face: Face) -> FaceModel:
 def split_model(face: Face, split: AffineSplit) -> FaceModel:
     """Numeric forms of an arbitrary affine split over the region ``face`` parametrises."""
     args = tuple(v for v, _, _ in face.free) + s.SCENARIO
-    name = _casadi_name(face.name)
-    return FaceModel(
-        face=face,
-        split=split,
-        args=args,
-        parts=to_numpy(split.parts(), args),
-        casadi_parts=to_casadi(name, split.parts(), args),
-    )
+    return FaceModel(face=face, split=split, args=args, parts=to_numpy(split.parts(), args))
+
+
+@cache
+def _casadi_parts(face: Face, split: AffineSplit, args: tuple[sp.Symbol, ...]) -> ca.Function:
+    """The CasADi Function of a split (see :attr:`FaceModel.casadi_parts`)."""
+    return to_casadi(_casadi_name(face.name), split.parts(), args)
 
 
 @cache
