@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 from viscert.cli.scenario_options import add_scenario_options
+from viscert.invariance.methods import method_names
 
 #: Long option names (with underscores) and the kind of value each takes.
 FLOAT_KEYS = ("alpha_deg", "range", "rd", "r0", "u_lm", "w_lm", "k1", "k2", "gamma_deg")
@@ -23,7 +24,7 @@ BOOL_KEYS = ("forward_only", "no_collision")
 INT_KEYS = ("grid", "max_boxes")
 CHOICE_KEYS = {
     "law": ("los", "fixed", "los-measured"),
-    "method": ("auto", "sampling", "interval", "sos"),
+    "method": method_names(),
 }
 KEYS = (*FLOAT_KEYS, *BOOL_KEYS, *INT_KEYS, *CHOICE_KEYS)
 #: A field of the model's ParameterError -> the option it came from.

@@ -23,6 +23,7 @@ from types import ModuleType
 import numpy as np
 import sympy as sp
 from viscert.invariance.certificate import Certificate, Counterexample, FaceResult, Verdict
+from viscert.invariance.methods import MethodName, MethodOptions, Progress, method_named
 from viscert.invariance.sampling import (
     DEFAULT_GRID,
     FaceSample,
@@ -30,13 +31,11 @@ from viscert.invariance.sampling import (
     falsify,
     to_counterexample,
 )
-from viscert.invariance.simulate import simulate_counterexample
 from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
 from viscert.models.numeric import FaceModel, face_models, scenario_vector
 from viscert.models.parameters import LawKind, Scenario
 
-METHODS: tuple[str, ...] = ("auto", "sampling", "interval", "sos")
 SAMPLING_ARITHMETIC = "float64 sampling (not a proof)"
 #: Box budget per face of the interval method.
 DEFAULT_MAX_BOXES = 200_000
@@ -49,13 +48,11 @@ CENTRE_TOL = 1e-12
 #: Points of a face coordinate at which a face's fixed range rho(phi) is evaluated.
 CENTRE_SCAN = 257
 
-Progress = Callable[[str, int], None]
-
 
 def certify(
     scenario: Scenario,
     *,
-    method: str = "auto",
+    method: str = MethodName.AUTO,
     grid: int = DEFAULT_GRID,
     max_boxes: int = DEFAULT_MAX_BOXES,
     random_points: int = 0,
@@ -67,45 +64,73 @@ def certify(
     Parameters
     ----------
     scenario : the parameter set; its law and ``include_collision`` select the faces.
-    method : "auto", "sampling", "interval" or "sos" (the line-of-sight law only; anything
-        else: ParameterError "method").
+    method : a name of :data:`viscert.invariance.methods.METHODS`: "auto", "sampling",
+        "interval" or "sos" (the line-of-sight law only: else ParameterError "law"); anything
+        else: ParameterError "method".
     grid : sampling points per free coordinate of a face (>= 2).
     max_boxes : box budget per face of the interval method (>= 1).
     random_points, seed : extra seeded random samples per face.
     progress : called with (stage, count) as faces are done; never prints by itself.
     """
-    if method not in METHODS:
-        raise ParameterError("method", method, "one of " + ", ".join(METHODS))
+    chosen = method_named(method)
     if isinstance(grid, bool) or not isinstance(grid, int) or grid < 2:
         raise ParameterError("grid", grid, "an integer >= 2")
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, int) or max_boxes < 1:
         raise ParameterError("max_boxes", max_boxes, "an integer >= 1")
-    extra: dict[str, object] = {"requested_method": method}
-    if method == "sos":
-        from viscert.invariance.sos import certify_sos
+    expected = chosen.applies_to(scenario)
+    if expected is not None:
+        raise ParameterError("law", scenario.law.kind.value, expected)
+    options = MethodOptions(
+        grid=grid, max_boxes=max_boxes, random_points=random_points, seed=seed, progress=progress
+    )
+    cert = chosen.run(scenario, options=options)
+    return dataclasses.replace(cert, extra={**cert.extra, "requested_method": str(chosen.name)})
 
-        cert = certify_sos(scenario)
-        return dataclasses.replace(cert, extra={**cert.extra, **extra})
-    sampled = None
-    if method in ("auto", "sampling"):
-        sampled = _by_sampling(scenario, grid, random_points, seed, progress, extra)
-        if method == "sampling" or sampled.verdict is Verdict.REFUTED:
-            return sampled
-        extra["sampling"] = {
+
+def run_sampling(scenario: Scenario, options: MethodOptions) -> Certificate:
+    """The "sampling" method: the dense falsifier only (REFUTED or UNKNOWN)."""
+    return _by_sampling(
+        scenario, options.grid, options.random_points, options.seed, options.progress, {}
+    )
+
+
+def run_interval(scenario: Scenario, options: MethodOptions) -> Certificate:
+    """The "interval" method: branch and bound on every face."""
+    return _interval_or_sampling(scenario, options, None, {})
+
+
+def run_auto(scenario: Scenario, options: MethodOptions) -> Certificate:
+    """The "auto" method: sampling first, the interval method if sampling refuted nothing."""
+    sampled = run_sampling(scenario, options)
+    if sampled.verdict is Verdict.REFUTED:
+        return sampled
+    extra: dict[str, object] = {
+        "sampling": {
             "points": sum(f.boxes for f in sampled.faces),
             "margin": sampled.margin,
-            "grid": grid,
+            "grid": options.grid,
         }
+    }
+    return _interval_or_sampling(scenario, options, sampled, extra)
+
+
+def _interval_or_sampling(
+    scenario: Scenario,
+    options: MethodOptions,
+    sampled: Certificate | None,
+    extra: dict[str, object],
+) -> Certificate:
+    """The interval verdict, or the sampling one (saying why) if the engine is missing."""
     try:
         branch_and_bound = importlib.import_module("viscert.invariance.branch_and_bound")
     except ModuleNotFoundError as err:  # the interval engine is not installed: say so
         if sampled is None:
-            sampled = _by_sampling(scenario, grid, random_points, seed, progress, extra)
+            sampled = run_sampling(scenario, options)
         if sampled.verdict is Verdict.REFUTED:
             return sampled
         reason = f"interval method unavailable ({err}); {sampled.reason}"
         return dataclasses.replace(sampled, reason=reason)
-    return _by_interval(branch_and_bound, scenario, max_boxes, progress, extra)
+    return _by_interval(branch_and_bound, scenario, options.max_boxes, options.progress, extra)
 
 
 # --------------------------------------------------------------------------- sampling
@@ -245,6 +270,9 @@ def _checked_counterexample(scenario: Scenario, refuted: Sequence[FaceResult]) -
     the switch; then the next refuted faces are tried (up to SIMULATED_CANDIDATES) and the
     first whose trajectory leaves K is reported, else the worst one with its status.
     """
+    # scipy (the simulator's integrator) is imported only when there is something to simulate.
+    from viscert.invariance.simulate import simulate_counterexample
+
     ranked = sorted(
         (f.counterexample for f in refuted if f.counterexample is not None),
         key=lambda c: -c.hdot,
