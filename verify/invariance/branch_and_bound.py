@@ -15,6 +15,7 @@ or refute the face if a point in them does), so a singularity cannot eat the bud
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from collections.abc import Callable
@@ -55,6 +56,26 @@ MAX_RECHECK_ROUNDS = 6
 MAX_REPORTED_BOXES = 32
 
 
+class UnresolvedReason(enum.StrEnum):
+    """Why a box is left undecided (the ``reason`` of each unresolved box in the JSON)."""
+
+    #: The face's box budget ran out before the box was searched.
+    BUDGET = "budget"
+    #: Finite enclosure, neither proved nor refuted at the smallest box side.
+    MIN_WIDTH = "min_width"
+    #: Infinite or NaN enclosure (r -> 0, the fixed law's field centre) at SINGULAR_MIN_WIDTH.
+    SINGULAR = "singular"
+    #: Proved in float64 but not by the arb re-check within MAX_RECHECK_ROUNDS.
+    ARB = "arb"
+
+
+#: Short names of the members, as ``_Search._leave`` takes them (a ``str``: members are).
+BUDGET = UnresolvedReason.BUDGET
+MIN_WIDTH = UnresolvedReason.MIN_WIDTH
+SINGULAR = UnresolvedReason.SINGULAR
+ARB = UnresolvedReason.ARB
+
+
 @dataclass
 class _Search:
     """Mutable state of one face's search (local to :func:`bound_face`)."""
@@ -88,7 +109,7 @@ class _Search:
                     hi,
                     np.full(lo.shape[0], math.inf),
                     np.full(lo.shape[0], -math.inf),
-                    "budget",
+                    BUDGET,
                 )
                 return None
             if lo.shape[0] > room:
@@ -97,7 +118,7 @@ class _Search:
                     hi[room:],
                     np.full(lo.shape[0] - room, math.inf),
                     np.full(lo.shape[0] - room, -math.inf),
-                    "budget",
+                    BUDGET,
                 )
                 lo, hi = lo[:room], hi[:room]
             enclosure, at_mid = enclose_float(self.programs, lo, hi, self.scenario, self.gains)
@@ -116,7 +137,7 @@ class _Search:
             self.proved.append((lo[proved], hi[proved], enclosure.hi[proved]))
             finite = np.isfinite(enclosure.lo) & np.isfinite(enclosure.hi)
             stop = ~proved & ((width < self.min_width) | (~finite & (width < SINGULAR_MIN_WIDTH)))
-            for mask, reason in ((stop & finite, "min_width"), (stop & ~finite, "singular")):
+            for mask, reason in ((stop & finite, MIN_WIDTH), (stop & ~finite, SINGULAR)):
                 if np.any(mask):
                     self._leave(lo[mask], hi[mask], enclosure.hi[mask], enclosure.lo[mask], reason)
             lo, hi = _split(lo[~proved & ~stop], hi[~proved & ~stop], self.scale)
@@ -239,9 +260,7 @@ def bound_face(
             np.array([f[0] for f in failed]), np.array([f[1] for f in failed]), search.scale
         )
     else:
-        search._leave(
-            lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), "arb"
-        )
+        search._leave(lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), ARB)
     return _unknown(model, search, start)
 
 
@@ -333,7 +352,7 @@ def _unknown(model: FaceModel, search: _Search, start: float) -> FaceResult:
             **{n: [float(a), float(b)] for n, a, b in zip(names, b_lo, b_hi, strict=True)},
             "upper": upper if math.isfinite(upper) else None,
             "lower": lower if math.isfinite(lower) else None,
-            "reason": reason,
+            "reason": str(reason),
         }
         for upper, lower, b_lo, b_hi, reason in rows[:MAX_REPORTED_BOXES]
     )

@@ -24,6 +24,7 @@ a step with no consistent slab, |e| >= pi, or a box reaching a field centre.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -141,6 +142,14 @@ def _w_over(box: Box, u: float, k: float) -> tuple[float, float]:
     return float(w.lo.min()), float(w.hi.max())
 
 
+class SpanKind(enum.StrEnum):
+    """The phases of the leader's plan a :class:`Span` can enclose (see the module text)."""
+
+    FIELD = "field"
+    POINT_TURN = "point turn"
+    ARC = "arc"
+
+
 @dataclass(frozen=True)
 class Span:
     """One phase of the leader: active from some time in ``start`` to some time in ``end``.
@@ -151,7 +160,7 @@ class Span:
     global pose at every local time in [t0, t1].
     """
 
-    kind: str
+    kind: SpanKind
     cell: int
     start: Times
     end: Times
@@ -182,7 +191,9 @@ class LeaderTube:
         """A proved bound of |w_L| in the field phase of ``cell``; None if not enclosed."""
         if cell not in self.complete_cells:
             return None
-        ws = [max(-s.w[0], s.w[1]) for s in self.spans if s.kind == "field" and s.cell == cell]
+        ws = [
+            max(-s.w[0], s.w[1]) for s in self.spans if s.kind == SpanKind.FIELD and s.cell == cell
+        ]
         return max(ws) if ws else None
 
     def schedule(self, t_end: float, window: float) -> LeaderSchedule | None:
@@ -348,7 +359,7 @@ class _Builder:
             _programs()["to_global"], boxes[:, 2:5], boxes[:, 5:8], self.centre(legs[k])
         )
         pose_rows = np.column_stack([boxes[:, :2], *poses])
-        span = Span("field", k, t0, t_event, (self.u, self.u), w_span, rows, pose_rows)
+        span = Span(SpanKind.FIELD, k, t0, t_event, (self.u, self.u), w_span, rows, pose_rows)
         self.spans.append(span)
         self.complete.add(k)
         return (cross_lo, cross_hi), t_event
@@ -377,7 +388,7 @@ class _Builder:
             row = [0.0, duration * (1 + TIME_RTOL) + TIME_ATOL]
             row += [pose[0][0], pose[0][1], heading[0], pose[1][0], pose[1][1], heading[1]]
             spin = (s * self.w_LM,) * 2
-            span = Span("point turn", k, t, t_end, (0.0, 0.0), spin, None, np.array([row]))
+            span = Span(SpanKind.POINT_TURN, k, t, t_end, (0.0, 0.0), spin, None, np.array([row]))
             self.spans.append(span)
             theta = turned
             t = t_end
@@ -394,7 +405,7 @@ class _Builder:
         t_E = _widen(t, duration)
         arc_poses = _arc_pieces(pose, theta, sweep, s, R, self.u)
         rate = (s * self.u / R,) * 2
-        self.spans.append(Span("arc", k, t, t_E, (self.u, self.u), rate, None, arc_poses))
+        self.spans.append(Span(SpanKind.ARC, k, t, t_E, (self.u, self.u), rate, None, arc_poses))
         # E: on the arc where the heading is the next exit normal (exactly).
         x_lo, y_lo, x_hi, y_hi = _arc_points(pose, theta, Interval(target, target), s * R)
         end = (

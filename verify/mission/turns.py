@@ -18,6 +18,7 @@ distance is d = r_0 + EXIT_CAPTURE.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -35,11 +36,21 @@ from viscert.models.numeric import cartesian_to_polar, leader_frame, scenario_ve
 from viscert.models.parameters import Scenario
 from viscert.models.turning import TurnGeometry, TurnInterval, turn_interval
 
-#: Where Y comes from (the ``follower_offset_source`` of the JSON).
-SOURCE_CLI = "assumed (--follower-offset)"
-SOURCE_MAP = "assumed (map)"
-SOURCE_PROVED = "proved (reachability)"
-SOURCE_NONE = "anywhere in the cell (w/2)"
+
+class OffsetSource(enum.StrEnum):
+    """Where Y comes from (the ``follower_offset_source`` of the JSON, byte-identical)."""
+
+    CLI = "assumed (--follower-offset)"
+    MAP = "assumed (map)"
+    PROVED = "proved (reachability)"
+    NONE = "anywhere in the cell (w/2)"
+
+
+#: The members under their earlier module-level names.
+SOURCE_CLI = OffsetSource.CLI
+SOURCE_MAP = OffsetSource.MAP
+SOURCE_PROVED = OffsetSource.PROVED
+SOURCE_NONE = OffsetSource.NONE
 #: Slack [m] when locating the exit event in the samples.
 EVENT_TOL = 1e-9
 #: Half width of the start box of the reach around the start poses' polar state: far above
@@ -72,7 +83,9 @@ class OffsetProof:
     tube: Reach | None = dataclasses.field(default=None, repr=False, compare=False)
 
 
-def stated_offset(cellmap: CellMap, follower_offset: float | None) -> tuple[float | None, str]:
+def stated_offset(
+    cellmap: CellMap, follower_offset: float | None
+) -> tuple[float | None, OffsetSource]:
     """(Y, source): the CLI's value, else the map's, else None (w/2, no assumption)."""
     if follower_offset is not None:
         if not (math.isfinite(follower_offset) and follower_offset >= 0.0):

@@ -38,6 +38,7 @@ from viscert.invariance.sos.putinar import (
     Condition,
     SDPResult,
     SDPStatus,
+    SosMode,
     condition,
     solve,
 )
@@ -88,7 +89,7 @@ def sos_search(
     scenario: Scenario,
     *,
     degree: int = DEFAULT_DEGREE,
-    mode: str = "margin",
+    mode: SosMode | str = SosMode.MARGIN,
     k2: float | None = None,
     k_max: tuple[float, float] = (K1_CAP, K1_CAP),
 ) -> SosRun:
@@ -100,15 +101,15 @@ def sos_search(
     start = time.perf_counter()
     conds = sos_conditions(scenario, degree=degree)
     poly_s = time.perf_counter() - start
-    if mode == "margin":
+    if mode == SosMode.MARGIN:
         gains = (scenario.gains.k1, scenario.gains.k2)
-    elif mode == "least_k1":
+    elif mode == SosMode.LEAST_K1:
         if k2 is None or not (math.isfinite(k2) and k2 > 0):
             from viscert.models.errors import ParameterError
 
             raise ParameterError("k2", k2, "a finite number > 0")
         gains = (None, float(k2))
-    elif mode == "best":
+    elif mode == SosMode.BEST:
         gains = (None, None)
     else:
         from viscert.models.errors import ParameterError
@@ -128,7 +129,7 @@ def sos_search(
     certs, checks = [], []
     for cond, sol in zip(conds, sdp.solutions, strict=True):
         delta = Fraction(math.floor(sol.delta * 2**GAIN_BITS), 2**GAIN_BITS)
-        if mode == "least_k1":
+        if mode == SosMode.LEAST_K1:
             delta = Fraction(DELTA_MIN)
         cert = round_solution(cond, sol, k1=k1, k2=k2q, delta=delta)
         certs.append(cert)
@@ -146,7 +147,7 @@ def certify_sos(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> Certific
     scenario : a line-of-sight scenario (other laws: ParameterError "law").
     degree : the degree of sigma_0 (even, >= 4); also the order of the phi enclosure.
     """
-    return certificate_of_run(scenario, sos_search(scenario, degree=degree, mode="margin"))
+    return certificate_of_run(scenario, sos_search(scenario, degree=degree, mode=SosMode.MARGIN))
 
 
 def certificate_of_run(scenario: Scenario, run: SosRun) -> Certificate:
@@ -215,7 +216,7 @@ def certificate_of_run(scenario: Scenario, run: SosRun) -> Certificate:
 
 def least_k1_sos(scenario: Scenario, k2: float, *, degree: int = DEFAULT_DEGREE) -> float | None:
     """The least k1 at ``k2`` whose SOS certificate passed the exact check (None: none found)."""
-    run = sos_search(scenario, degree=degree, mode="least_k1", k2=k2)
+    run = sos_search(scenario, degree=degree, mode=SosMode.LEAST_K1, k2=k2)
     if not run.verified or run.k1 is None:
         return None
     if Fraction(float(run.k1)) != run.k1:
@@ -231,7 +232,7 @@ def largest_margin_sos(
     The returned gains are the exact rationals that were checked (k1 rounded up from the SDP
     point, k2 rounded to nearest), converted to float; None when no check passed.
     """
-    run = sos_search(scenario, degree=degree, mode="best", k_max=(k1_max, k2_max))
+    run = sos_search(scenario, degree=degree, mode=SosMode.BEST, k_max=(k1_max, k2_max))
     if not run.verified or run.k1 is None or run.k2 is None:
         return None
     if Fraction(float(run.k1)) != run.k1 or Fraction(float(run.k2)) != run.k2:

@@ -29,6 +29,10 @@ from viscert.models.parameters import (
 )
 
 FORMAT = "viscert-sos/1"
+#: Layout version of the file (an int; bump when a key changes meaning). The reader accepts
+#: this one, and its absence (files written before the key existed); any other value is
+#: rejected naming ``schema_version``.
+SCHEMA_VERSION = 1
 
 
 def _q(x: Fraction) -> str:
@@ -83,6 +87,7 @@ def to_json(scenario: Scenario, degree: int, certs: tuple[ExactCertificate, ...]
     inputs["k1"], inputs["k2"] = float(k1), float(k2)  # the certified gains (exact floats)
     return {
         "format": FORMAT,
+        "schema_version": SCHEMA_VERSION,
         "variables": ["cos(phi)", "sin(phi)", "cos(theta)", "sin(theta)"],
         "statement": "for each condition: -c^m hdot_upper(vertex) - delta = sigma_0 + "
         "sum sigma_i g_i + sum lambda_j e_j, all Gram matrices positive definite",
@@ -169,6 +174,9 @@ def verify_text(text: str) -> tuple[bool, list[str]]:
         data = json.loads(text)
         if data.get("format") != FORMAT:
             raise ParameterError("format", data.get("format"), FORMAT)
+        version = data.get("schema_version", SCHEMA_VERSION)
+        if type(version) is not int or version != SCHEMA_VERSION:
+            raise ParameterError("schema_version", version, f"{SCHEMA_VERSION} (an integer)")
         scenario = scenario_from_json(data["scenario"])
         degree = data["degree"]
         k1, k2 = _frac(data["k1"]), _frac(data["k2"])

@@ -38,6 +38,17 @@ REGULARISE = 1e-7
 ZERO: Monomial = (0, 0, 0, 0)
 
 
+class SosMode(enum.StrEnum):
+    """What one SDP optimises (the ``mode`` of :func:`solve` and of ``sos_search``)."""
+
+    #: Maximise each condition's delta at the scenario's fixed gains.
+    MARGIN = "margin"
+    #: Minimise k1 at a fixed k2, every delta = DELTA_MIN.
+    LEAST_K1 = "least_k1"
+    #: Maximise the least delta over gains in [0, k_max].
+    BEST = "best"
+
+
 class SDPStatus(enum.Enum):
     OPTIMAL = "optimal"
     INFEASIBLE = "infeasible"
@@ -190,7 +201,7 @@ def solve(
     k2v = cp.Variable(nonneg=True) if k2 is None else None
     g1 = k1v if k1v is not None else k1
     g2 = k2v if k2v is not None else k2
-    t = cp.Variable() if mode == "best" else None
+    t = cp.Variable() if mode == SosMode.BEST else None
     variables = []
     sizes: list[int] = []
     for cond in conditions:
@@ -224,19 +235,23 @@ def solve(
         rhs = -(_vec(cond.base, index) + g1 * _vec(cond.p1, index) + g2 * _vec(cond.p2, index))
         rhs = rhs - delta * _vec({ZERO: Fraction(1)}, index)
         cons.append(sum(blocks) == rhs)
-        if mode == "least_k1":
+        if mode == SosMode.LEAST_K1:
             cons.append(delta == DELTA_MIN)
-        elif mode == "best":
+        elif mode == SosMode.BEST:
             cons.append(delta >= t)
+        elif mode == SosMode.MARGIN:
+            pass  # delta is free here; the objective maximises it
+        else:
+            raise ValueError(f"mode: got {mode!r}, expected margin, least_k1 or best")
         cons.append(delta <= DELTA_CAP)
         variables.append((grams, lams, delta))
     reg = REGULARISE * sum(cp.trace(q) for grams, _, _ in variables for q in grams)
-    if mode == "margin":
+    if mode == SosMode.MARGIN:
         objective = cp.Maximize(sum(d for _, _, d in variables) - reg)
-    elif mode == "least_k1":
+    elif mode == SosMode.LEAST_K1:
         cons.append(k1v <= k_max[0])
         objective = cp.Minimize(k1v + reg)
-    elif mode == "best":
+    elif mode == SosMode.BEST:
         cons += [k1v <= k_max[0], k2v <= k_max[1]]
         objective = cp.Maximize(t - reg)
     else:
