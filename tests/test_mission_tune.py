@@ -134,6 +134,9 @@ def test_json_keys_per_turn_and_cell(plan: MissionPlan) -> None:
         assert all(k in cell for k in CELL_KEYS)
         assert cell["verdict"] == "certified"
     assert data["R_L"] == {"0": plan.turns[0].R_L}
+    # schema_version (every viscert JSON) beside the older format_version, both the int 1.
+    assert [type(data[k]) for k in ("schema_version", "format_version")] == [int, int]
+    assert data["schema_version"] == data["format_version"] == 1
 
 
 def test_ros_yaml_is_flat_and_typed(plan: MissionPlan) -> None:

@@ -67,9 +67,10 @@ def box_from(args: argparse.Namespace) -> tuple[float, float]:
 
 def region_json(region: Any, scenario: Any) -> dict[str, Any]:
     """The ``--json`` form (deterministic; timings under ``timing``)."""
-    from viscert.invariance.certificate import package_version, scenario_json
+    from viscert.invariance.certificate import SCHEMA_VERSION, package_version, scenario_json
 
     out: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
         "k2_min": region.k2_min,
         "k2_min_lower": region.k2_min_lower,
         "vertices": [list(v) for v in region.vertices],

@@ -12,8 +12,11 @@ from viscert.cli.region import box_from, scenario_from
 
 def tune_json(result: Any) -> dict[str, Any]:
     """The ``--json`` form: k1, k2, margin, eps_r and the certificate of the chosen gains."""
+    from viscert.invariance.certificate import SCHEMA_VERSION
+
     ultimate = result.ultimate
     return {
+        "schema_version": SCHEMA_VERSION,
         "k1": result.k1,
         "k2": result.k2,
         "margin": result.margin,

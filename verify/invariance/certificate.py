@@ -16,6 +16,10 @@ from typing import Any
 
 from viscert.models.parameters import Scenario
 
+#: Layout version of the certificate JSON (and of the region and tune JSON of the CLI, which
+#: embed or mirror it): an int, bumped when a key changes meaning. Readers reject others.
+SCHEMA_VERSION = 1
+
 
 class Verdict(enum.Enum):
     """The answer of a certificate; only a sound argument gives ``CERTIFIED``."""
@@ -95,6 +99,7 @@ class Certificate:
     def body(self) -> dict[str, Any]:
         """The deterministic part of the JSON form (no timings)."""
         return {
+            "schema_version": SCHEMA_VERSION,
             "verdict": self.verdict.value,
             "margin": self.margin,
             "method": self.method,

@@ -26,8 +26,10 @@ from viscert.mission.simulation import MissionTrace
 from viscert.models.parameters import Scenario
 from viscert.models.turning import TurnInterval
 
-#: Version of the JSON layout (bump when a key changes meaning).
-FORMAT_VERSION = 1
+#: Version of the JSON layout (bump when a key changes meaning), written as
+#: ``schema_version`` (the key of every viscert JSON) and as the older ``format_version``.
+SCHEMA_VERSION = 1
+FORMAT_VERSION = SCHEMA_VERSION
 
 
 @dataclass(frozen=True)
@@ -142,7 +144,7 @@ def turn_json(turn: TurnPlan) -> dict[str, Any]:
         "width": geom.width,
         "next_width": geom.next_width,
         "follower_offset": geom.offset,
-        "follower_offset_source": turn.offset_source,
+        "follower_offset_source": str(turn.offset_source),
         "follower_offset_measured": finite_or_none(turn.replay_offset),
         "follower_offset_proved": finite_or_none(turn.proved_offset),
         "follower_offset_proof": turn.proved_offset_reason,
@@ -201,6 +203,7 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
 
     sc = plan.scenario
     return {
+        "schema_version": SCHEMA_VERSION,
         "format_version": FORMAT_VERSION,
         "version": package_version(),
         "map": {"name": plan.map_name, "digest": plan.map_digest},
