@@ -33,6 +33,15 @@ SEARCH_STEPS = 40
 INFLATIONS: tuple[tuple[float, float], ...] = ((1.02, 1.1), (1.05, 1.3), (1.2, 1.7), (1.5, 2.5))
 #: Laws whose ultimate set is the (phi, e) box around the line of sight.
 SUPPORTED = (LawKind.LOS, LawKind.LOS_MEASURED)
+#: The sampled candidate's e_u search stops this fraction short of the room between the
+#: collision circle and the front face (a box touching them is not inside K).
+CANDIDATE_INSET = 1e-9
+#: The candidate's (phi_u, e_u) iteration has converged when both move by less than this
+#: fraction of alpha and of the room.
+FIXED_POINT_RTOL = 1e-9
+#: The inflated boxes that are certified stay this fraction inside alpha and the range room,
+#: so U lies strictly inside K (the certificate itself comes from bound_face on U's faces).
+ROOM_INSET = 1e-6
 
 
 @dataclass(frozen=True)
@@ -107,7 +116,7 @@ def candidate(scenario: Scenario) -> tuple[float, float] | None:
     """A sampled (phi_u, e_u) whose faces look invariant (not a proof)."""
     alpha = scenario.sensor.alpha
     r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
-    e_max = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - 1e-9)
+    e_max = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - CANDIDATE_INSET)
     if e_max <= 0.0:
         return None
     phi_u, e_u = alpha, e_max
@@ -122,7 +131,10 @@ def candidate(scenario: Scenario) -> tuple[float, float] | None:
         )
         if new_e is None:
             return None
-        done = abs(new_phi - phi_u) <= 1e-9 * alpha and abs(new_e - e_u) <= 1e-9 * e_max
+        done = (
+            abs(new_phi - phi_u) <= FIXED_POINT_RTOL * alpha
+            and abs(new_e - e_u) <= FIXED_POINT_RTOL * e_max
+        )
         phi_u, e_u = new_phi, new_e
         if done:
             break
@@ -147,11 +159,11 @@ def certify_ultimate(
     alpha = scenario.sensor.alpha
     r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
     last: tuple[FaceResult, ...] = ()
-    e_room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - 1e-6)
+    e_room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - ROOM_INSET)
     for phi_inflation, e_inflation in INFLATIONS:
         # The range faces get worse as phi_u grows (cos(phi) shrinks), so e_u is searched
         # again for the inflated phi_u before it is inflated itself.
-        phi_u = min(found[0] * phi_inflation, alpha * (1 - 1e-6))
+        phi_u = min(found[0] * phi_inflation, alpha * (1 - ROOM_INSET))
         e_needed = _bisect_smallest(
             lambda e, p=phi_u: _sampled_worst(scenario, p, e, ("U:e",)) < 0.0, e_room
         )

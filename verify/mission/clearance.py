@@ -48,6 +48,9 @@ FloatArray = NDArray[np.float64]
 
 #: Slack [m] for the rounding of the distance to the walls (a few ulps of the map's size).
 WALL_SLACK = 1e-9
+#: Relative widening of a box's half-diagonal (np.hypot of the half-widths: a few ulps of
+#: error, ~1e-15): the 1-Lipschitz lower bound d(centre) - radius needs radius from above.
+RADIUS_RTOL = 1e-12
 #: Largest spacing [m] of the points checked along the segment between box centres.
 SIGHT_SPACING = 0.02
 
@@ -101,7 +104,9 @@ def _lower_distance(cellmap: CellMap, lo: FloatArray, hi: FloatArray) -> FloatAr
         np.maximum(hi[:, 0] - centre[:, 0], centre[:, 0] - lo[:, 0]),
         np.maximum(hi[:, 1] - centre[:, 1], centre[:, 1] - lo[:, 1]),
     )
-    return cellmap.wall_distance(centre[:, 0], centre[:, 1]) - radius * (1 + 1e-12) - WALL_SLACK
+    return (
+        cellmap.wall_distance(centre[:, 0], centre[:, 1]) - radius * (1 + RADIUS_RTOL) - WALL_SLACK
+    )
 
 
 def _unknown(reason: str, until: float = 0.0) -> ClearanceProof:
@@ -187,7 +192,7 @@ def _sight_clearance(
     lc, fc = 0.5 * (l_lo + l_hi), 0.5 * (f_lo + f_hi)
     radius = np.maximum(
         np.hypot(*np.maximum(l_hi - lc, lc - l_lo).T), np.hypot(*np.maximum(f_hi - fc, fc - f_lo).T)
-    ) * (1 + 1e-12)
+    ) * (1 + RADIUS_RTOL)
     length = np.hypot(*(fc - lc).T)
     count = int(np.ceil(length.max() / SIGHT_SPACING)) + 1
     frac = np.linspace(0.0, 1.0, count)

@@ -77,6 +77,10 @@ START_PAD = 1e-9
 #: Relative and absolute widening of times computed in floating point (durations, and float
 #: sums of up to ~1e5 steps: their error is below 1e5 ulps, 2e-11 relative).
 TIME_RTOL, TIME_ATOL = 1e-10, 1e-12
+#: Ulps the quotient r_d / R and the value asin(r_d / R) of the point turn are widened by
+#: (an IEEE division is correctly rounded: 1 ulp; glibc's asin errs by < 1 ulp): the
+#: soundness of the heading box after the point turn rests on them (point_turn_angle).
+DIVISION_ULPS, ASIN_ULPS = 1, 2
 #: Longest field phase [s] before the tube gives up (the leader never reaches its exit).
 MAX_FIELD_TIME = 1000.0
 #: Pieces per coordinate when w_L is enclosed over a step's hull box.
@@ -286,6 +290,24 @@ def _slack(t: FloatArray | float, side: float) -> FloatArray | float:
     return t + side * (TIME_RTOL * np.abs(t) + TIME_ATOL)
 
 
+def point_turn_angle(r_d: float, R: float) -> tuple[float, float]:
+    """An enclosure of gamma = asin(r_d / R), the lambda_1 point turn, in float arithmetic.
+
+    A fixed absolute pad is not enough here: the float error of r_d / R is amplified by
+    asin'(x) = 1 / sqrt(1 - x^2), unbounded as R -> r_d. asin is increasing, so the
+    enclosure [x_lo, x_hi] of the quotient (DIVISION_ULPS each side) maps to
+    [asin(x_lo), asin(x_hi)], widened by ASIN_ULPS for libm's own error.
+    """
+    x = r_d / R
+    x_lo, x_hi = x, x
+    for _ in range(DIVISION_ULPS):
+        x_lo, x_hi = math.nextafter(x_lo, -math.inf), math.nextafter(x_hi, math.inf)
+    lo, hi = math.asin(max(x_lo, 0.0)), math.asin(min(x_hi, 1.0))
+    for _ in range(ASIN_ULPS):
+        lo, hi = math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)
+    return max(lo, 0.0), hi
+
+
 def _widen(times: Times, duration: tuple[float, float]) -> Times:
     lo = times[0] + duration[0]
     hi = times[1] + duration[1]
@@ -379,13 +401,13 @@ class _Builder:
         if (
             self.r_d < R
         ):  # the lambda_1 point turn by gamma (viscert.mission.simulation.lambda_1_heading)
-            gamma = math.asin(self.r_d / R)
-            duration = gamma / self.w_LM
-            t_end = _widen(t, (duration, duration))
-            turned = I.add(theta, Interval(np.float64(s * gamma), np.float64(s * gamma)))
-            turned = I.add(turned, Interval(np.float64(-1e-15), np.float64(1e-15)))  # rounding
+            gamma_lo, gamma_hi = point_turn_angle(self.r_d, R)
+            duration = (gamma_lo / self.w_LM, gamma_hi / self.w_LM)
+            t_end = _widen(t, duration)
+            angle = (s * gamma_lo, s * gamma_hi) if s > 0 else (s * gamma_hi, s * gamma_lo)
+            turned = I.add(theta, Interval(np.float64(angle[0]), np.float64(angle[1])))
             heading = (float(min(theta.lo, turned.lo)), float(max(theta.hi, turned.hi)))
-            row = [0.0, duration * (1 + TIME_RTOL) + TIME_ATOL]
+            row = [0.0, duration[1] * (1 + TIME_RTOL) + TIME_ATOL]
             row += [pose[0][0], pose[0][1], heading[0], pose[1][0], pose[1][1], heading[1]]
             spin = (s * self.w_LM,) * 2
             span = Span(SpanKind.POINT_TURN, k, t, t_end, (0.0, 0.0), spin, None, np.array([row]))

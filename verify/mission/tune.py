@@ -69,6 +69,9 @@ ARC_ATOL = 1e-12
 LIMIT_RTOL = 1e-9
 #: Rounds of plan -> replay -> offset proof before the proved bounds must have settled.
 OFFSET_ROUNDS = 4
+#: The replay's largest |w_L| may exceed the largest cell bound by this fraction (float
+#: rounding of the simulated rate) before the replay counts as a leader above every bound.
+REPLAY_RATE_RTOL = 1e-12
 
 Progress = Callable[[str], None]
 
@@ -377,7 +380,7 @@ def replay_problems(
         problems.append("the line of sight F-L crosses a wall")
     if not trace.reached_goal:
         problems.append("the leader did not reach the goal")
-    if trace.max_leader_turn_rate > max(c.w_LM for c in cells) * (1 + 1e-12):
+    if trace.max_leader_turn_rate > max(c.w_LM for c in cells) * (1 + REPLAY_RATE_RTOL):
         problems.append(f"leader |w_L| = {trace.max_leader_turn_rate:.4g} above every cell bound")
     for name, value, limit in (
         ("u_F", trace.max_follower_speed, cellmap.u_FM),
