@@ -86,3 +86,12 @@ def test_the_certifier_loads_neither_scipy_nor_casadi_until_needed() -> None:
         "face_models(LawKind.LOS)[0].casadi_parts"
     )
     assert "casadi" in used
+
+
+def test_readme_python_api_example_runs(capsys: pytest.CaptureFixture[str]) -> None:
+    """The README's example is executed as written (it asserts its own verdict)."""
+    readme = (INIT.parents[1] / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Python API", 1)[1].split("\n## ", 1)[0]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    exec(compile(code, "README.md", "exec"), {})
+    assert json.loads(capsys.readouterr().out)["schema_version"] == 1
