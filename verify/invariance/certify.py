@@ -1,6 +1,9 @@
 """The certifier: sampling (falsifier) and interval branch and bound, behind one function.
 
-``certify(scenario, method=...)`` returns a :class:`viscert.invariance.certificate.Certificate`:
+``certify(scenario, method=...)`` looks ``method`` up in the registry
+:data:`viscert.invariance.methods.METHODS` (which runs the engines below through
+:func:`run_sampling`, :func:`run_interval`, :func:`run_auto`, or the SOS package) and returns a
+:class:`viscert.invariance.certificate.Certificate`:
 
 - ``"sampling"``: the dense falsifier only; REFUTED (checked counterexample) or UNKNOWN,
   never CERTIFIED.
