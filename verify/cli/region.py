@@ -16,6 +16,7 @@ import sys
 from typing import Any
 
 from viscert.cli.scenario_options import add_scenario_options
+from viscert.invariance.methods import MethodName
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -35,8 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     add(
         "--method",
         dest="region_method",
-        choices=("interval", "sos"),
-        default="interval",
+        choices=(str(MethodName.INTERVAL), str(MethodName.SOS)),  # the sound certifiers
+        default=str(MethodName.INTERVAL),
         help="certifier of the candidate gains: interval (default) or sos (line of sight only)",
     )
     p.set_defaults(run=run)
@@ -121,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     progress = None if args.json else StderrProgress(sys.stderr)
     try:
         certifier = default_certifier
-        if args.region_method == "sos":
+        if args.region_method == MethodName.SOS:
             from viscert.invariance.sos import certify_sos
 
             certifier = certify_sos
@@ -133,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
             certifier=certifier,
             progress=None if progress is None else (lambda stage: progress(stage)),
         )
-        if args.region_method == "sos" and args.k2_query is not None:
+        if args.region_method == MethodName.SOS and args.k2_query is not None:
             from viscert.invariance.sos import least_k1_sos
 
             # One SDP gives a tighter least k1 than backing off a cut-optimal point.

@@ -91,8 +91,9 @@ class GainRegion:
 
 def default_certifier(scenario: Scenario) -> Certificate:
     from viscert.invariance.certify import certify
+    from viscert.invariance.methods import MethodName
 
-    return certify(scenario, method="interval")
+    return certify(scenario, method=MethodName.INTERVAL)
 
 
 class _Loop:
