@@ -230,6 +230,23 @@ def test_sources_tests_and_notebooks_are_all_seen() -> None:
     assert any(label.startswith("tests/bench/") for label in labels)
 
 
+def _is_import_module_call(node: ast.AST) -> bool:
+    """``importlib.import_module("a.b")`` or ``import_module("a.b")`` with a literal name."""
+    if not isinstance(node, ast.Call) or not node.args:
+        return False
+    func = node.func
+    name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+    first = node.args[0]
+    return (
+        name == "import_module" and isinstance(first, ast.Constant) and isinstance(first.value, str)
+    )
+
+
+def test_import_module_calls_are_seen() -> None:
+    tree = ast.parse("import importlib\nimportlib.import_module('models.parameters')")
+    assert sum(_is_import_module_call(n) for n in ast.walk(tree)) == 1
+
+
 @pytest.mark.parametrize("label,code", _python_sources(), ids=lambda v: str(v)[:60])
 def test_nothing_imports_the_top_level_source_folders(label: str, code: str) -> None:
     for node in ast.walk(ast.parse(code)):
@@ -237,6 +254,8 @@ def test_nothing_imports_the_top_level_source_folders(label: str, code: str) -> 
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0:
             names = [node.module or ""]
+        elif _is_import_module_call(node):  # importlib.import_module("...") by name
+            names = [node.args[0].value]  # type: ignore[attr-defined]
         else:
             continue
         for n in names:
