@@ -29,8 +29,9 @@ scipy, cvxpy, casadi, matplotlib.
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
 
+#: typing.TYPE_CHECKING without importing typing (~7 ms); type checkers take it as True.
+TYPE_CHECKING = False
 if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     from viscert.gains.region import GainRegion, gain_region
     from viscert.gains.tuning import TuneResult, tune
@@ -125,7 +126,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
     """Import a public name from its home module on first access (PEP 562)."""
     home = _HOME.get(name)
     if home is None:

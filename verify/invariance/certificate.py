@@ -11,7 +11,6 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
-from importlib import metadata
 from typing import Any
 
 from viscert.models.parameters import Scenario
@@ -163,6 +162,8 @@ def scenario_json(scenario: Scenario) -> dict[str, Any]:
 
 
 def package_version() -> str:
+    from importlib import metadata  # ~30 ms: only when a JSON is written, not at start-up
+
     try:
         return metadata.version("viscert")
     except metadata.PackageNotFoundError:  # running from a source tree without install
