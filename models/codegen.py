@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import mpmath  # sympy's own dependency
 import numpy as np
@@ -31,7 +31,7 @@ def numpy_wrap(a: FloatArray) -> FloatArray:
 NUMPY_MODULES: list[object] = [{"wrap": numpy_wrap, "sign": np.sign}, "numpy"]
 
 
-def mpmath_wrap(a: mpmath.mpf) -> mpmath.mpf:
+def mpmath_wrap(a: Any) -> Any:  # mpmath.mpf in, mpmath.mpf out (mpmath is untyped)
     """wrap(a) into (-pi, pi] for mpmath numbers."""
     two_pi = 2 * mpmath.pi
     return mpmath.pi - mpmath.fmod(mpmath.fmod(mpmath.pi - a, two_pi) + two_pi, two_pi)
@@ -84,7 +84,7 @@ class _CasadiTranslator:
             return ca.SX(math.pi)
         if e.is_Number:
             return ca.SX(float(e))
-        args = [self(a) for a in e.args]
+        args = [self(cast(sp.Expr, a)) for a in e.args]
         if isinstance(e, sp.Add):
             return _fold(args, lambda a, b: a + b)
         if isinstance(e, sp.Mul):

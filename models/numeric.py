@@ -13,7 +13,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import sympy as sp
@@ -69,8 +69,9 @@ class FaceModel:
         """The polar state (rho, theta, phi) of a face point."""
         values = scenario_subs(scenario)
         values.update(dict(zip(self.free, (float(v) for v in free_values), strict=True)))
-        state = self.face.point({v: values[v] for v in self.free})
-        return {str(k): float(sp.sympify(state[k]).subs(values)) for k in s.POLAR_STATE}
+        state = self.face.point({v: cast(sp.Expr, values[v]) for v in self.free})
+        subs = cast(Any, values)  # sympy's stubs do not take a dict of floats
+        return {str(k): float(sp.sympify(state[k]).subs(subs)) for k in s.POLAR_STATE}
 
 
 def _outward(value: float, expr: sp.Expr, direction: float) -> float:
@@ -141,7 +142,8 @@ def face_models(kind: LawKind, include_collision: bool = True) -> tuple[FaceMode
 def closed_loop_rhs(kind: LawKind) -> Callable[..., tuple[FloatArray, ...]]:
     """(xdot, ydot, betadot) of the closed loop as f(x, y, beta, u_L, w_L, *scenario)."""
     loop = cartesian_closed_loop(kind)
-    return to_numpy(list(loop.rates), (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+    rates = cast(list[sp.Expr], list(cast(Any, loop.rates)))  # a sympy Matrix iterates
+    return to_numpy(rates, (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO))
 
 
 @cache

@@ -100,7 +100,7 @@ def imports_of(path: Path, name: str | None = None) -> list[Import]:
                 for child in ast.iter_child_nodes(node):
                     if isinstance(child, ast.stmt):
                         walk([child], module_level, type_only)
-                    elif isinstance(child, ast.excepthandler | ast.match_case):
+                    elif isinstance(child, ast.ExceptHandler | ast.match_case):
                         walk(child.body, module_level, type_only)
 
     walk(tree.body, True, False)
@@ -259,7 +259,8 @@ def test_nothing_imports_the_top_level_source_folders(label: str, code: str) -> 
         else:
             continue
         for n in names:
-            assert n.split(".")[0] not in SOURCE_ROOTS, f"{label}:{node.lineno} imports {n}"
+            line = getattr(node, "lineno", 0)
+            assert n.split(".")[0] not in SOURCE_ROOTS, f"{label}:{line} imports {n}"
 
 
 def test_pyproject_packages_are_the_folders_with_init() -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import math
 from pathlib import Path
+from typing import Any
 
 import mpmath
 import numpy as np
@@ -49,7 +50,7 @@ def test_the_scan_finds_an_inline_tolerance() -> None:
     assert _inline_tolerances(ast.parse(code)) == [(3, 1e-12)]
 
 
-def _exact_gamma(r_d: float, R: float) -> mpmath.mpf:
+def _exact_gamma(r_d: float, R: float) -> Any:  # an mpmath.mpf (untyped library)
     with mpmath.workdps(REFERENCE_DPS):
         return mpmath.asin(mpmath.mpf(r_d) / mpmath.mpf(R))
 

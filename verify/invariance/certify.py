@@ -26,7 +26,8 @@ from types import ModuleType
 import numpy as np
 import sympy as sp
 from viscert.invariance.certificate import Certificate, Counterexample, FaceResult, Verdict
-from viscert.invariance.methods import MethodName, MethodOptions, Progress, method_named
+from viscert.invariance.methods import MethodName, method_named
+from viscert.invariance.options import MethodOptions, Progress
 from viscert.invariance.sampling import (
     DEFAULT_GRID,
     FaceSample,

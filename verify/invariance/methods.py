@@ -9,18 +9,16 @@ and the CLI takes its ``--method`` choices from :func:`method_names`. This modul
 from __future__ import annotations
 
 import enum
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
+from viscert.invariance.options import MethodOptions
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import LawKind
 
 if TYPE_CHECKING:
     from viscert.invariance.certificate import Certificate
     from viscert.models.parameters import Scenario
-
-Progress = Callable[[str, int], None]
 
 
 class MethodName(enum.StrEnum):
@@ -30,21 +28,6 @@ class MethodName(enum.StrEnum):
     SAMPLING = "sampling"
     INTERVAL = "interval"
     SOS = "sos"
-
-
-@dataclass(frozen=True, kw_only=True)
-class MethodOptions:
-    """What a run may use; each method reads the fields it needs and ignores the rest."""
-
-    #: Sampling points per free coordinate of a face (>= 2).
-    grid: int
-    #: Box budget per face of the interval method (>= 1).
-    max_boxes: int
-    #: Extra seeded random samples per face, and their seed.
-    random_points: int = 0
-    seed: int = 0
-    #: Called with (stage, count) as faces are done; never prints by itself.
-    progress: Progress | None = None
 
 
 class Method(Protocol):
