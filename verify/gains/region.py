@@ -249,7 +249,7 @@ def gain_region(
         halfplanes = edges_as_halfplanes(hull) if len(hull) >= 3 else np.zeros((0, 3))
         return GainRegion(
             vertices=tuple((float(a), float(b)) for a, b in hull),
-            halfplanes=tuple(tuple(float(v) for v in row) for row in halfplanes),
+            halfplanes=tuple((float(a1), float(a2), float(b)) for a1, a2, b in halfplanes),
             k2_min=extra.get("k2_min"),
             k2_min_lower=extra.get("k2_min_lower"),
             k1_min=extra.get("k1_min"),

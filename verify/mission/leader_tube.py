@@ -409,7 +409,7 @@ class _Builder:
             heading = (float(min(theta.lo, turned.lo)), float(max(theta.hi, turned.hi)))
             row = [0.0, duration[1] * (1 + TIME_RTOL) + TIME_ATOL]
             row += [pose[0][0], pose[0][1], heading[0], pose[1][0], pose[1][1], heading[1]]
-            spin = (s * self.w_LM,) * 2
+            spin = (s * self.w_LM, s * self.w_LM)
             span = Span(SpanKind.POINT_TURN, k, t, t_end, (0.0, 0.0), spin, None, np.array([row]))
             self.spans.append(span)
             theta = turned
@@ -426,7 +426,7 @@ class _Builder:
         duration = (float(sweep.lo) * R / self.u, float(sweep.hi) * R / self.u)
         t_E = _widen(t, duration)
         arc_poses = _arc_pieces(pose, theta, sweep, s, R, self.u)
-        rate = (s * self.u / R,) * 2
+        rate = (s * self.u / R, s * self.u / R)
         self.spans.append(Span(SpanKind.ARC, k, t, t_E, (self.u, self.u), rate, None, arc_poses))
         # E: on the arc where the heading is the next exit normal (exactly).
         x_lo, y_lo, x_hi, y_hi = _arc_points(pose, theta, Interval(target, target), s * R)

@@ -213,7 +213,7 @@ def exit_events(trace: MissionTrace, cellmap: CellMap, turn_at: list[int]) -> di
         if k in turn_at:
             lateral = abs(-ny * (xl - mx) + nx * (yl - my))
             t_before, t_after = float(trace.t[max(i - 1, 0)]), float(trace.t[i])
-            out[k] = ExitEvent(k, t_before, t_after, abs(y_f), lateral)
+            out[k] = ExitEvent(k, t_before, t_after, float(abs(y_f)), float(lateral))
         start = i + 1
     return out
 
