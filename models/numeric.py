@@ -2,7 +2,8 @@
 
 A :class:`FaceModel` carries, for one face of dK, the affine parts
 (c0, c1, c2, b_u, b_w) of hdot as a numpy callable and a CasADi Function of
-(free face coordinates..., scenario constants...). :func:`closed_loop_rhs` is the
+(free face coordinates..., scenario constants...); the CasADi form is built on first use, so
+that CasADi is not imported by a certifier run that never needs it. :func:`closed_loop_rhs` is the
 Cartesian closed loop (7) + (12) for simulations.
 """
 
@@ -12,8 +13,8 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
+from typing import TYPE_CHECKING, Any, cast
 
-import casadi as ca
 import numpy as np
 import sympy as sp
 from viscert.models import symbols as s
@@ -22,6 +23,9 @@ from viscert.models.codegen import FloatArray, to_casadi, to_numpy
 from viscert.models.lie import AffineSplit, face_split
 from viscert.models.parameters import LawKind, Scenario
 from viscert.models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
+
+if TYPE_CHECKING:  # CasADi is built on first use of FaceModel.casadi_parts (only tests use it)
+    import casadi as ca
 
 #: Ulps each face bound is moved outward (a libm cos/division error is below 2 ulps).
 BOUND_ULPS = 4
@@ -36,7 +40,11 @@ class FaceModel:
     #: The symbolic arguments of the generated functions: free coordinates, then scenario.
     args: tuple[sp.Symbol, ...]
     parts: Callable[..., tuple[FloatArray, ...]]
-    casadi_parts: ca.Function
+
+    @property
+    def casadi_parts(self) -> ca.Function:
+        """The same parts as a CasADi Function of ``args``, built (and cached) on first use."""
+        return _casadi_parts(self.face, self.split, self.args)
 
     @property
     def free(self) -> tuple[sp.Symbol, ...]:
@@ -61,8 +69,9 @@ class FaceModel:
         """The polar state (rho, theta, phi) of a face point."""
         values = scenario_subs(scenario)
         values.update(dict(zip(self.free, (float(v) for v in free_values), strict=True)))
-        state = self.face.point({v: values[v] for v in self.free})
-        return {str(k): float(sp.sympify(state[k]).subs(values)) for k in s.POLAR_STATE}
+        state = self.face.point({v: cast(sp.Expr, values[v]) for v in self.free})
+        subs = cast(Any, values)  # sympy's stubs do not take a dict of floats
+        return {str(k): float(sp.sympify(state[k]).subs(subs)) for k in s.POLAR_STATE}
 
 
 def _outward(value: float, expr: sp.Expr, direction: float) -> float:
@@ -114,14 +123,13 @@ def face_model(kind: LawKind, face: Face) -> FaceModel:
 def split_model(face: Face, split: AffineSplit) -> FaceModel:
     """Numeric forms of an arbitrary affine split over the region ``face`` parametrises."""
     args = tuple(v for v, _, _ in face.free) + s.SCENARIO
-    name = _casadi_name(face.name)
-    return FaceModel(
-        face=face,
-        split=split,
-        args=args,
-        parts=to_numpy(split.parts(), args),
-        casadi_parts=to_casadi(name, split.parts(), args),
-    )
+    return FaceModel(face=face, split=split, args=args, parts=to_numpy(split.parts(), args))
+
+
+@cache
+def _casadi_parts(face: Face, split: AffineSplit, args: tuple[sp.Symbol, ...]) -> ca.Function:
+    """The CasADi Function of a split (see :attr:`FaceModel.casadi_parts`)."""
+    return to_casadi(_casadi_name(face.name), split.parts(), args)
 
 
 @cache
@@ -134,7 +142,8 @@ def face_models(kind: LawKind, include_collision: bool = True) -> tuple[FaceMode
 def closed_loop_rhs(kind: LawKind) -> Callable[..., tuple[FloatArray, ...]]:
     """(xdot, ydot, betadot) of the closed loop as f(x, y, beta, u_L, w_L, *scenario)."""
     loop = cartesian_closed_loop(kind)
-    return to_numpy(list(loop.rates), (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+    rates = cast(list[sp.Expr], list(cast(Any, loop.rates)))  # a sympy Matrix iterates
+    return to_numpy(rates, (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO))
 
 
 @cache

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 from viscert.cli.scenario_options import add_scenario_options
+from viscert.invariance.methods import method_names
 from viscert.models.parameters import FIELDS, SCENARIO_FIELDS
 
 #: Long option names (with underscores) and the kind of value each takes: the scenario's from
@@ -25,7 +26,7 @@ BOOL_KEYS = tuple(f.key for f in SCENARIO_FIELDS if f.kind is bool)
 INT_KEYS = ("grid", "max_boxes")
 CHOICE_KEYS = {
     **{f.key: f.choices for f in SCENARIO_FIELDS if f.kind is str},
-    "method": ("auto", "sampling", "interval", "sos"),
+    "method": method_names(),
 }
 KEYS = (*FLOAT_KEYS, *BOOL_KEYS, *INT_KEYS, *CHOICE_KEYS)
 #: A field of the model's ParameterError -> the option it came from.

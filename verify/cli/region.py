@@ -17,6 +17,7 @@ from typing import Any
 
 from viscert.cli.option_types import number
 from viscert.cli.scenario_options import add_scenario_options
+from viscert.invariance.methods import MethodName
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -41,8 +42,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     add(
         "--method",
         dest="region_method",
-        choices=("interval", "sos"),
-        default="interval",
+        choices=(str(MethodName.INTERVAL), str(MethodName.SOS)),  # the sound certifiers
+        default=str(MethodName.INTERVAL),
         help="certifier of the candidate gains: interval (default) or sos (line of sight only)",
     )
     p.set_defaults(run=run)
@@ -74,9 +75,10 @@ def box_from(args: argparse.Namespace) -> tuple[float, float]:
 
 def region_json(region: Any, scenario: Any) -> dict[str, Any]:
     """The ``--json`` form (deterministic; timings under ``timing``)."""
-    from viscert.invariance.certificate import package_version, scenario_json
+    from viscert.invariance.certificate import SCHEMA_VERSION, package_version, scenario_json
 
     out: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
         "k2_min": region.k2_min,
         "k2_min_lower": region.k2_min_lower,
         "vertices": [list(v) for v in region.vertices],
@@ -131,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
     progress = None if args.json else StderrProgress(sys.stderr)
     try:
         certifier = default_certifier
-        if args.region_method == "sos":
+        if args.region_method == MethodName.SOS:
             from viscert.invariance.sos import certify_sos
 
             certifier = certify_sos
@@ -143,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
             certifier=certifier,
             progress=None if progress is None else (lambda stage: progress(stage)),
         )
-        if args.region_method == "sos" and args.k2_query is not None:
+        if args.region_method == MethodName.SOS and args.k2_query is not None:
             from viscert.invariance.sos import least_k1_sos
 
             # One SDP gives a tighter least k1 than backing off a cut-optimal point.

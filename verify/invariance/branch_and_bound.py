@@ -19,6 +19,7 @@ or refute the face if a point in them does), so a singularity cannot eat the bud
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from collections.abc import Callable
@@ -70,6 +71,26 @@ TOUCH_EXTRA_BOXES = 20_000
 ARB_CANDIDATES = 4
 
 
+class UnresolvedReason(enum.StrEnum):
+    """Why a box is left undecided (the ``reason`` of each unresolved box in the JSON)."""
+
+    #: The face's box budget ran out before the box was searched.
+    BUDGET = "budget"
+    #: Finite enclosure, neither proved nor refuted at the smallest box side.
+    MIN_WIDTH = "min_width"
+    #: Infinite or NaN enclosure (r -> 0, the fixed law's field centre) at SINGULAR_MIN_WIDTH.
+    SINGULAR = "singular"
+    #: Proved in float64 but not by the arb re-check within MAX_RECHECK_ROUNDS.
+    ARB = "arb"
+
+
+#: Short names of the members, as ``_Search._leave`` takes them (a ``str``: members are).
+BUDGET = UnresolvedReason.BUDGET
+MIN_WIDTH = UnresolvedReason.MIN_WIDTH
+SINGULAR = UnresolvedReason.SINGULAR
+ARB = UnresolvedReason.ARB
+
+
 @dataclass
 class _Search:
     """Mutable state of one face's search (local to :func:`bound_face`)."""
@@ -105,7 +126,7 @@ class _Search:
                     hi,
                     np.full(lo.shape[0], math.inf),
                     np.full(lo.shape[0], -math.inf),
-                    "budget",
+                    BUDGET,
                 )
                 return None
             if lo.shape[0] > room:
@@ -114,7 +135,7 @@ class _Search:
                     hi[room:],
                     np.full(lo.shape[0] - room, math.inf),
                     np.full(lo.shape[0] - room, -math.inf),
-                    "budget",
+                    BUDGET,
                 )
                 lo, hi = lo[:room], hi[:room]
             enclosure, at_mid = enclose_float(self.programs, lo, hi, self.scenario, self.gains)
@@ -133,7 +154,7 @@ class _Search:
             self.proved.append((lo[proved], hi[proved], enclosure.hi[proved]))
             finite = np.isfinite(enclosure.lo) & np.isfinite(enclosure.hi)
             stop = ~proved & ((width < self.min_width) | (~finite & (width < SINGULAR_MIN_WIDTH)))
-            for mask, reason in ((stop & finite, "min_width"), (stop & ~finite, "singular")):
+            for mask, reason in ((stop & finite, MIN_WIDTH), (stop & ~finite, SINGULAR)):
                 if np.any(mask):
                     self._leave(lo[mask], hi[mask], enclosure.hi[mask], enclosure.lo[mask], reason)
             lo, hi = _split(lo[~proved & ~stop], hi[~proved & ~stop], self.scale)
@@ -275,7 +296,7 @@ def bound_face(
         )
     else:
         search._leave(
-            lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), "arb"
+            lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), ARB
         )
     return _unknown(model, search, start, quantity, why)
 
@@ -357,7 +378,7 @@ def _unknown(
             **{n: [float(a), float(b)] for n, a, b in zip(names, b_lo, b_hi, strict=True)},
             "upper": upper if math.isfinite(upper) else None,
             "lower": lower if math.isfinite(lower) else None,
-            "reason": reason,
+            "reason": str(reason),
         }
         for upper, lower, b_lo, b_hi, reason in rows[:MAX_REPORTED_BOXES]
     )

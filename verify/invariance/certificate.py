@@ -11,10 +11,13 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
-from importlib import metadata
 from typing import Any
 
 from viscert.models.parameters import Scenario
+
+#: Layout version of the certificate JSON (and of the region and tune JSON of the CLI, which
+#: embed or mirror it): an int, bumped when a key changes meaning. Readers reject others.
+SCHEMA_VERSION = 1
 
 
 class Verdict(enum.Enum):
@@ -114,6 +117,7 @@ class Certificate:
     def body(self) -> dict[str, Any]:
         """The deterministic part of the JSON form (no timings)."""
         return {
+            "schema_version": SCHEMA_VERSION,
             "verdict": self.verdict.value,
             "margin": self.margin,
             "method": self.method,
@@ -163,6 +167,8 @@ def scenario_json(scenario: Scenario) -> dict[str, Any]:
 
 
 def package_version() -> str:
+    from importlib import metadata  # ~30 ms: only when a JSON is written, not at start-up
+
     try:
         return metadata.version("viscert")
     except metadata.PackageNotFoundError:  # running from a source tree without install
