@@ -7,9 +7,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+from test_reach_family import formation_k15
 from viscert.models.numeric import closed_loop_rhs, constraint_values, scenario_vector
-
-from tests.test_reach_family import formation_k15
 
 #: Agreement of the two forms (both float64, different expression trees).
 RHS_ATOL = 1e-9

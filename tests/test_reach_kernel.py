@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from test_reach_family import formation_k15
 from viscert.models.numeric import (
     closed_loop_rhs,
     constraint_values,
@@ -25,8 +26,6 @@ from viscert.reachability.kernel import (
 )
 from viscert.reachability.replay import EXIT_MARGIN, LeaderSignal
 from viscert.reachability.screen import SCREEN_EXIT, candidate_signals, screen
-
-from tests.test_reach_family import formation_k15
 
 #: Inner start states tried against the dense set of bang-bang leaders.
 INNER_STATES = 300

@@ -6,13 +6,12 @@ import dataclasses
 import math
 
 import numpy as np
+from test_reach_family import formation_k15
 from viscert.models.numeric import polar_to_cartesian
 from viscert.models.parameters import FollowerLaw, LawKind, default_scenario
 from viscert.reachability.replay import LeaderSignal, replay
 from viscert.reachability.screen import candidate_signals, screen
 from viscert.reachability.tube import box_in_k, polar_box, tube
-
-from tests.test_reach_family import formation_k15
 
 #: Start states drawn from a kept box, and random bang-bang leaders tried on them.
 BOX_STATES = 64
