@@ -25,12 +25,13 @@ bench: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-# pyright cannot follow the import hook of the default editable install (verify/ -> viscert):
-# install once in strict mode (a link tree under build/), check, then restore the default.
+# pyright cannot follow the import hook of the editable install (verify/ -> viscert): give it
+# a link tree of the package under build/typecheck (pyproject's extraPaths) and check.
 typecheck: $(STAMP)
-	$(BIN)/python -m pip install --quiet --no-deps -e . --config-settings editable_mode=strict
-	$(BIN)/pyright; status=$$?; \
-	$(BIN)/python -m pip install --quiet --no-deps -e .; exit $$status
+	rm -rf build/typecheck && mkdir -p build/typecheck/viscert
+	for f in verify/*; do ln -s "$$PWD/$$f" build/typecheck/viscert/; done
+	ln -s "$$PWD/models" build/typecheck/viscert/models
+	$(BIN)/pyright
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .hypothesis
