@@ -25,8 +25,9 @@ from viscert.mission.simulation import (
     simulate_mission,
 )
 from viscert.models.cellmap import CellMap
+from viscert.models.errors import ParameterError
 from viscert.models.leader_plan import leader_plan
-from viscert.models.map_format import default_map, default_map_text, parse_map
+from viscert.models.map_format import MAX_CELLS, default_map, default_map_text, parse_map
 from viscert.models.parameters import Gains
 
 #: A turning radius inside the built-in corner's safe interval.
@@ -106,12 +107,11 @@ def test_short_horizon_completes_without_the_goal() -> None:
     assert float(trace.t[-1]) == 5.0
 
 
-def test_singular_gains_end_the_replay_without_a_crash() -> None:
-    """k1 = 1e308: u_F overflows at the start; the replay stops as singular at t = 0."""
-    m = default_map()
-    scenario = dataclasses.replace(m.scenario, gains=Gains(1e308, 3.0))
-    trace = simulate_mission(m, scenario, R_L=GOOD_R_L)
-    assert trace.outcome is Outcome.SINGULAR and float(trace.t[-1]) == 0.0
+def test_singular_gains_are_refused_before_any_replay() -> None:
+    """k1 = 1e308 (u_F overflows at the start) is no longer a valid gain: the Scenario field
+    table bounds gains, so the class is closed at the boundary (exit 2 on the command line)."""
+    with pytest.raises(ParameterError, match="k1"):
+        Gains(1e308, 3.0)
 
 
 def test_stiff_gains_replay_ends_within_its_budget() -> None:
@@ -208,11 +208,12 @@ def chain_map(cells: int) -> CellMap:
 
 
 def test_long_chain_reaches_the_goal() -> None:
-    """100 cells: the leader passes through the goal circle; no step may jump over it."""
-    cellmap = chain_map(100)
+    """The longest chain a map may hold: the leader passes through the goal circle; no step
+    may jump over it."""
+    cellmap = chain_map(MAX_CELLS)
     trace = simulate_mission(cellmap, R_L={})
     assert trace.outcome is Outcome.EVENT and trace.reached_goal, trace.outcome_reason
-    assert sum("enters" in e for e in trace.events) == 99
+    assert sum("enters" in e for e in trace.events) == MAX_CELLS - 1
     # L starts on the centre line heading at the goal: its path IS the chord (closed form)
     assert float(trace.t[-1]) == pytest.approx(chord_time(cellmap), rel=EVENT_RTOL)
     assert float(trace.t[-1]) < trace.horizon

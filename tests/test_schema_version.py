@@ -10,6 +10,7 @@ import pytest
 from viscert.cli.main import main
 from viscert.cli.region import region_json
 from viscert.cli.tune_scenario import tune_json
+from viscert.gains.tuning import LIMIT_MARGIN, ULTIMATE_FILL
 from viscert.invariance import certificate as certificate_module
 from viscert.invariance.certify import certify
 from viscert.invariance.sos import certificate_file as sos_file
@@ -74,6 +75,8 @@ def test_region_and_tune_json_have_schema_version(cert) -> None:
         actuators=[],
         constraints=[],
         lp_margin=0.1,
+        limit_margin=LIMIT_MARGIN,
+        ultimate_fill=ULTIMATE_FILL,
         rounds=1,
         certificate=cert,
     )
