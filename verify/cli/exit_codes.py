@@ -2,7 +2,8 @@
 
 A script must be able to tell a refutation from a crash: 1 means refuted and nothing else. A
 crash on valid input is ``UNKNOWN`` (3) with its reason, bad input is ``BAD_INPUT`` (2), and an
-interrupt is ``INTERRUPTED`` (130, the shell's 128 + SIGINT).
+interrupt is ``INTERRUPTED`` (130, the shell's 128 + SIGINT), and a reader that closes the
+pipe early gets ``BROKEN_PIPE`` (141, 128 + SIGPIPE) without a traceback.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ class ExitCode(enum.IntEnum):
     BAD_INPUT = 2
     UNKNOWN = 3
     INTERRUPTED = 130
+    #: stdout was closed by its reader (128 + SIGPIPE, as a shell reports it).
+    BROKEN_PIPE = 141
 
 
 #: The exit code of each verdict (``CERTIFIED`` is ``OK``).

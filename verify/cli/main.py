@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import re
 import sys
 import warnings
@@ -118,13 +119,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=NUMPY_NOISE, category=RuntimeWarning)
-            return int(args.run(args))
+            code = int(args.run(args))
+            sys.stdout.flush()  # a closed pipe surfaces here, inside the handlers below
+            return code
     except ParameterError as err:
         sys.stderr.write(f"viscert: error: {_one_line(str(err))}\n")
         return ExitCode.BAD_INPUT
     except KeyboardInterrupt:
         sys.stderr.write("viscert: interrupted\n")
         return ExitCode.INTERRUPTED
+    except BrokenPipeError:  # the reader went away (``viscert ... | head``): nothing to say
+        _silence_stdout()
+        return ExitCode.BROKEN_PIPE
     except Exception as err:  # the contract: a crash is "unknown", not "refuted"
         reason = _one_line(f"{args.command} failed: {type(err).__name__}: {err}")
         if getattr(args, "json", False):
@@ -133,6 +139,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         sys.stderr.write(f"viscert: unknown: {reason}\n")
         return ExitCode.UNKNOWN
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush cannot raise again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
 
 
 def _one_line(text: str) -> str:
