@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import cast
 
 from viscert.cli.exit_codes import exit_code
 from viscert.cli.output_paths import check_output_dir, check_output_file
@@ -114,7 +115,9 @@ def run_map(args: object) -> int:
 
 def run_check(args: object) -> int:
     """``viscert check-mission``: certify the given gains and radii; same output as run_map."""
-    gains = Gains(getattr(args, "k1", None), getattr(args, "k2", None))  # ParameterError
+    # Gains validates its input: a missing value (None) raises ParameterError.
+    k1, k2 = cast(float, getattr(args, "k1", None)), cast(float, getattr(args, "k2", None))
+    gains = Gains(k1, k2)  # ParameterError
     offset = _offset_option(args)
     outputs = _outputs(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
@@ -150,7 +153,11 @@ def _progress(args: object, command: str) -> Progress | None:
 
     if getattr(args, "json", False):
         return None
-    return lambda message: sys.stderr.write(f"viscert {command}: {message}\n")
+
+    def say(message: str) -> None:
+        sys.stderr.write(f"viscert {command}: {message}\n")
+
+    return say
 
 
 def _emit(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from viscert.gains.polygon import FloatArray
@@ -50,9 +51,10 @@ def solve_lp(
     box lo <= k <= hi always applies.
     """
     import cvxpy as cp
+    from cvxpy.error import SolverError
 
     k = cp.Variable(2)
-    constraints = [k >= lo, k <= hi]
+    constraints: list[cp.Constraint] = [k >= lo, k <= hi]
     if extra_var:
         t = cp.Variable()
         lhs = rows[:, :2] @ k + (extra_coef if extra_coef is not None else 0.0) * t
@@ -65,12 +67,13 @@ def solve_lp(
     problem = cp.Problem(cp.Minimize(expr), constraints)
     try:
         problem.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError:
+    except SolverError:
         return LPResult(LPStatus.UNKNOWN, None, None)
     status = STATUS.get(problem.status, LPStatus.UNKNOWN)
     if status is not LPStatus.OPTIMAL:
         return LPResult(status, None, None)
+    assert k.value is not None  # an optimal solve sets every variable's value
     z = np.asarray(k.value, dtype=float)
     if extra_var:
-        z = np.append(z, float(t.value))
-    return LPResult(status, z, float(problem.value))
+        z = np.append(z, float(cast(float, t.value)))  # a scalar Variable's value: a float
+    return LPResult(status, z, float(cast(float, problem.value)))  # optimal: a float

@@ -45,6 +45,7 @@ from viscert.models.parameters import Scenario
 from viscert.models.visibility import Constraint, polar_constraints
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 #: Slack [m] for the rounding of the distance to the walls (a few ulps of the map's size).
 WALL_SLACK = 1e-9
@@ -114,7 +115,7 @@ def _unknown(reason: str, until: float = 0.0) -> ClearanceProof:
     return ClearanceProof(Verdict.UNKNOWN, nan, nan, nan, nan, until, reason)
 
 
-def _pairs(leader: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _pairs(leader: FloatArray, t: FloatArray) -> tuple[IntArray, IntArray]:
     """(follower step, leader piece) index pairs whose time ranges meet."""
     steps, pieces = [], []
     for n in range(len(t) - 1):

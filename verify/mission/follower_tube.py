@@ -22,11 +22,13 @@ closed loop (7) + (12) under that leader schedule, from the map's start poses on
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from functools import cache
+from typing import cast
 
 import numpy as np
+import sympy as sp
 from numpy.typing import NDArray
 from viscert.arithmetic.face_lifting import lift
 from viscert.arithmetic.interval import Interval, NumpyIntervals
@@ -105,7 +107,8 @@ def leader_schedule(
 def polar_program(kind: LawKind) -> Program:
     """Interval program of the polar closed-loop rates f(rho, theta, phi, u_L, w_L, *scenario)."""
     rates = polar_closed_loop(kind).rates
-    return compile_program(list(rates), (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+    entries = cast(Iterable[sp.Expr], rates)  # sympy's Matrix stubs lack __iter__
+    return compile_program(list(entries), (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO))
 
 
 @dataclass(frozen=True)

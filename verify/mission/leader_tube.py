@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import cache
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -110,7 +111,7 @@ def _programs() -> dict[str, Program]:
     pose = [
         c_x + a * sp.cos(psi_p) - b * sp.sin(psi_p),
         c_y + a * sp.sin(psi_p) + b * sp.cos(psi_p),
-        psi_p + local_varphi.subs(to_ab) + e_head,
+        psi_p + local_varphi.subs({**to_ab}) + e_head,  # {**}: subs' key type
     ]
     # ... and back: (a, b) in the face frame, rho_L = |(a, b)|, psi_L = atan2(-b, -a).
     da, db = X_L - c_x, Y_L - c_y
@@ -118,13 +119,14 @@ def _programs() -> dict[str, Program]:
     b_expr = -da * sp.sin(psi_p) + db * sp.cos(psi_p)
     e_expr = s.wrap(theta_L - psi_p - local_varphi.subs({a_face: a_expr, b_face: b_expr}))
     approach = [sp.sqrt(a_expr**2 + b_expr**2), sp.atan2(-b_expr, -a_expr), e_expr]
+    entries = lambda m: list(cast(Iterable[sp.Expr], m))  # noqa: E731 -- Matrix stubs lack __iter__
     return {
-        "rates": compile_program(list(rates), APPROACH_ARGS),
+        "rates": compile_program(entries(rates), APPROACH_ARGS),
         "w": compile_program([w], APPROACH_ARGS),
         "to_global": compile_program(pose, (*APPROACH_STATE, c_x, c_y, psi_p)),
         "to_approach": compile_program(approach, (X_L, Y_L, theta_L, c_x, c_y, psi_p)),
         "w_global": compile_program([w_global], LAW_ARGS),
-        "arc": compile_program(list(arc_position()), ARC_ARGS),
+        "arc": compile_program(entries(arc_position()), ARC_ARGS),
     }
 
 
@@ -452,7 +454,8 @@ class _Builder:
 
     def run(self, start_pose: tuple[float, float, float]) -> str | None:
         legs = self.plan.legs
-        pose = (np.array(start_pose, dtype=np.float64),) * 2
+        start = np.array(start_pose, dtype=np.float64)
+        pose = (start, start)
         box = self.to_approach(0, pose)
         box = (box[0] - START_PAD, box[1] + START_PAD)
         t: Times = (0.0, 0.0)

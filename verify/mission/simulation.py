@@ -29,6 +29,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import cache
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -99,7 +100,7 @@ class SwitchedLaw:
 def _canonical_signs(arg: sp.Expr, factors: list[sp.Expr], sigmas: list[sp.Symbol]) -> sp.Expr:
     """sign(arg) as +-prod sigma_k over its sign-relevant factors (registered in ``factors``)."""
     out: sp.Expr = sp.Integer(1)
-    for f in sp.Mul.make_args(sp.factor(arg)):
+    for f in sp.Mul.make_args(cast(sp.Expr, sp.factor(arg))):  # factor() is typed loosely
         if f.is_number:
             out *= sp.sign(f)
             continue
@@ -124,8 +125,12 @@ def switched_law(kind: LawKind) -> SwitchedLaw:
     factors: list[sp.Expr] = []
     sigmas: list[sp.Symbol] = []
     u_F, w_F = (
-        e.replace(
-            lambda n: isinstance(n, sp.sign), lambda n: _canonical_signs(n.args[0], factors, sigmas)
+        cast(  # replace() is typed Basic; an Expr stays an Expr
+            sp.Expr,
+            e.replace(
+                lambda n: isinstance(n, sp.sign),
+                lambda n: _canonical_signs(n.args[0], factors, sigmas),
+            ),
         )
         for e in (loop.u_F, loop.w_F)
     )
@@ -255,6 +260,7 @@ class _Mission:
     def leader_input(self, z: FloatArray, mode: _Mode) -> tuple[float, float]:
         u = self.plan.u_L
         if mode.orient is not None:
+            assert mode.turning is not None  # orient is only set in a corner turn (update)
             return 0.0, math.copysign(self.w_LM, mode.turning)
         if mode.turning is not None:
             return u, mode.turning

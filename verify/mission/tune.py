@@ -277,6 +277,7 @@ def tune_mission(
         if tuned.eps_r is not None
         else (ultimate.reason if ultimate is not None else "law without an ultimate-set template"),
     )
+    assert tuned_state is not None  # set by the first of the OFFSET_ROUNDS (>= 1) rounds
     actuators = results[tuned_state[1]].actuators
     clearance = _clearance(cellmap, gains, tube, follower, say)
     plan = _assemble(
