@@ -502,7 +502,7 @@ def simulate_mission(
 
 def _samples(t0: float, t1: float, dt: float) -> FloatArray:
     """The sample times k dt in (t0, t1] (generated per segment: the horizon may be huge)."""
-    grid = np.arange(math.floor(t0 / dt), math.floor(t1 / dt) + 2) * dt
+    grid = np.arange(math.floor(t0 / dt), math.floor(t1 / dt) + 2) * np.float64(dt)
     return grid[(grid > t0) & (grid <= t1)]
 
 

@@ -161,7 +161,8 @@ def plot_offset(plan: MissionPlan, out_dir: str | Path, *, stem: str) -> list[Pa
     plt = _pyplot()
     tr = plan.trace
     _, y_f, _ = leader_frame()(*tr.leader.T, *tr.follower.T)  # (2)
-    bound = [tube.lateral_bound(t, t) for t in tube.t]
+    bounds = (tube.lateral_bound(t, t) for t in tube.t)
+    bound = [math.nan if b is None else b for b in bounds]  # a gap, as matplotlib draws None
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(tube.t, bound, label="proved bound of |y_F| (box tube)")
     ax.plot(tr.t, np.abs(y_f), label="replay |y_F|")

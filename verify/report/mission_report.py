@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
     from viscert.mission.tune import MissionPlan
     from viscert.models.cellmap import CellMap
 
@@ -157,7 +159,7 @@ def _margin_lines(plan: MissionPlan) -> list[str]:
 
 def summary_lines(plan: MissionPlan) -> list[str]:
     """The plan verdict, the gains, eps_r and the replay, one fact a line."""
-    rep = plan.replay
+    rep = cast("Mapping[str, float]", plan.replay)  # the numeric entries (MissionTrace.summary)
     eps = _f(plan.eps_r) if plan.eps_r is not None else f"not certified ({plan.eps_r_reason})"
     lines = [
         f"map '{plan.map_name}' ({plan.map_digest})",
