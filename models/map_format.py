@@ -20,7 +20,7 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 from viscert.models.cellmap import SIDE_NORMALS, Cell, CellMap, Pose, check_map
 from viscert.models.errors import ParameterError
@@ -96,10 +96,14 @@ class _Table:
             raise ParameterError(self.field(key), None, "a value (the key is missing)")
         return self.data[key]
 
-    def number(self, key: str, *, optional: bool = False) -> float:
+    @overload
+    def number(self, key: str, *, optional: Literal[False] = False) -> float: ...
+    @overload
+    def number(self, key: str, *, optional: bool) -> float | None: ...
+    def number(self, key: str, *, optional: bool = False) -> float | None:
         value = self.get(key, optional=optional)
         if value is None and optional:
-            return None  # type: ignore[return-value]
+            return None
         unit = UNITS.get(key[len(_stem(key)) :], "")
         expected = f"a finite number in {unit}, |x| <= {MAX_MAP_NUMBER:g}"
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -131,6 +135,10 @@ class _Table:
             raise ParameterError(self.field(key), value, "a non-empty list of cell names")
         return value
 
+    @overload
+    def table(self, key: str, *, optional: Literal[False] = False) -> _Table: ...
+    @overload
+    def table(self, key: str, *, optional: bool) -> _Table | None: ...
     def table(self, key: str, *, optional: bool = False) -> _Table | None:
         value = self.get(key, optional=optional)
         return None if value is None else _Table(value, self.field(key))
