@@ -211,7 +211,11 @@ class CellMap:
         return self.wall_distance(x, y) - self.r_0
 
     def line_of_sight_blocked(
-        self, ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray
+        self,
+        ax: FloatArray | float,
+        ay: FloatArray | float,
+        bx: FloatArray | float,
+        by: FloatArray | float,
     ) -> NDArray[np.bool_]:
         """True where the segment a-b leaves the union of the un-inflated cells (vectorised).
 
@@ -230,7 +234,9 @@ class CellMap:
         return reach < 1.0 - GEOMETRY_TOL
 
 
-def _uncovered(cell: Cell, side: str, cells: tuple[Cell, ...]) -> list[tuple[float, ...]]:
+def _uncovered(
+    cell: Cell, side: str, cells: tuple[Cell, ...]
+) -> list[tuple[float, float, float, float]]:
     """Pieces of a cell side not shared with a neighbour: walls of the union."""
     face = cell.side(side)
     vertical = side in ("east", "west")
