@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
+from typing import cast
 
 import sympy as sp
 from viscert.models import symbols as s
@@ -30,7 +31,7 @@ class ClosedLoop:
 
 
 def _tidy(arg: sp.Expr) -> sp.Expr:
-    return sp.factor(sp.trigsimp(sp.expand_trig(arg)))
+    return cast(sp.Expr, sp.factor(sp.trigsimp(sp.expand_trig(arg))))
 
 
 def _sign_of(arg: sp.Expr) -> sp.Expr:
@@ -46,12 +47,17 @@ def _sign_of(arg: sp.Expr) -> sp.Expr:
 
 def _simplify_signs(expr: sp.Expr) -> sp.Expr:
     """Simplify the arguments of sign() and square roots: tight enclosures need them plain."""
-    expr = expr.replace(
-        lambda e: isinstance(e, sp.Pow) and e.exp == sp.Rational(1, 2),
-        lambda e: sp.sqrt(_tidy(e.base)),
+    expr = cast(
+        sp.Expr,
+        expr.replace(
+            lambda e: isinstance(e, sp.Pow) and e.exp == sp.Rational(1, 2),
+            lambda e: sp.sqrt(_tidy(e.base)),
+        ),
     )
-    expr = expr.replace(lambda e: isinstance(e, sp.sign), lambda e: _sign_of(e.args[0]))
-    return expr.replace(lambda e: isinstance(e, sp.Mul), _merge_abs_sign)
+    expr = cast(
+        sp.Expr, expr.replace(lambda e: isinstance(e, sp.sign), lambda e: _sign_of(e.args[0]))
+    )
+    return cast(sp.Expr, expr.replace(lambda e: isinstance(e, sp.Mul), _merge_abs_sign))
 
 
 def _merge_abs_sign(term: sp.Mul) -> sp.Expr:
@@ -70,7 +76,9 @@ def _merge_abs_sign(term: sp.Mul) -> sp.Expr:
 
 
 def _polar(expr: sp.Expr) -> sp.Expr:
-    return expr.subs(psi, s.theta + sp.pi).subs(cartesian_in_polar())
+    return cast(
+        sp.Expr, expr.subs(psi, s.theta + sp.pi).subs(cast(s.SubsMap, cartesian_in_polar()))
+    )
 
 
 @cache
@@ -110,8 +118,8 @@ def polar_closed_loop(kind: LawKind) -> ClosedLoop:
     geometry = law_geometry(kind)
     raw = open_loop_polar_rates()
     u_F = _simplify_signs(_polar(speed_law(geometry)))
-    rho_dot = raw[0].subs(s.u_F, u_F)
-    theta_dot = raw[1].subs(s.u_F, u_F)
+    rho_dot = cast(sp.Expr, raw[0]).subs(s.u_F, u_F)
+    theta_dot = cast(sp.Expr, raw[1]).subs(s.u_F, u_F)
     varphi = _polar(geometry.varphi)
     varphi_dot = sp.diff(varphi, s.rho) * rho_dot + sp.diff(varphi, s.theta) * theta_dot
     w_F = -s.k2 * _polar_heading_error(geometry) + (varphi_dot if geometry.feed_forward else 0)

@@ -7,7 +7,13 @@ seen from F. Scenario symbols carry the names of :meth:`Scenario.symbol_values`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import sympy as sp
+
+#: The mapping sympy's ``subs`` is typed to take. Its key type is invariant, so a
+#: ``dict[Symbol, Expr]`` is cast to it at the call (a stub limitation, not a runtime one).
+SubsMap = Mapping[sp.Basic | complex, sp.Basic | complex]
 
 x, y, beta = sp.symbols("x y beta", real=True)
 rho = sp.Symbol("rho", positive=True)
