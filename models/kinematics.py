@@ -7,6 +7,8 @@ with the printed (7).
 
 from __future__ import annotations
 
+from typing import cast
+
 import sympy as sp
 from viscert.models import symbols as s
 
@@ -42,7 +44,7 @@ def derive_relative_dynamics() -> sp.Matrix:
     }
     r = rotation_minus(thL) * sp.Matrix([xF - xL, yF - yL])  # (2)
     r_dot = r.diff(t).subs(rates)
-    beta_dot = (thF - thL).diff(t).subs(rates)  # (6)
+    beta_dot = (thF - thL).diff(t).subs(cast(s.SubsMap, rates))  # (6)
     # Eliminate the global quantities: theta_F = beta + theta_L, r_F - r_L = R(theta_L) r.
     dx, dy = sp.symbols("dx dy", real=True)
     to_local = {xF: xL + dx, yF: yL + dy, thF: s.beta + thL}
@@ -91,7 +93,7 @@ def polar_of_cartesian() -> tuple[sp.Expr, sp.Expr, sp.Expr]:
     return (
         sp.sqrt(s.x**2 + s.y**2),
         sp.atan2(s.y, s.x),
-        s.wrap(sp.atan2(-s.y, -s.x) - s.beta),
+        cast(sp.Expr, s.wrap(sp.atan2(-s.y, -s.x) - s.beta)),
     )
 
 

@@ -8,6 +8,7 @@ turns them into (u_F, w_F) with varphidot taken along the closed-loop motion.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import sympy as sp
 from viscert.models import symbols as s
@@ -43,14 +44,14 @@ def law_geometry(kind: LawKind) -> LawGeometry:
     if kind in (LawKind.LOS, LawKind.LOS_MEASURED):
         return LawGeometry(
             kind=kind,
-            r_d_vec=s.r_d * r / norm,
+            r_d_vec=cast(sp.Matrix, s.r_d * r / norm),
             p=-r / norm,
             varphi=psi,
             feed_forward=kind is LawKind.LOS,
         )
     if kind is LawKind.FIXED:
         p = sp.Matrix([sp.cos(s.gamma), sp.sin(s.gamma)])
-        r_d_vec = -s.r_d * p
+        r_d_vec = cast(sp.Matrix, -s.r_d * p)
         field = dipolar_field(r - r_d_vec, p)
         return LawGeometry(
             kind=kind,
@@ -74,7 +75,7 @@ def speed_law(geometry: LawGeometry) -> sp.Expr:
 
 def heading_error(geometry: LawGeometry) -> sp.Expr:
     """wrap(beta - varphi), the error regulated by (12b)."""
-    return s.wrap(s.beta - geometry.varphi)
+    return cast(sp.Expr, s.wrap(s.beta - geometry.varphi))
 
 
 def leader_law(

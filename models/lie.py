@@ -9,7 +9,9 @@ of gain space.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from collections.abc import Iterable
 from functools import cache
+from typing import cast
 
 import sympy as sp
 from viscert.models import symbols as s
@@ -71,12 +73,12 @@ def face_split(kind: LawKind, face: Face) -> AffineSplit:
 
     def on_face(part: sp.Expr) -> sp.Expr:
         # Substitute rho before phi: the front face pins rho as a function of phi.
-        part = part.subs(s.rho, fixed[s.rho]) if s.rho in fixed else part
-        part = part.subs(s.phi, fixed[s.phi]) if s.phi in fixed else part
+        part = cast(sp.Expr, part.subs(s.rho, fixed[s.rho])) if s.rho in fixed else part
+        part = cast(sp.Expr, part.subs(s.phi, fixed[s.phi])) if s.phi in fixed else part
         if kind is not LawKind.FIXED:
             # Small enough to simplify, which cancels terms like r_d cos(phi) - (r_d + e)
             # cos(phi) that interval arithmetic would otherwise widen (dependency problem).
-            part = sp.trigsimp(sp.expand(part))
+            part = cast(sp.Expr, sp.trigsimp(sp.expand(part)))
             # Group by the face's range-like coordinates: frac (D - r cos(phi)) keeps its sign
             # in interval arithmetic, frac D - frac r cos(phi) does not (dependency problem).
             linear = [v for v, _, _ in face.free if v.name in LINEAR_COORDINATES]
@@ -84,9 +86,12 @@ def face_split(kind: LawKind, face: Face) -> AffineSplit:
                 part = sp.collect(part, linear)
                 # Inside sign() too: a sign whose argument keeps its sign over a box makes
                 # the box smooth, and only smooth boxes get the tight mean-value form.
-                part = part.replace(
-                    lambda e: isinstance(e, sp.sign),
-                    lambda e: sp.sign(sp.collect(sp.expand(e.args[0]), linear)),
+                part = cast(
+                    sp.Expr,
+                    part.replace(
+                        lambda e: isinstance(e, sp.sign),
+                        lambda e: sp.sign(sp.collect(sp.expand(e.args[0]), linear)),
+                    ),
                 )
         return part
 
@@ -99,7 +104,9 @@ def cartesian_hdot(kind: LawKind, constraint: Constraint) -> sp.Expr:
     h = cartesian_constraints()[constraint]
     qdot = cartesian_closed_loop(kind).rates
     grad = [sp.diff(h, v) for v in s.CARTESIAN_STATE]
-    return sum((g * r for g, r in zip(grad, qdot, strict=True)), sp.Integer(0))
+    return sum(
+        (g * r for g, r in zip(grad, cast(Iterable[sp.Expr], qdot), strict=True)), sp.Integer(0)
+    )
 
 
 @cache
