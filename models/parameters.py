@@ -10,6 +10,7 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import cast
 
 from viscert.models.errors import ParameterError
 
@@ -387,7 +388,7 @@ class Scenario:
     def symbol_values(self) -> dict[str, float]:
         """The numeric value of every scenario symbol of :mod:`viscert.models.symbols`, by name."""
         return {
-            f.name: value
+            f.name: cast(float, value)  # f.kind is float
             for f, value in zip(SCENARIO_FIELDS, self.to_dict().values(), strict=True)
             if f.kind is float
         }

@@ -240,7 +240,7 @@ def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
     rd, pm = geom.rd, geom.phi_max
     rf, gam = np.sqrt(R**2 - rd**2), np.arcsin(rd / R)
     a, b = geom.handover - geom.r0, -geom.width / 2 - geom.r0
-    arcs = []
+    arcs: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
     for phi in (pm, -pm):  # F's own arcs, theta from gamma (at E) to pi/2 + phi (at t*)
         c, s = _e(phi - gam - np.pi / 2)
         arcs.append((R * c, R * s, rf, gam, np.maximum(gam, np.pi / 2 + phi)))
