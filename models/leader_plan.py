@@ -30,9 +30,10 @@ Every numeric function is generated with sympy from :func:`viscert.models.dipola
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import cache
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -129,7 +130,8 @@ def approach_frame_law() -> tuple[sp.Matrix, sp.Expr]:
     rates, w = face_frame_law()
     sub = approach_to_face()
     a, b = sub[a_face], sub[b_face]
-    da, db = rates[0].subs(sub), rates[1].subs(sub)
+    rate_a, rate_b, subs = cast(sp.Expr, rates[0]), cast(sp.Expr, rates[1]), cast(s.SubsMap, sub)
+    da, db = rate_a.subs(subs), rate_b.subs(subs)
     rho_dot = sp.trigsimp(sp.factor((a * da + b * db) / rho_L))
     psi_dot = sp.trigsimp(sp.factor((a * db - b * da) / rho_L**2))
     turn = sp.trigsimp(sp.factor((w + k_L * e_head).subs(sub)))  # (17b) without -k_L e
@@ -154,7 +156,7 @@ def arc_position() -> sp.Matrix:
 
     tau = sp.Symbol("tau", real=True)
     velocity = unicycle(tau, u_const, u_const / arc_radius)
-    rate = velocity[2]
+    rate = cast(sp.Expr, velocity[2])
     return sp.Matrix(
         [
             start + sp.integrate(sp.simplify(v / rate), (tau, arc_theta0, arc_theta))
@@ -171,7 +173,7 @@ def _scalar_wrap(a: float) -> float:
 def field_function() -> Callable[..., tuple[FloatArray, ...]]:
     """(F_x, F_y) of the leader field as f(X, Y, c_x, c_y, psi_p), vectorised."""
     field, _, _ = leader_field_exprs()
-    return to_numpy(list(field), FIELD_ARGS)
+    return to_numpy(list(cast(Iterable[sp.Expr], field)), FIELD_ARGS)
 
 
 @cache
