@@ -13,6 +13,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 from functools import cache
+from typing import cast
 
 import sympy as sp
 from viscert.models import symbols as s
@@ -51,7 +52,10 @@ def polar_constraints() -> dict[Constraint, sp.Expr]:
     from viscert.models.kinematics import polar_of_cartesian
 
     rho, _, phi = polar_of_cartesian()
-    return {c: h.xreplace({rho: s.rho, phi: s.phi}) for c, h in cartesian_constraints().items()}
+    return {
+        c: cast(sp.Expr, h.xreplace({rho: s.rho, phi: s.phi}))
+        for c, h in cartesian_constraints().items()
+    }
 
 
 @dataclass(frozen=True)
@@ -74,7 +78,7 @@ class Face:
         """The full polar state of the face point with free coordinates ``values``."""
         state = dict(values)
         for symbol, expr in self.fixed:
-            state[symbol] = expr.subs(values)
+            state[symbol] = cast(sp.Expr, expr.subs(cast(s.SubsMap, values)))
         return state
 
 
@@ -120,7 +124,7 @@ def boundary_faces(include_collision: bool = True) -> tuple[Face, ...]:
             )
         )
     # (14): at a corner both active constraints must decrease.
-    corners = [("front", s.L_s, Constraint.H2, h2)]
+    corners: list[tuple[str, sp.Expr, Constraint, sp.Expr]] = [("front", s.L_s, Constraint.H2, h2)]
     if include_collision:
         corners.append(("collision", 2 * s.r_0, Constraint.H3, 2 * s.r_0 - s.rho))
     for sign in (+1, -1):
