@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from functools import cache
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import sympy as sp
 from flint import arb, ctx
@@ -101,7 +101,7 @@ class ArbIntervals:
             if value is sp.pi:
                 return hull(arb.pi())
             if value.is_Rational or value.is_Float:
-                exact = sp.Rational(value)
+                exact = cast(sp.Rational, sp.Rational(value))  # finite: Rational or Float
                 return hull(arb(int(exact.p)) / arb(int(exact.q)))
         raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
 

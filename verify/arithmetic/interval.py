@@ -15,7 +15,7 @@ interface on python-flint arb balls, used to re-prove every box this one proves.
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 import sympy as sp
@@ -74,6 +74,11 @@ def _full(shape: tuple[int, ...]) -> Interval:
     return Interval(np.full(shape, -INF), np.full(shape, INF))
 
 
+def _scalar(value: float) -> FloatArray:
+    """``value`` as a float64 scalar, typed as the array it broadcasts like."""
+    return cast(FloatArray, np.float64(value))
+
+
 def _may_contain(lo: FloatArray, hi: FloatArray, offset: float, period: float) -> BoolArray:
     """True where [lo, hi] may contain offset + k period for an integer k (never a false no)."""
     with np.errstate(invalid="ignore"):
@@ -85,12 +90,12 @@ def _may_contain(lo: FloatArray, hi: FloatArray, offset: float, period: float) -
 def interval_const(value: sp.Expr) -> Interval:
     """An enclosure of a sympy number (Integer, Rational, Float or pi)."""
     if value is sp.pi:
-        return Interval(np.float64(PI_LO), np.float64(PI_HI))
+        return Interval(_scalar(PI_LO), _scalar(PI_HI))
     if value.is_Integer and abs(int(value)) <= 2**53:
         return point(float(int(value)))
     if value.is_Rational or value.is_Float:
-        exact = sp.Rational(value)
-        nearest = np.float64(float(Fraction(int(exact.p), int(exact.q))))  # correctly rounded
+        exact = cast(sp.Rational, sp.Rational(value))  # finite: value is Rational or Float
+        nearest = _scalar(float(Fraction(int(exact.p), int(exact.q))))  # correctly rounded
         return _outward(nearest, nearest)
     raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
 
@@ -206,7 +211,7 @@ class NumpyIntervals:
             k = np.round(0.5 * (a.lo + a.hi) / (2.0 * np.pi))
         k = np.where(np.isfinite(k), k, 0.0)
         two_pi_k = NumpyIntervals.mul(
-            point(k), Interval(np.float64(2.0 * PI_LO), np.float64(2.0 * PI_HI))
+            point(k), Interval(_scalar(2.0 * PI_LO), _scalar(2.0 * PI_HI))
         )
         shifted = NumpyIntervals.add(a, NumpyIntervals.neg(two_pi_k))
         lo = np.where(k == 0.0, a.lo, shifted.lo)
