@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol, cast
 
 import sympy as sp
 from viscert.models import symbols as s
@@ -113,15 +113,16 @@ class _Translator:
         if isinstance(e, sp.Pow):
             return self._pow(e)
         if isinstance(e, sp.atan2):
-            return self.emit(e, "atan2", (self(e.args[0]), self(e.args[1])))
+            y, x = cast(sp.Expr, e.args[0]), cast(sp.Expr, e.args[1])
+            return self.emit(e, "atan2", (self(y), self(x)))
         if isinstance(e, sp.atan):  # sympy folds atan2(y, c) with c > 0 into atan(y / c)
             return self.emit(e, "atan2", (self(e.args[0]), self(sp.Integer(1))))
         if isinstance(e, sp.Max | sp.Min):
             op = "max" if isinstance(e, sp.Max) else "min"
-            return self._fold(e, op, [self(a) for a in e.args])
+            return self._fold(e, op, [self(cast(sp.Expr, a)) for a in e.args])
         for func, op in _UNARY.items():
             if isinstance(e, func):
-                return self.emit(e, op, (self(e.args[0]),))
+                return self.emit(e, op, (self(cast(sp.Expr, e.args[0])),))
         raise NotImplementedError(f"expression: got {e.func.__name__}, expected a supported node")
 
     def _fold(self, e: sp.Expr, op: str, slots: list[int]) -> int:
@@ -132,7 +133,7 @@ class _Translator:
         return out
 
     def _pow(self, e: sp.Pow) -> int:
-        exponent = e.exp
+        exponent = cast(sp.Rational, e.exp)  # checked just below
         if not exponent.is_Rational or exponent.q not in (1, 2):
             raise NotImplementedError(f"exponent: got {exponent}, expected an integer or n/2")
         base = self(e.base)
