@@ -64,7 +64,9 @@ def _up(x: FloatArray) -> FloatArray:
     return np.nextafter(x, np.inf)
 
 
-def _slabs(tube_lo: FloatArray, tube_hi: FloatArray, faces: FloatArray) -> tuple[FloatArray, ...]:
+def _slabs(
+    tube_lo: FloatArray, tube_hi: FloatArray, faces: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """Boxes (lo, hi), shape (2 n SLAB_SPLITS**(n-1), n): the face slabs, subdivided.
 
     ``faces[f] = (start, end)`` of coordinate f // 2 on face f (even: lower, odd: upper).

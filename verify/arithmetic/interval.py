@@ -15,7 +15,7 @@ interface on python-flint arb balls, used to re-prove every box this one proves.
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import NamedTuple, cast
+from typing import ClassVar, NamedTuple, cast
 
 import numpy as np
 import sympy as sp
@@ -103,7 +103,7 @@ def interval_const(value: sp.Expr) -> Interval:
 class NumpyIntervals:
     """The interval backend on float64 arrays; every method returns a sound enclosure."""
 
-    const = staticmethod(interval_const)
+    const: ClassVar[staticmethod[[sp.Expr], Interval]] = staticmethod(interval_const)
 
     @staticmethod
     def add(a: Interval, b: Interval) -> Interval:
