@@ -17,6 +17,7 @@ RHS_ATOL = 1e-9
 def _bench():
     path = Path(__file__).parent / "bench" / "bench_reach_hj.py"
     spec = importlib.util.spec_from_file_location("bench_reach_hj", path)
+    assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

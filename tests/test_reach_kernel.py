@@ -98,7 +98,8 @@ def test_no_inner_state_is_driven_out_by_bang_bang_leaders(k15_inner) -> None:
 def test_no_inner_state_is_driven_out_by_the_falsifier(k15_inner) -> None:
     scenario, inner = k15_inner
     box = max(inner.boxes, key=lambda b: b.phi_hi)  # the outermost cell: the front corner
-    q0 = tuple(float(v) for v in polar_to_cartesian(box.rho_hi, 0.3, box.phi_hi))
+    x, y, beta = polar_to_cartesian(box.rho_hi, 0.3, box.phi_hi)
+    q0 = (float(x), float(y), float(beta))
     result = falsify(scenario, q0, horizon=1.0, intervals=10)
     assert not result.replay.leaves_K
     assert result.replay.max_h <= 0.0
@@ -132,7 +133,8 @@ def _independent_max_h(scenario, q0, signal: LeaderSignal) -> float:
 
 def test_falsifier_exit_is_confirmed_by_an_independent_integrator() -> None:
     scenario = dataclasses.replace(default_scenario(), law=FollowerLaw(LawKind.FIXED))
-    q0 = tuple(float(v) for v in polar_to_cartesian(2.0, 0.4, 0.2))
+    x, y, beta = polar_to_cartesian(2.0, 0.4, 0.2)
+    q0 = (float(x), float(y), float(beta))
     result = falsify(scenario, q0, horizon=2.0, intervals=10)
     assert result.replay.leaves_K and result.replay.t_exit is not None
     assert result.signal.admissible(scenario)

@@ -22,7 +22,9 @@ def test_polar_box_encloses_the_cartesian_box() -> None:
     rng = np.random.default_rng(4)
     assert polar_box((0.01, 0.0, 0.0), 0.05) is None  # contains L
     for centre in ((-1.5, 0.2, 0.1), (1.0, 2.0, -2.0), (2.0, -0.01, 3.1)):
-        lo, hi = polar_box(centre, 0.05)
+        box = polar_box(centre, 0.05)
+        assert box is not None
+        lo, hi = box
         for _ in range(200):
             q = np.array(centre) + rng.uniform(-0.05, 0.05, 3)
             rho = math.hypot(q[0], q[1])
@@ -45,7 +47,8 @@ def test_box_in_k_rejects_boxes_that_touch_the_boundary() -> None:
 def test_kept_box_is_never_left_by_bang_bang_leaders() -> None:
     """Under-tuned formation, a box near the front: kept for T, so no leader may break it."""
     scenario = formation_k15()
-    centre = tuple(float(v) for v in polar_to_cartesian(3.8, 2.9, 0.3))
+    x, y, beta = polar_to_cartesian(3.8, 2.9, 0.3)
+    centre = (float(x), float(y), float(beta))
     radius, horizon = 0.03, 1.0
     result = tube(scenario, centre, radius, horizon, search=False)
     assert result.verdict == "kept" and result.proved_until == horizon
@@ -75,7 +78,8 @@ def test_fixed_law_box_is_lost_with_a_replayed_witness() -> None:
         tuple(leader["times"]), tuple(zip(leader["u_L"], leader["w_L"], strict=True))
     )
     again = replay(scenario, tuple(result.witness["q0"]), signal)
-    assert again.leaves_K and result.proved_until <= again.t_exit
+    assert again.leaves_K and again.t_exit is not None
+    assert result.proved_until <= again.t_exit
 
 
 def test_certified_formation_box_is_kept() -> None:

@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import sympy as sp
@@ -80,9 +80,12 @@ def _derivative(expr: sp.Expr, v: sp.Symbol) -> sp.Expr:
     mean-value form is used (the ``smooth`` flags of the parts program).
     """
     dexpr = sp.diff(expr, v).replace(sp.DiracDelta, lambda *_: sp.Integer(0))
-    return dexpr.replace(
-        lambda e: isinstance(e, sp.Derivative) and isinstance(e.expr, sp.sign),
-        lambda e: sp.Integer(0),
+    return cast(  # sympy's stubs type replace() as Basic; a derivative of an Expr is one
+        sp.Expr,
+        dexpr.replace(
+            lambda e: isinstance(e, sp.Derivative) and isinstance(e.expr, sp.sign),
+            lambda e: sp.Integer(0),
+        ),
     )
 
 

@@ -34,6 +34,7 @@ from viscert.arithmetic.interval_codegen import Program, compile_program, run
 from viscert.invariance.certificate import Counterexample
 from viscert.invariance.margin_enclosure import FacePrograms
 from viscert.models import symbols as s
+from viscert.models.codegen import FloatArray
 from viscert.models.numeric import FaceModel, polar_to_cartesian, scenario_vector
 from viscert.models.parameters import LeaderBounds, Scenario
 from viscert.models.visibility import Face
@@ -105,7 +106,7 @@ def inner_bounds(face: Face, scenario: Sequence[float]) -> tuple[tuple[float, fl
 
 
 def clip_to_face(
-    face: Face, free: Sequence[float], scenario: Sequence[float]
+    face: Face, free: Sequence[float] | FloatArray, scenario: Sequence[float]
 ) -> tuple[float, ...] | None:
     """``free`` moved onto the face (inside :func:`inner_bounds`); None if that is empty."""
     out = []

@@ -119,6 +119,7 @@ def simulate_counterexample(
                 return result(Outcome.SINGULAR, _at(status, solver.t), solver.t)
             t_end = float(solver.t)
             dense = solver.dense_output()
+            assert solver.t_old is not None  # set by the successful step above
             times = np.linspace(solver.t_old, solver.t, POINTS_PER_STEP + 1)[1:]
             values = [h_k(dense(t)) for t in times]
             max_h = max([max_h, *(v for v in values if math.isfinite(v))])

@@ -15,7 +15,7 @@ import math
 import time
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
+from typing import Any, cast
 
 import casadi as ca
 import numpy as np
@@ -45,16 +45,23 @@ HORIZON_FRACTIONS = (0.05, 0.3, 1.0)
 
 def _smooth(expr: sp.Expr) -> sp.Expr:
     eps = sp.Float(SMOOTHING)
-    expr = expr.replace(
-        lambda e: isinstance(e, sp.sign), lambda e: e.args[0] / sp.sqrt(e.args[0] ** 2 + eps**2)
+    expr = cast(  # sympy's stubs type replace() as Basic; replacing in an Expr gives one
+        sp.Expr,
+        expr.replace(
+            lambda e: isinstance(e, sp.sign),
+            lambda e: e.args[0] / sp.sqrt(e.args[0] ** 2 + eps**2),
+        ),
     )
-    return expr.replace(lambda e: isinstance(e, sp.Abs), lambda e: sp.sqrt(e.args[0] ** 2 + eps**2))
+    return cast(
+        sp.Expr,
+        expr.replace(lambda e: isinstance(e, sp.Abs), lambda e: sp.sqrt(e.args[0] ** 2 + eps**2)),
+    )
 
 
 @cache
 def smooth_rhs(kind: LawKind) -> ca.Function:
     """The closed loop with smoothed signs, f(x, y, beta, u_L, w_L, *scenario) (solver only)."""
-    rates = [_smooth(r) for r in cartesian_closed_loop(kind).rates]
+    rates = [_smooth(cast(sp.Expr, r)) for r in cartesian_closed_loop(kind).rates]
     return to_casadi(
         f"smooth_{kind.name.lower()}", rates, (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO)
     )
@@ -64,7 +71,7 @@ def smooth_rhs(kind: LawKind) -> ca.Function:
 def targets() -> ca.Function:
     """(h1+, h1-, h2, h3) of a state, smooth where K's boundary is (solver only)."""
     rho = sp.sqrt(s.x**2 + s.y**2)
-    phi = s.wrap(sp.atan2(-s.y, -s.x) - s.beta)
+    phi = cast(sp.Expr, s.wrap(sp.atan2(-s.y, -s.x) - s.beta))  # stubs: type[AppliedUndef]
     exprs = [
         phi - s.alpha,
         -phi - s.alpha,

@@ -30,7 +30,7 @@ from viscert.invariance.certificate import FaceResult, Verdict
 from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
 from viscert.models.lie import AffineSplit, face_split
-from viscert.models.numeric import face_models, split_model
+from viscert.models.numeric import FaceModel, face_models, split_model
 from viscert.models.parameters import Formation, LawKind, Scenario, Sensor
 from viscert.models.visibility import Constraint, Face
 
@@ -133,14 +133,14 @@ def _cap_face(member: Member, sign: int) -> Face:
     )
 
 
-def member_faces(scenario: Scenario, member: Member) -> list[tuple[object, Scenario]]:
+def member_faces(scenario: Scenario, member: Member) -> list[tuple[FaceModel, Scenario]]:
     """(face model, scenario to evaluate it with) for every face of ``member``."""
     check_member(scenario, member)
     kind = scenario.law.kind
     angle = member.cap_angle
     side_top = min(member.cap, member.front / math.cos(member.alpha))
     sides = _modified(scenario, member.alpha, side_top, member.rho_lo)
-    out: list[tuple[object, Scenario]] = [
+    out: list[tuple[FaceModel, Scenario]] = [
         (m, sides) for m in face_models(kind, True) if m.face.name in SIDE_FACES
     ]
     if angle > 0.0:

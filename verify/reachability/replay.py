@@ -148,6 +148,7 @@ def replay(
             if solver.status == "failed":
                 return _stop(f"integrator: {message}", max_h, ts, qs, hs)
             dense = solver.dense_output()
+            assert solver.t_old is not None  # set by the successful step above
             for t in np.linspace(solver.t_old, solver.t, POINTS_PER_STEP + 1)[1:]:
                 y = dense(t)
                 h = h_of(y)

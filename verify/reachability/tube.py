@@ -17,7 +17,7 @@ import math
 import time
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import sympy as sp
@@ -44,7 +44,8 @@ START_WIDENING = 1e-12
 def polar_program(kind: LawKind) -> Program:
     """Interval program of the polar closed loop f(rho, theta, phi, u_L, w_L, *scenario)."""
     rates = polar_closed_loop(kind).rates
-    return compile_program(list(rates), (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+    exprs = [cast(sp.Expr, r) for r in rates]  # a Matrix element of the rates column is an Expr
+    return compile_program(exprs, (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO))
 
 
 def polar_box(

@@ -218,7 +218,10 @@ def verify_text(text: str) -> tuple[bool, list[str]]:
         k1, k2 = _frac(data["k1"]), _frac(data["k2"])
         if (Fraction(scenario.gains.k1), Fraction(scenario.gains.k2)) != (k1, k2):
             raise ParameterError("k1, k2", (data["k1"], data["k2"]), "the scenario's gains")
-        model = {(c.face, c.vertex): c for c in sos_conditions(scenario, degree=degree)}
+        # keyed by any-length vertex: a stored vertex of the wrong length is simply foreign
+        model: dict[tuple[str, tuple[Fraction, ...]], Condition] = {
+            (c.face, c.vertex): c for c in sos_conditions(scenario, degree=degree)
+        }
         entries, certs, foreign = [], [], []
         for entry in data["conditions"]:
             key = (entry["face"], tuple(_frac(v) for v in entry["vertex"]))

@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
+from typing import cast
 
 import sympy as sp
 from flint import arb, ctx, fmpq
@@ -93,23 +94,24 @@ def scenario_rationals(scenario: Scenario) -> dict[sp.Symbol, Fraction]:
 def arb_eval(expr: sp.Expr, values: dict[sp.Symbol, arb]) -> arb:
     """A rigorous arb ball of a constant sympy expression (or of one over balls ``values``)."""
     if expr in values:
-        return values[expr]
+        return values[cast(sp.Symbol, expr)]
     if expr.is_Integer or expr.is_Rational:
-        return arb(fmpq(int(expr.p), int(expr.q)))
+        rational = cast(sp.Rational, expr)
+        return arb(fmpq(int(rational.p), int(rational.q)))
     if expr is sp.pi:
         return arb.pi()
     if expr.is_Add:
         total = arb(0)
         for a in expr.args:
-            total += arb_eval(a, values)
+            total += arb_eval(cast(sp.Expr, a), values)
         return total
     if expr.is_Mul:
         prod = arb(1)
         for a in expr.args:
-            prod *= arb_eval(a, values)
+            prod *= arb_eval(cast(sp.Expr, a), values)
         return prod
     if expr.is_Pow:
-        base, exp = expr.args
+        base, exp = cast(tuple[sp.Expr, sp.Expr], expr.args)
         if exp.is_Integer:
             b = arb_eval(base, values)
             n = int(exp)
@@ -118,7 +120,7 @@ def arb_eval(expr: sp.Expr, values: dict[sp.Symbol, arb]) -> arb:
             return arb_eval(base, values).sqrt()
     funcs = {sp.cos: arb.cos, sp.sin: arb.sin, sp.tan: arb.tan}
     if expr.func in funcs:
-        return funcs[expr.func](arb_eval(expr.args[0], values))
+        return funcs[expr.func](arb_eval(cast(sp.Expr, expr.args[0]), values))
     raise ParameterError(
         "expression", expr, "a constant of +, *, integer powers, pi, cos, sin, tan"
     )
@@ -222,7 +224,7 @@ def _decide_signs(
     """Replace every sign(arg) by the sign of arg, proved over the face (arb)."""
     values = {**consts, **balls}
     for atom in sorted(expr.atoms(sp.sign), key=str):
-        ball = arb_eval(_to_variables(atom.args[0]), values)
+        ball = arb_eval(_to_variables(cast(sp.Expr, atom.args[0])), values)
         if ball == 0:
             value = 0
         elif ball > 0:

@@ -20,9 +20,13 @@ import itertools
 import warnings
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import numpy as np
 from viscert.invariance.sos.polynomial import FacePolynomials, Monomial, PartPolynomial, Poly
+
+if TYPE_CHECKING:  # cvxpy is imported on first solve
+    import cvxpy as cp
 
 #: Smallest eigenvalue asked of every Gram matrix (room for the exact rounding).
 GRAM_FLOOR = 1e-6
@@ -249,9 +253,14 @@ def solve(
     if mode == SosMode.MARGIN:
         objective = cp.Maximize(sum(d for _, _, d in variables) - reg)
     elif mode == SosMode.LEAST_K1:
+        if k1v is None:
+            raise ValueError(f"k1: got {k1!r}, expected None (least_k1 minimises it)")
         cons.append(k1v <= k_max[0])
         objective = cp.Minimize(k1v + reg)
     elif mode == SosMode.BEST:
+        if k1v is None or k2v is None:
+            raise ValueError(f"k1, k2: got {(k1, k2)!r}, expected None (best chooses them)")
+        assert t is not None  # created above for mode best
         cons += [k1v <= k_max[0], k2v <= k_max[1]]
         objective = cp.Maximize(t - reg)
     else:
@@ -263,7 +272,7 @@ def solve(
             with warnings.catch_warnings():  # an inaccurate attempt is retried, not reported
                 warnings.simplefilter("ignore", UserWarning)
                 problem.solve(solver=cp.CLARABEL, **settings)
-        except cp.error.SolverError:
+        except cp.SolverError:
             continue
         status = STATUS.get(problem.status, SDPStatus.UNKNOWN)
         if status in (SDPStatus.OPTIMAL, SDPStatus.INFEASIBLE):
@@ -277,13 +286,20 @@ def solve(
             gram=np.asarray(grams[0].value, dtype=float),
             multiplier_grams=tuple(np.asarray(q.value, dtype=float) for q in grams[1:]),
             lambdas=tuple(np.asarray(lam.value, dtype=float) for lam in lams),
-            delta=float(delta.value),
+            delta=_solved(delta),
         )
         for grams, lams, delta in variables
     )
-    out_k1 = float(k1v.value) if k1v is not None else k1
-    out_k2 = float(k2v.value) if k2v is not None else k2
+    out_k1 = _solved(k1v) if k1v is not None else k1
+    out_k2 = _solved(k2v) if k2v is not None else k2
     return SDPResult(status, out_k1, out_k2, sols, seconds, tuple(sizes), solver_s)
+
+
+def _solved(variable: cp.Variable) -> float:
+    """The value of a scalar cvxpy variable of an optimally solved problem."""
+    value = variable.value
+    assert value is not None  # set by every solve that returned OPTIMAL
+    return float(value)
 
 
 def _vec(p: Poly, index: dict[Monomial, int]) -> np.ndarray:
