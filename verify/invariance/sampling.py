@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cache
+from typing import TYPE_CHECKING, Any, cast
 
 import mpmath
 import numpy as np
@@ -29,6 +30,9 @@ from viscert.models import symbols as s
 from viscert.models.codegen import MPMATH_MODULES, FloatArray
 from viscert.models.numeric import FaceModel, face_models, polar_to_cartesian, scenario_vector
 from viscert.models.parameters import LawKind, Scenario
+
+if TYPE_CHECKING:  # mpmath.mpf is a context attribute, a subclass of _mpf made at import
+    from mpmath.ctx_mp_python import _mpf
 
 #: Grid points per free coordinate of a 2-D face (1-D faces, the corners, get more).
 DEFAULT_GRID = 512
@@ -237,12 +241,12 @@ def model_for(scenario: Scenario, face: str) -> FaceModel:
 
 
 @cache
-def _mp_parts(kind: LawKind, include_collision: bool, face: str) -> Callable[..., list[object]]:
+def _mp_parts(kind: LawKind, include_collision: bool, face: str) -> Callable[..., list[Any]]:
     model = next(m for m in face_models(kind, include_collision) if m.face.name == face)
     return sp.lambdify(list(model.args), list(model.split.parts()), modules=MPMATH_MODULES)
 
 
-def checked_margin(scenario: Scenario, face: str, free: Sequence[float]) -> mpmath.mpf:
+def checked_margin(scenario: Scenario, face: str, free: Sequence[float]) -> _mpf:
     """The robust margin at a face point in :data:`CHECK_DIGITS`-digit arithmetic.
 
     The inputs (floats) are taken as exact. Not a rigorous enclosure, so no verdict rests
@@ -254,7 +258,8 @@ def checked_margin(scenario: Scenario, face: str, free: Sequence[float]) -> mpma
         values = [mpmath.mpf(v) for v in (*free, *scenario_vector(scenario))]
         parts = tuple(fn(*values))
         k1, k2 = mpmath.mpf(scenario.gains.k1), mpmath.mpf(scenario.gains.k2)
-        return robust_margin(parts, k1, k2, scenario.leader)
+        # robust_margin is elementwise (typed for arrays): on mpf parts it returns an mpf
+        return cast("_mpf", robust_margin(parts, k1, k2, scenario.leader))
 
 
 def to_counterexample(scenario: Scenario, sample: FaceSample) -> Counterexample:

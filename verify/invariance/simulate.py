@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from functools import cache
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from scipy.integrate import DOP853
@@ -168,7 +168,10 @@ def _exit_time(excess: Callable[[float], float], t_old: float, t_new: float) -> 
     if excess(t_old) >= 0.0:
         return t_old
     xtol = max((t_new - t_old) * EXIT_XTOL, math.ulp(t_new))
-    return float(brentq(excess, t_old, t_new, xtol=xtol, rtol=EXIT_RTOL))
+    # scipy is untyped: pyright infers rtol: float64 from its default and a tuple return
+    # (full_output); with full_output=False brentq returns the root as a float
+    root = cast(Callable[..., float], brentq)
+    return float(root(excess, t_old, t_new, xtol=xtol, rtol=EXIT_RTOL))
 
 
 def _result(
