@@ -22,7 +22,7 @@ from typing import Any, cast
 import numpy as np
 import sympy as sp
 from viscert.arithmetic.face_lifting import lift
-from viscert.arithmetic.interval import Interval, NumpyIntervals
+from viscert.arithmetic.interval import FloatArray, Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import Program, compile_program
 from viscert.models import symbols as s
 from viscert.models.closed_loop import polar_closed_loop
@@ -48,6 +48,11 @@ def polar_program(kind: LawKind) -> Program:
     return compile_program(exprs, (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO))
 
 
+def _scalar(value: float) -> FloatArray:
+    """``value`` as a float64 scalar, typed as the array it broadcasts like."""
+    return cast(FloatArray, np.float64(value))
+
+
 def polar_box(
     centre: tuple[float, float, float], radius: float
 ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -61,9 +66,9 @@ def polar_box(
     """
     X, Y, B = centre
     iv = NumpyIntervals
-    x = Interval(np.float64(X - radius), np.float64(X + radius))
-    y = Interval(np.float64(Y - radius), np.float64(Y + radius))
-    beta = Interval(np.float64(B - radius), np.float64(B + radius))
+    x = Interval(_scalar(X - radius), _scalar(X + radius))
+    y = Interval(_scalar(Y - radius), _scalar(Y + radius))
+    beta = Interval(_scalar(B - radius), _scalar(B + radius))
     x, y, beta = (_widen(v) for v in (x, y, beta))
     if x.lo <= 0.0 <= x.hi and y.lo <= 0.0 <= y.hi:
         return None
