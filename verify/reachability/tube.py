@@ -17,12 +17,12 @@ import math
 import time
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import sympy as sp
 from viscert.arithmetic.face_lifting import lift
-from viscert.arithmetic.interval import Interval, NumpyIntervals
+from viscert.arithmetic.interval import FloatArray, Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import Program, compile_program
 from viscert.models import symbols as s
 from viscert.models.closed_loop import polar_closed_loop
@@ -44,7 +44,13 @@ START_WIDENING = 1e-12
 def polar_program(kind: LawKind) -> Program:
     """Interval program of the polar closed loop f(rho, theta, phi, u_L, w_L, *scenario)."""
     rates = polar_closed_loop(kind).rates
-    return compile_program(list(rates), (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+    exprs = [cast(sp.Expr, r) for r in rates]  # a Matrix element of the rates column is an Expr
+    return compile_program(exprs, (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+
+
+def _scalar(value: float) -> FloatArray:
+    """``value`` as a float64 scalar, typed as the array it broadcasts like."""
+    return cast(FloatArray, np.float64(value))
 
 
 def polar_box(
@@ -60,9 +66,9 @@ def polar_box(
     """
     X, Y, B = centre
     iv = NumpyIntervals
-    x = Interval(np.float64(X - radius), np.float64(X + radius))
-    y = Interval(np.float64(Y - radius), np.float64(Y + radius))
-    beta = Interval(np.float64(B - radius), np.float64(B + radius))
+    x = Interval(_scalar(X - radius), _scalar(X + radius))
+    y = Interval(_scalar(Y - radius), _scalar(Y + radius))
+    beta = Interval(_scalar(B - radius), _scalar(B + radius))
     x, y, beta = (_widen(v) for v in (x, y, beta))
     if x.lo <= 0.0 <= x.hi and y.lo <= 0.0 <= y.hi:
         return None
