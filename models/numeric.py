@@ -187,7 +187,7 @@ def cartesian_to_polar() -> Callable[..., tuple[FloatArray, ...]]:
 
 
 def polar_to_cartesian(
-    rho: FloatArray, theta: FloatArray, phi: FloatArray
+    rho: FloatArray | float, theta: FloatArray | float, phi: FloatArray | float
 ) -> tuple[FloatArray, ...]:
     """(x, y, beta) of a polar state; beta = theta + pi - phi wrapped to (-pi, pi]."""
     beta = np.pi - np.mod(-theta + phi, 2.0 * np.pi)

@@ -42,6 +42,12 @@ class Interval(NamedTuple):
     hi: FloatArray
 
 
+def scalar_interval(lo: float, hi: float) -> Interval:
+    """The interval [lo, hi] of two scalars (float64 scalars, typed as the arrays they
+    broadcast like; the value is unchanged)."""
+    return Interval(_scalar(lo), _scalar(hi))
+
+
 def point(values: FloatArray | float) -> Interval:
     """The degenerate interval [v, v] (exact: v is a float)."""
     v = np.asarray(values, dtype=np.float64)

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
-from viscert.arithmetic.interval import Interval, NumpyIntervals
+from viscert.arithmetic.interval import Interval, NumpyIntervals, scalar_interval
 from viscert.arithmetic.interval_codegen import Program, compile_program, run
 from viscert.invariance.certificate import Verdict
 from viscert.mission.follower_tube import Reach
@@ -156,7 +156,7 @@ def prove_clearance(
     sight = _sight_clearance(
         cellmap, pieces[piece][:, [2, 3]], pieces[piece][:, [5, 6]], follower_lo, follower_hi
     )
-    consts = [Interval(np.float64(c), np.float64(c)) for c in scenario_vector(scenario)]
+    consts = [scalar_interval(np.float64(c), np.float64(c)) for c in scenario_vector(scenario)]
     state = [Interval(f_lo[:, j], f_hi[:, j]) for j in range(3)]
     h, _ = run(_constraint_program(), NumpyIntervals, [*state, *consts])
     h_max = float(max(float(np.max(v.hi)) for v in h))

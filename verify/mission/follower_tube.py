@@ -31,7 +31,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 from viscert.arithmetic.face_lifting import lift
-from viscert.arithmetic.interval import Interval, NumpyIntervals
+from viscert.arithmetic.interval import NumpyIntervals, scalar_interval
 from viscert.arithmetic.interval_codegen import Program, compile_program
 from viscert.invariance.budget import Budget, IntegrationStopped, Meter
 from viscert.models import symbols as s
@@ -138,8 +138,8 @@ class Reach:
         if box is None:
             return None
         lo, hi = box
-        sin = NumpyIntervals.sin(Interval(np.float64(lo[1]), np.float64(hi[1])))
-        rho = Interval(np.float64(lo[0]), np.float64(hi[0]))
+        sin = NumpyIntervals.sin(scalar_interval(np.float64(lo[1]), np.float64(hi[1])))
+        rho = scalar_interval(np.float64(lo[0]), np.float64(hi[0]))
         y = NumpyIntervals.mul(rho, sin)
         return float(max(abs(float(y.lo)), abs(float(y.hi))))
 

@@ -35,7 +35,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 from viscert.arithmetic.face_lifting import FilippovIntervals, lift
-from viscert.arithmetic.interval import Interval, NumpyIntervals
+from viscert.arithmetic.interval import Interval, NumpyIntervals, scalar_interval
 from viscert.arithmetic.interval_codegen import Program, compile_program, run
 from viscert.invariance.budget import Budget, IntegrationStopped, Meter
 from viscert.mission.follower_tube import LeaderSchedule
@@ -261,7 +261,7 @@ def _arc_pieces(
     """
     f = np.arange(ARC_PIECES + 1) / ARC_PIECES
     f_lo, f_hi = f[:-1], f[1:]
-    turn = I.mul(I.mul(Interval(np.float64(s), np.float64(s)), Interval(f_lo, f_hi)), sweep)
+    turn = I.mul(I.mul(scalar_interval(np.float64(s), np.float64(s)), Interval(f_lo, f_hi)), sweep)
     heading = I.add(theta0, turn)
     xy = _arc_points(pose, theta0, heading, s * R)
     t0 = f_lo * float(sweep.lo) * R / u
@@ -282,8 +282,8 @@ def _arc_points(pose: Box, theta0: Interval, heading: Interval, signed_R: float)
 
 def _axial(box: Box) -> tuple[float, float]:
     """Enclosure of rho_L cos(psi_L) = -a (the distance before the centre) over the box."""
-    rho = Interval(np.float64(box[0][0]), np.float64(box[1][0]))
-    psi = Interval(np.float64(box[0][1]), np.float64(box[1][1]))
+    rho = scalar_interval(np.float64(box[0][0]), np.float64(box[1][0]))
+    psi = scalar_interval(np.float64(box[0][1]), np.float64(box[1][1]))
     d = I.mul(rho, I.cos(psi))
     return float(d.lo), float(d.hi)
 
@@ -409,7 +409,7 @@ class _Builder:
         if w_next[0] <= 0.0 <= w_next[1]:
             return f"corner {k}: the turn direction (sign of w_L of the next field) is undecided"
         s = 1.0 if w_next[0] > 0.0 else -1.0
-        theta = Interval(np.float64(pose[0][2]), np.float64(pose[1][2]))
+        theta = scalar_interval(np.float64(pose[0][2]), np.float64(pose[1][2]))
         t = t_star
         if (
             self.r_d < R
@@ -418,7 +418,7 @@ class _Builder:
             duration = (gamma_lo / self.w_LM, gamma_hi / self.w_LM)
             t_end = _widen(t, duration)
             angle = (s * gamma_lo, s * gamma_hi) if s > 0 else (s * gamma_hi, s * gamma_lo)
-            turned = I.add(theta, Interval(np.float64(angle[0]), np.float64(angle[1])))
+            turned = I.add(theta, scalar_interval(np.float64(angle[0]), np.float64(angle[1])))
             heading = (float(min(theta.lo, turned.lo)), float(max(theta.hi, turned.hi)))
             row = [0.0, duration[1] * (1 + TIME_RTOL) + TIME_ATOL]
             row += [pose[0][0], pose[0][1], heading[0], pose[1][0], pose[1][1], heading[1]]
@@ -429,11 +429,11 @@ class _Builder:
             t = t_end
         target = nxt.direction
         sweep = I.mul(
-            Interval(np.float64(s), np.float64(s)),
-            I.add(Interval(np.float64(target), np.float64(target)), I.neg(theta)),
+            scalar_interval(np.float64(s), np.float64(s)),
+            I.add(scalar_interval(np.float64(target), np.float64(target)), I.neg(theta)),
         )
         shift = 2.0 * math.pi * math.floor(float(sweep.lo) / (2.0 * math.pi))
-        sweep = I.add(sweep, Interval(np.float64(-shift), np.float64(-shift)))
+        sweep = I.add(sweep, scalar_interval(np.float64(-shift), np.float64(-shift)))
         if not (float(sweep.lo) > 0.0 and float(sweep.hi) < 2.0 * math.pi):
             return f"corner {k}: the arc's sweep angle is undecided"
         duration = (float(sweep.lo) * R / self.u, float(sweep.hi) * R / self.u)
@@ -442,7 +442,7 @@ class _Builder:
         rate = (s * self.u / R, s * self.u / R)
         self.spans.append(Span(SpanKind.ARC, k, t, t_E, (self.u, self.u), rate, None, arc_poses))
         # E: on the arc where the heading is the next exit normal (exactly).
-        x_lo, y_lo, x_hi, y_hi = _arc_points(pose, theta, Interval(target, target), s * R)
+        x_lo, y_lo, x_hi, y_hi = _arc_points(pose, theta, scalar_interval(target, target), s * R)
         end = (
             np.array([float(x_lo[0]), float(y_lo[0]), target]),
             np.array([float(x_hi[0]), float(y_hi[0]), target]),
