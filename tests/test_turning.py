@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import TypedDict
 
 import numpy as np
 import pytest
@@ -34,7 +35,12 @@ BRUTE_ATOL = 1e-3
 SETTINGS = settings(max_examples=25, deadline=None, derandomize=True)
 
 # (r0, rd, w, wn, Y): feasible cases, bound by the hand-off or by the corner
-FEASIBLE = [(0.2, 1.0, 1.0, 2.0, 0.25), (0.2, 1.5, 1.0, 1.5, 0.0), (0.1, 1.0, 1.2, 1.5, 0.25)]
+Case = tuple[float, float, float, float, float]
+FEASIBLE: list[Case] = [
+    (0.2, 1.0, 1.0, 2.0, 0.25),
+    (0.2, 1.5, 1.0, 1.5, 0.0),
+    (0.1, 1.0, 1.2, 1.5, 0.25),
+]
 
 
 def geometries() -> st.SearchStrategy[tuple[float, float, float]]:
@@ -67,7 +73,9 @@ def test_sympy_derivation_equals_printed_18() -> None:
     expr, (r0, rd, w, phi) = derive_R_F_crit()
     f = sp.lambdify((r0, rd, w), expr.subs(phi, sp.asin(w / (2 * rd))), "math")
     for args in [(0.2, 1.0, 1.0), (0.1, 2.0, 1.5), (0.3, 1.2, 2.0)]:
-        np.testing.assert_allclose(f(*args), paper_R_Fw(*args), rtol=1e-12)
+        expected = paper_R_Fw(*args)
+        assert expected is not None
+        np.testing.assert_allclose(f(*args), expected, rtol=1e-12)
 
 
 # ------------------------------------------------------------------ exact clearance
@@ -166,10 +174,11 @@ def simulate(
 
 @pytest.mark.parametrize("case", FEASIBLE)
 @pytest.mark.parametrize("left", [False, True])
-def test_inside_the_interval_stays_clear(case: tuple[float, ...], left: bool) -> None:
+def test_inside_the_interval_stays_clear(case: Case, left: bool) -> None:
     geom = TurnGeometry(*case[:4], follower_offset=case[4], left=left)
     res = turn_interval(geom)
-    assert res.feasible and res.R_L_min < res.R_L_max
+    assert res.feasible and res.R_L_min is not None and res.R_L_max is not None
+    assert res.R_L_min < res.R_L_max
     R, y = np.meshgrid(
         np.linspace(res.R_L_min, res.R_L_max, 7), np.linspace(-geom.offset, geom.offset, 7)
     )
@@ -180,9 +189,10 @@ def test_inside_the_interval_stays_clear(case: tuple[float, ...], left: bool) ->
 
 
 @pytest.mark.parametrize("case", FEASIBLE)
-def test_well_outside_the_interval_hits(case: tuple[float, ...]) -> None:
+def test_well_outside_the_interval_hits(case: Case) -> None:
     geom = TurnGeometry(*case[:4], follower_offset=case[4])
     res = turn_interval(geom)
+    assert res.R_L_min is not None and res.R_L_max is not None  # FEASIBLE cases
     y = np.linspace(-geom.offset, geom.offset, 5)
     R = np.repeat([1.1 * res.R_L_max, res.R_L_min - 0.3 * (res.R_L_min - geom.rd)], 5)
     worst = simulate(geom, R, np.tile(y, 2), steps=HIT_STEPS)["worst"]
@@ -191,17 +201,19 @@ def test_well_outside_the_interval_hits(case: tuple[float, ...]) -> None:
 
 
 @pytest.mark.parametrize("case", FEASIBLE)
-def test_next_exit_bounds_how_far_the_arc_may_reach(case: tuple[float, ...]) -> None:
+def test_next_exit_bounds_how_far_the_arc_may_reach(case: Case) -> None:
     """With the next cell's exit close to L's line, R_L_max is where E (the arc's end) would
     pass it: inside the interval the simulated E stays before it, above it some E passes."""
     free = TurnGeometry(*case[:4], follower_offset=case[4])
     base = turn_interval(free)
+    assert base.R_L_min is not None and base.R_L_max is not None  # FEASIBLE cases
     y = np.linspace(-free.offset, free.offset, 9)
     reach = lambda R: np.abs(simulate(free, np.full(9, R), y)["y_l_at_E"]).max()  # noqa: E731
     room = 0.5 * (reach(base.R_L_min) + reach(base.R_L_max))
     geom = TurnGeometry(*case[:4], follower_offset=case[4], next_exit=float(room))
     res = turn_interval(geom)
     assert res.feasible and res.max_bound_by == "next_exit"
+    assert res.R_L_min is not None and res.R_L_max is not None
     assert res.R_L_max < base.R_L_max
     for R in np.linspace(res.R_L_min, res.R_L_max, 5):
         out = simulate(geom, np.full(9, R), y)
@@ -222,6 +234,7 @@ def test_paper_interval_is_optimistic() -> None:
     """Errata: at the printed bounds of (19) the robots hit the walls (default example)."""
     geom = TurnGeometry(0.2, 1.0, 1.0, 1.0)
     lo, hi = paper_R_L_bounds(0.2, 1.0, 1.0, 1.0)
+    assert lo is not None and hi is not None  # (18) is defined here
     y = np.linspace(-0.5, 0.5, 5)
     worst = simulate(geom, np.repeat([lo, hi], 5), np.tile(y, 2), steps=HIT_STEPS)["worst"]
     assert worst[:5].min() < HIT and worst[5:].min() < HIT
@@ -250,7 +263,20 @@ def test_a_tighter_offset_bound_widens_the_interval(y1: float, y2: float) -> Non
     b = turn_interval(TurnGeometry(0.2, 1.0, 1.0, 2.0, follower_offset=large))
     if b.feasible:
         assert a.feasible
+        assert a.R_L_min is not None and a.R_L_max is not None
+        assert b.R_L_min is not None and b.R_L_max is not None
         assert a.R_L_min <= b.R_L_min + 1e-9 and a.R_L_max >= b.R_L_max - 1e-9
+
+
+class _GeometryArgs(TypedDict, total=False):
+    """The float fields of TurnGeometry, as keyword arguments."""
+
+    r0: float
+    rd: float
+    width: float
+    next_width: float
+    follower_offset: float
+    next_exit: float
 
 
 @pytest.mark.parametrize(
@@ -267,8 +293,8 @@ def test_a_tighter_offset_bound_widens_the_interval(y1: float, y2: float) -> Non
         ({"follower_offset": math.nan}, "follower_offset"),
     ],
 )
-def test_bad_inputs_name_the_field(kwargs: dict[str, float], field: str) -> None:
-    args = {"r0": 0.2, "rd": 1.0, "width": 1.0, "next_width": 1.0} | kwargs
+def test_bad_inputs_name_the_field(kwargs: _GeometryArgs, field: str) -> None:
+    args = _GeometryArgs(r0=0.2, rd=1.0, width=1.0, next_width=1.0) | kwargs
     with pytest.raises(ParameterError, match=f"^{field}: got"):
         TurnGeometry(**args)
 
@@ -343,5 +369,6 @@ def test_handover_shifts_every_wall_ahead_by_d() -> None:
         assert b.top_wall == a.top_wall
         assert b.corner < a.corner  # the corner is closer to F's arc
     iv = turn_interval(moved)
+    assert iv.R_L_min is not None and iv.R_L_max is not None
     assert turn_margins(moved, iv.R_L_min).worst >= -1e-9
     assert turn_margins(moved, iv.R_L_max).worst >= -1e-9
