@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from functools import cache
+from typing import cast
 
 import numpy as np
 import pytest
@@ -94,10 +95,16 @@ class ExactWrap(sp.Function):
         return None
 
 
+def _entries(m: sp.Matrix) -> Iterable[sp.Expr]:
+    """A matrix's entries in row-major order (sympy's stubs lack Matrix.__iter__)."""
+    return cast("Iterable[sp.Expr]", m)
+
+
 def sympy_value(expr: sp.Expr, values: dict[sp.Symbol, float]) -> float:
     """Evaluate ``expr`` with sympy at ``values`` (30-digit floats), no code generation."""
     exact = {k: sp.Float(repr(float(v)), 30) for k, v in values.items()}
-    return float(expr.replace(s.wrap, ExactWrap).xreplace(exact).evalf(25))
+    exact_expr = cast(sp.Expr, expr.replace(s.wrap, ExactWrap).xreplace(exact))
+    return float(exact_expr.evalf(25))
 
 
 def guard_exprs(exprs: list[sp.Expr]) -> list[sp.Expr]:
@@ -111,7 +118,8 @@ def guard_exprs(exprs: list[sp.Expr]) -> list[sp.Expr]:
             elif isinstance(node, s.wrap):
                 found.add(sp.pi - sp.Abs(s.wrap(node.args[0])))
             elif isinstance(node, sp.atan2):
-                found.add(sp.sqrt(node.args[0] ** 2 + node.args[1] ** 2))
+                y, x = cast(tuple[sp.Expr, sp.Expr], node.args)
+                found.add(sp.sqrt(y**2 + x**2))
     return sorted(found, key=sp.default_sort_key) or [sp.Integer(1)]
 
 
@@ -156,7 +164,8 @@ def cartesian_guard(kind: LawKind, constraint: Constraint) -> Callable[..., Floa
 
 @cache
 def sympy_parts(kind: LawKind, index: int) -> tuple[sp.Expr, ...]:
-    return tuple(p.replace(s.wrap, ExactWrap) for p in models_of(kind)[index].split.parts())
+    parts = models_of(kind)[index].split.parts()
+    return tuple(cast(sp.Expr, p.replace(s.wrap, ExactWrap)) for p in parts)
 
 
 def face_hdot(parts: tuple[FloatArray, ...], k1: float, k2: float, u_L, w_L) -> FloatArray:
@@ -236,9 +245,9 @@ def _face_hdot_expr(kind: LawKind, fm: FaceModel) -> sp.Expr:
     hdot = polar_hdot(kind, fm.face.h)
     fixed = dict(fm.face.fixed)
     if s.rho in fixed:
-        hdot = hdot.subs(s.rho, fixed[s.rho])
+        hdot = cast(sp.Expr, hdot.subs(s.rho, fixed[s.rho]))
     if s.phi in fixed:
-        hdot = hdot.subs(s.phi, fixed[s.phi])
+        hdot = cast(sp.Expr, hdot.subs(s.phi, fixed[s.phi]))
     return hdot
 
 
@@ -546,7 +555,8 @@ def test_wrap_accepts_numeric_expressions() -> None:
 
 
 def test_wrap_reduces_numbers() -> None:
-    assert_allclose(float(s.wrap(sp.Float(4.0)).evalf()), 4.0 - 2 * math.pi, rtol=0, atol=1e-15)
+    wrapped = cast(sp.Expr, s.wrap(sp.Float(4.0)))  # sympy types Function() as a class
+    assert_allclose(float(wrapped.evalf()), 4.0 - 2 * math.pi, rtol=0, atol=1e-15)
 
 
 def test_sympy_evaluates_constraints_at_a_point() -> None:
@@ -586,13 +596,17 @@ def test_face_bounds_cover_the_exact_face() -> None:
     for kind in LawKind:
         base = default_scenario()
         for scenario in (base, Scenario(base.formation, base.leader, base.gains, base.law, False)):
-            exact = {k: sp.Float(v, 50) for k, v in scenario_subs(scenario).items()}
+            exact: dict[sp.Basic | complex, sp.Basic | complex] = {
+                k: sp.Float(v, 50) for k, v in scenario_subs(scenario).items()
+            }
             for model in face_models(kind, scenario.include_collision):
                 for (lo, hi), (_, lo_expr, hi_expr) in zip(
                     model.bounds(scenario), model.face.free, strict=True
                 ):
-                    assert sp.Float(lo, 50) <= lo_expr.subs(exact).evalf(50)
-                    assert sp.Float(hi, 50) >= hi_expr.subs(exact).evalf(50)
+                    lo_exact = cast(sp.Expr, lo_expr.subs(exact))
+                    hi_exact = cast(sp.Expr, hi_expr.subs(exact))
+                    assert sp.Float(lo, 50) <= lo_exact.evalf(50)
+                    assert sp.Float(hi, 50) >= hi_exact.evalf(50)
 
 
 @pytest.mark.parametrize("kind", [LawKind.LOS, LawKind.LOS_MEASURED])
@@ -603,13 +617,19 @@ def test_jacobian_form_at_a_corner_equals_both_corner_faces(kind: LawKind) -> No
 
     scenario = default_scenario()
     vec = scenario_vector(scenario)
-    rows = to_numpy(list(jacobian_form(kind)), (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO))
+    rows = to_numpy(
+        list(_entries(jacobian_form(kind))), (*s.CARTESIAN_STATE, *s.LEADER_INPUT, *s.SCENARIO)
+    )
     faces = {f.name: f for f in boundary_faces()}
     models = {m.face.name: m for m in face_models(kind)}
     rng = np.random.default_rng(11)
     for theta in rng.uniform(-np.pi, np.pi, 6):
         u_L, w_L = rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3)
-        x, y, beta = polar_to_cartesian(scenario.sensor.L_s, theta, scenario.sensor.alpha)
+        x, y, beta = polar_to_cartesian(
+            scenario.sensor.L_s,  # pyright: ignore[reportArgumentType] - broadcasts scalars
+            theta,
+            scenario.sensor.alpha,  # pyright: ignore[reportArgumentType] - broadcasts scalars
+        )
         got = [float(v) for v in rows(x, y, beta, u_L, w_L, *vec)]
         for row, name in ((0, "corner+front:h1"), (1, "corner+front:h2")):
             assert faces[name].constraint.value == f"h{row + 1}"
@@ -628,7 +648,7 @@ def test_polar_rates_are_the_derivatives_of_the_polar_definitions() -> None:
     state = sp.Matrix(s.CARTESIAN_STATE)
     # wrap() has derivative 1 where it is continuous: differentiate its argument.
     defs = [d.args[0] if isinstance(d, s.wrap) else d for d in polar_of_cartesian()]
-    for rate, definition in zip(polar_rates(qdot), defs, strict=True):
+    for rate, definition in zip(_entries(polar_rates(qdot)), defs, strict=True):
         chain = (sp.Matrix([definition]).jacobian(state) * qdot)[0]
         assert sp.simplify(rate - chain) == 0
     rng = np.random.default_rng(7)
@@ -647,7 +667,7 @@ def test_follower_offset_global_inverts_the_leader_frame() -> None:
     from viscert.models.numeric import cartesian_to_polar, leader_frame
 
     th = sp.Symbol("theta_L", real=True)
-    back = to_numpy(list(follower_offset_global(th)), (th, s.rho, s.theta))
+    back = to_numpy(list(_entries(follower_offset_global(th))), (th, s.rho, s.theta))
     rng = np.random.default_rng(3)
     pose_l, pose_f = rng.uniform(-5.0, 5.0, (2, 3, 100))
     rho, theta, _ = cartesian_to_polar()(*leader_frame()(*pose_l, *pose_f))
