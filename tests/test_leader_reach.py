@@ -21,7 +21,7 @@ import math
 import re
 import tomllib
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeAlias
 
 import mpmath as mp
 import numpy as np
@@ -44,6 +44,10 @@ from viscert.models.leader_plan import (
     leader_field_exprs,
 )
 from viscert.models.map_format import default_map, default_map_text, parse_map
+
+#: An mpmath number. mp.mpf is a class made per context at run time, with operators added by
+#: exec: pyright sees neither, so the oracle's numbers are typed loosely.
+Mpf: TypeAlias = Any
 
 FloatArray = NDArray[np.float64]
 
@@ -323,7 +327,7 @@ def test_mirrored_tube_is_the_mirror_image(left_case, default_case) -> None:
 # --------------------------------------------------------------------------- 2: the law
 
 
-def _mp_wrap(a: mp.mpf) -> mp.mpf:
+def _mp_wrap(a: Mpf) -> Mpf:
     return mp.pi - mp.fmod(mp.fmod(mp.pi - a, 2 * mp.pi) + 2 * mp.pi, 2 * mp.pi)
 
 
@@ -334,10 +338,10 @@ MP_MODULES = [{"wrap": _mp_wrap}, "mpmath"]
 class MpLaw:
     """The symbolic laws as mpmath callables (the forms under test and the global oracle)."""
 
-    face: Callable[..., list[mp.mpf]]
-    approach: Callable[..., list[mp.mpf]]
-    w: Callable[..., mp.mpf]
-    varphi: Callable[..., mp.mpf]
+    face: Callable[..., list[Mpf]]
+    approach: Callable[..., list[Mpf]]
+    w: Callable[..., Mpf]
+    varphi: Callable[..., Mpf]
 
     @classmethod
     def build(cls) -> MpLaw:
@@ -352,7 +356,7 @@ class MpLaw:
         )
 
 
-def law_residuals(law: MpLaw, state: tuple[mp.mpf, ...]) -> dict[str, tuple[mp.mpf, mp.mpf]]:
+def law_residuals(law: MpLaw, state: tuple[Mpf, ...]) -> dict[str, tuple[Mpf, Mpf]]:
     """(form under test, oracle) pairs at one point (rho, psi, e, c_x, c_y, psi_p, u, k)."""
     rho, psi, e, cx, cy, psi_p, u, k = state
     # (rho_L, psi_L, e) -> (a, b) -> the global pose.
@@ -365,12 +369,12 @@ def law_residuals(law: MpLaw, state: tuple[mp.mpf, ...]) -> dict[str, tuple[mp.m
     drho, dpsi, de, w_app = law.approach(rho, psi, e, u, k)
     vx, vy = u * mp.cos(theta), u * mp.sin(theta)
 
-    def face_xy(s: mp.mpf) -> tuple[mp.mpf, mp.mpf]:
+    def face_xy(s: Mpf) -> tuple[Mpf, Mpf]:
         """(a, b) of L after s seconds of the motion (1) at the current heading."""
         x, y = X + s * vx - cx, Y + s * vy - cy
         return x * mp.cos(psi_p) + y * mp.sin(psi_p), -x * mp.sin(psi_p) + y * mp.cos(psi_p)
 
-    def heading_error(s: mp.mpf) -> mp.mpf:
+    def heading_error(s: Mpf) -> Mpf:
         """theta_L - varphi_L after s seconds, theta_L turning at w_L."""
         return theta + s * w_ref - law.varphi(X + s * vx, Y + s * vy, cx, cy, psi_p)
 
