@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import FrozenInstanceError
+from typing import Any, cast
 
 import pytest
 from hypothesis import given
@@ -62,7 +63,8 @@ HUGE = 1e300
 
 def build(**overrides: object) -> Scenario:
     """A scenario from :data:`VALID` with ``overrides`` (field name -> value) applied."""
-    v: dict[str, object] = {**VALID, "law": LawKind.FIXED, "forward_only": False}
+    # Any: the tests pass values of the wrong type on purpose, to see them rejected.
+    v: dict[str, Any] = {**VALID, "law": LawKind.FIXED, "forward_only": False}
     v.update(overrides)
     sensor = Sensor(alpha=v["alpha"], L_s=v["L_s"])
     return Scenario(
@@ -164,7 +166,7 @@ def test_not_a_finite_real_number(field: str, value: object) -> None:
 
 
 @pytest.mark.parametrize("value", [0, 1, "yes", None, 1.0])
-def test_flags_must_be_bool(value: object) -> None:
+def test_flags_must_be_bool(value: Any) -> None:
     assert_rejected("forward_only", lambda: build(forward_only=value), value)
     scenario = build()
     assert_rejected(
@@ -225,7 +227,7 @@ def test_valid_parameters_build_and_round_trip(fields: dict[str, object]) -> Non
     assert scenario.law.kind is LawKind(fields["law"])
     lo, hi = scenario.leader.u_L_interval
     assert hi == fields["u_LM"]
-    assert lo == (0.0 if fields["forward_only"] else -fields["u_LM"])
+    assert lo == (0.0 if fields["forward_only"] else -cast(float, fields["u_LM"]))
 
 
 def test_integers_are_accepted_as_floats() -> None:
