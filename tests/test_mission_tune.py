@@ -58,7 +58,9 @@ def test_default_plan_is_certified(plan: MissionPlan) -> None:
     assert all(t.safe for t in plan.turns) and len(plan.turns) == 1
     assert plan.margin < 0.0
     turn = plan.turns[0]
-    assert turn.interval.R_L_min <= turn.R_L <= turn.interval.R_L_max
+    iv = turn.interval
+    assert turn.R_L is not None and iv.R_L_min is not None and iv.R_L_max is not None
+    assert iv.R_L_min <= turn.R_L <= iv.R_L_max
 
 
 def test_replay_with_certified_parameters_is_safe(plan: MissionPlan) -> None:
@@ -75,6 +77,7 @@ def test_cell_bounds_cover_the_leader_and_include_the_turn(plan: MissionPlan) ->
     """Every sampled leader rate lies under its cell's proved bound (the leader tube; no
     sampling margin is used); arcs give u_L / R_L exactly."""
     m = default_map()
+    assert plan.turns[0].R_L is not None
     arc = m.u_L / plan.turns[0].R_L
     assert plan.leader_tube is not None and plan.leader_tube.failure is None
     sources = leader_rates(plan.trace, m, plan.R_L, plan.leader_tube)
@@ -87,12 +90,17 @@ def test_cell_bounds_cover_the_leader_and_include_the_turn(plan: MissionPlan) ->
     fallback = leader_rates(plan.trace, m, plan.R_L)  # without the tube: the stated margin
     assert all(f["field_bound"] == LEADER_MARGIN * f["field_sampled"] for f in fallback)
     # the worst cell's region is the intersection: its k2_min is the largest
-    regions = [c.region for c in plan.cells]
+    regions = [c.region for c in plan.cells if c.region is not None]
+    assert len(regions) == len(plan.cells)  # every cell of a certified plan has its region
     worst = max(plan.cells, key=lambda c: c.w_LM).region
-    assert worst.k2_min == max(r.k2_min for r in regions)
+    assert worst is not None
+    k2_mins = [r.k2_min for r in regions if r.k2_min is not None]
+    assert len(k2_mins) == len(regions)
+    assert worst.k2_min == max(k2_mins)
     # oracle: LOS side faces need k2 > w_LM / alpha (closed form of DESIGN.md)
     alpha = m.scenario.sensor.alpha
     for c in plan.cells:
+        assert c.region is not None
         assert c.region.k2_min_lower == pytest.approx(c.w_LM / alpha, rel=1e-3)
         assert plan.k2 > c.w_LM / alpha
 
@@ -113,6 +121,7 @@ def test_gains_below_the_region_are_refuted_and_fail_in_simulation(plan: Mission
 
 def test_turn_radius_outside_the_interval_is_flagged_and_collides(plan: MissionPlan) -> None:
     m = default_map()
+    assert plan.turns[0].interval.R_L_max is not None
     R_L = {0: BAD_R_L_FACTOR * plan.turns[0].interval.R_L_max}
     bad = check_mission(m, gains=Gains(plan.k1, plan.k2), R_L=R_L)
     assert bad.verdict is Verdict.REFUTED
@@ -227,12 +236,14 @@ def test_without_a_bound_the_turn_is_infeasible(
     turn = bad.turns[0]
     assert bad.verdict is Verdict.REFUTED and turn.offset_source == SOURCE_NONE
     assert not turn.feasible and turn.interval.feasible_offset is not None
+    assert plan.turns[0].proved_offset is not None
     assert plan.turns[0].proved_offset < turn.interval.feasible_offset  # the proof has room
     assert f"Y <= {turn.interval.feasible_offset:.4g} m" in bad.reason
 
 
 def test_replay_beyond_the_stated_offset_refutes(plan: MissionPlan) -> None:
     measured = plan.turns[0].replay_offset
+    assert measured is not None
     bad = check_mission(
         default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L, follower_offset=measured / 2
     )
@@ -255,6 +266,7 @@ def test_turn_model_is_the_geometry_the_leader_flies(plan: MissionPlan) -> None:
         return nx * (p[0] - mx) + ny * (p[1] - my) - m.r_0
 
     iv = plan.turns[0].interval
+    assert iv.R_L_min is not None and iv.R_L_max is not None
     for R in (iv.R_L_min, iv.R_L_max):
         scenario = plan.scenario
         tr = simulate_mission(m, scenario, R_L={0: R}, sample_dt=SAMPLE_DT)
@@ -287,7 +299,9 @@ def test_report_shows_the_offset_tube(plan: MissionPlan, tmp_path: Path) -> None
     assert f"![offset]({OFFSET_STEM}.png)" in (tmp_path / "report.md").read_text(encoding="utf-8")
     tube = plan.offset_tube
     assert tube is not None and tube.failure is None
-    assert tube.lateral_bound(tube.t[-1], tube.t[-1]) <= plan.turns[0].proved_offset
+    bound = tube.lateral_bound(tube.t[-1], tube.t[-1])
+    assert bound is not None and plan.turns[0].proved_offset is not None
+    assert bound <= plan.turns[0].proved_offset
 
 
 def test_given_gains_beyond_the_actuator_limit_are_refuted_over_K(plan: MissionPlan) -> None:
@@ -324,7 +338,8 @@ def test_without_the_leader_tube_the_sampled_margin_is_stated(
     assert all("field_bound" in c.w_sources for c in fallback.cells)
     turn = fallback.turns[0]
     assert "sampled" in turn.proved_offset_reason
-    assert turn.proved_offset is not None and turn.replay_offset <= turn.proved_offset
+    assert turn.proved_offset is not None and turn.replay_offset is not None
+    assert turn.replay_offset <= turn.proved_offset
 
 
 def test_replay_cut_short_is_unknown_with_its_reason(
