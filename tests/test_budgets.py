@@ -120,6 +120,7 @@ def test_issue_16_case_ends_with_the_verdict_it_has_without_the_replay(monkeypat
     start = time.monotonic()
     cert = certify(ISSUE_16)
     seconds = time.monotonic() - start
+    assert cert.counterexample is not None and cert.counterexample.simulation is not None
     sim = cert.counterexample.simulation
     budget_seconds = certify_module.SIMULATED_CANDIDATES * REPLAY_BUDGET.max_seconds
     assert seconds <= budget_seconds + WALL_SLACK

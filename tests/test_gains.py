@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import cast
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.optimize import minimize_scalar
+from scipy.optimize import OptimizeResult, minimize_scalar
 from viscert.gains.polygon import contains
 from viscert.gains.region import gain_region
 from viscert.invariance.certificate import Verdict
@@ -41,7 +42,11 @@ def least_k1_closed_form(scenario, k2: float) -> float:
     grid = np.linspace(0.0, sensor.alpha, 2001)
     best = grid[int(np.argmax([needed(p) for p in grid]))]
     lo, hi = max(0.0, best - sensor.alpha / 2000), min(sensor.alpha, best + sensor.alpha / 2000)
-    fine = minimize_scalar(lambda p: -needed(p), bounds=(lo, hi), method="bounded")
+    # scipy's stubs return `object` from minimize_scalar; it is an OptimizeResult
+    fine = cast(
+        OptimizeResult,
+        minimize_scalar(lambda p: -needed(p), bounds=(lo, hi), method="bounded"),
+    )
     front = max(needed(best), -fine.fun, needed(sensor.alpha))
     a = sensor.alpha
     collision = u * (1 - math.cos(a)) / ((r_d - 2 * formation.r_0) * math.cos(a))
