@@ -8,6 +8,7 @@ import json
 import math
 import sys
 import types
+from typing import Any
 
 import numpy as np
 import pytest
@@ -66,6 +67,7 @@ def interval_engine() -> types.ModuleType:
 
 def test_bad_options_raise_parameter_error() -> None:
     scenario = default_scenario()
+    kwargs: dict[str, Any]  # wrong values on purpose
     for kwargs, field in (
         ({"method": "exact"}, "method"),
         ({"grid": 1}, "grid"),

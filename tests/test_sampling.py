@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ from viscert.invariance.sampling import (
     to_counterexample,
 )
 from viscert.invariance.simulate import LEAVE_TOL, simulate_counterexample
-from viscert.models.numeric import face_models, scenario_vector
+from viscert.models.numeric import FaceModel, face_models, scenario_vector
 from viscert.models.parameters import (
     FollowerLaw,
     Formation,
@@ -118,15 +119,20 @@ def test_los_sampled_margin_matches_closed_form(scenario: Scenario) -> None:
     assert worst >= oracle - CLOSED_FORM_ATOL * max(1.0, abs(oracle))
 
 
+def _margin_at_point(model: FaceModel, scenario: Scenario, free: Sequence[float]) -> float:
+    """margin_at at one point: it broadcasts scalars, though annotated for arrays only."""
+    return float(margin_at(model, scenario, *free))  # pyright: ignore[reportArgumentType]
+
+
 def test_refine_never_lowers_the_margin() -> None:
     scenario = default_scenario()
     model = model_for(scenario, "front")
     bounds = model.bounds(scenario)
     start = (0.3, 1.0)
-    value = float(margin_at(model, scenario, *start))
+    value = _margin_at_point(model, scenario, start)
     free, refined, _ = refine(model, scenario, start, value, (0.1, 0.5), bounds)
     assert refined >= value
-    assert_allclose(float(margin_at(model, scenario, *free)), refined, rtol=KERNEL_RTOL)
+    assert_allclose(_margin_at_point(model, scenario, free), refined, rtol=KERNEL_RTOL)
     assert all(lo <= v <= hi for v, (lo, hi) in zip(free, bounds, strict=True))
 
 
@@ -218,7 +224,7 @@ def test_zero_margin_only_touches_the_boundary() -> None:
     )
     model = model_for(scenario, "side+")
     free = (3.0, 0.4)
-    margin = float(margin_at(model, scenario, *free))
+    margin = _margin_at_point(model, scenario, free)
     assert margin == 0.0 and checked_margin(scenario, "side+", free) == 0
     sample = dataclasses.replace(sample_face(model, scenario, grid=4), free=free, margin=margin)
     cex = to_counterexample(scenario, sample)

@@ -82,7 +82,9 @@ def test_ultimate_box_is_invariant_in_simulation(tuned) -> None:
     for _ in range(6):
         phi0 = rng.choice([-1, 1]) * u.phi_u
         rho0 = r_d + rng.uniform(-u.e_u, u.e_u)
-        q = np.array(polar_to_cartesian(rho0, rng.uniform(-np.pi, np.pi), phi0), dtype=float)
+        theta0 = rng.uniform(-np.pi, np.pi)
+        # polar_to_cartesian broadcasts scalars, though annotated for arrays only
+        q = np.array(polar_to_cartesian(rho0, theta0, phi0), dtype=float)  # pyright: ignore[reportArgumentType]
         for step in range(3000):
             if step % 200 == 0:
                 u_L = rng.choice([-1, 1]) * sc.leader.u_LM
