@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
+from typing import cast
 
 import numpy as np
 import sympy as sp
@@ -17,10 +18,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from viscert.arithmetic.arb import ArbInterval, ArbIntervals, arb_box, arb_point
 from viscert.arithmetic.interval import Interval, NumpyIntervals, point
-from viscert.arithmetic.interval_codegen import compile_program, run
+from viscert.arithmetic.interval_codegen import IntervalBackend, compile_program, run
 from viscert.models import symbols as s
 from viscert.models.codegen import to_numpy
-from viscert.models.numeric import face_models, scenario_vector
+from viscert.models.numeric import FaceModel, face_models, scenario_vector
 from viscert.models.parameters import FollowerLaw, LawKind, Scenario, default_scenario
 
 #: Slack for float evaluations that associate operations differently from the program.
@@ -33,6 +34,10 @@ SAMPLES = 64
 
 A, B = sp.symbols("a b", real=True)
 finite_floats = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
+
+#: The class itself is the backend (static methods); its `const = staticmethod(...)` attribute
+#: does not match IntervalBackend's protocol for pyright, though it does at run time.
+NUMPY_BACKEND = cast(IntervalBackend, NumpyIntervals)
 
 
 def _exact(x: float) -> Fraction:
@@ -128,7 +133,7 @@ def test_random_trees_enclose_dense_float_evaluations(
     (a_lo, a_hi), (b_lo, b_hi) = _box(a0, wa), _box(b0, wb)
     (enc,), _ = run(
         program,
-        NumpyIntervals,
+        NUMPY_BACKEND,
         [Interval(np.array(a_lo), np.array(a_hi)), Interval(np.array(b_lo), np.array(b_hi))],
     )
     (ball,), _ = run(program, ArbIntervals, [arb_box(a_lo, a_hi), arb_box(b_lo, b_hi)])
@@ -144,7 +149,7 @@ def test_random_trees_enclose_dense_float_evaluations(
     assert np.all(values >= b_lo_f - slack) and np.all(values <= b_hi_f + slack)
 
 
-def _face_cases() -> list[tuple[Scenario, object]]:
+def _face_cases() -> list[tuple[Scenario, FaceModel]]:
     base = default_scenario()
     cases = []
     for kind in (LawKind.LOS, LawKind.LOS_MEASURED):
@@ -176,7 +181,7 @@ def test_face_parts_enclose_dense_float_evaluations(
     consts = scenario_vector(scenario)
     enc, _ = run(
         program,
-        NumpyIntervals,
+        NUMPY_BACKEND,
         [Interval(lo[j], hi[j]) for j in range(2)] + [point(c) for c in consts],
     )
     rng = np.random.default_rng(1)
