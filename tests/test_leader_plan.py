@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import cast
 
 import numpy as np
 import pytest
@@ -60,7 +62,8 @@ def test_field_is_the_symbolic_dipole() -> None:
     r1 = sp.Matrix([sp.Rational(13, 1) - leg.centre[0], sp.Rational(-2, 1) - leg.centre[1]])
     expected = dipolar_field(r1, sp.Matrix([0, -1]))
     got = leg.field(np.array(13.0), np.array(-2.0))
-    np.testing.assert_allclose([float(g) for g in got], [float(e) for e in expected], rtol=1e-12)
+    exact = cast("Iterable[sp.Expr]", expected)  # sympy's stubs lack Matrix.__iter__
+    np.testing.assert_allclose([float(g) for g in got], [float(e) for e in exact], rtol=1e-12)
 
 
 @pytest.mark.parametrize("k", [0, 1])
@@ -106,7 +109,7 @@ def test_arc_position_is_the_unicycle_on_its_circle() -> None:
     from scipy.integrate import solve_ivp
     from viscert.models.leader_plan import ARC_ARGS, arc_position
 
-    point = sp.lambdify(ARC_ARGS, list(arc_position()))
+    point = sp.lambdify(ARC_ARGS, list(cast("Iterable[sp.Expr]", arc_position())))
     u = 0.3
     for signed_R, theta0, sweep in ((3.4, 0.4, 1.2), (-2.0, -1.0, -2.5)):
         w = u / signed_R

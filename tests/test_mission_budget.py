@@ -25,6 +25,7 @@ from viscert.mission.simulation import (
     simulate_mission,
 )
 from viscert.models.cellmap import CellMap
+from viscert.models.codegen import FloatArray
 from viscert.models.leader_plan import leader_plan
 from viscert.models.map_format import default_map, default_map_text, parse_map
 from viscert.models.parameters import Gains
@@ -144,7 +145,9 @@ def test_law_failing_mid_run_ends_as_singular(monkeypatch: pytest.MonkeyPatch) -
 
     regular = simulation._Mission.rhs
 
-    def failing(self: object, t: float, z: object, mode: object) -> list[float]:
+    def failing(
+        self: simulation._Mission, t: float, z: FloatArray, mode: simulation._Mode
+    ) -> list[float]:
         if t > 1.0:
             raise ZeroDivisionError("float division by zero")
         return regular(self, t, z, mode)
