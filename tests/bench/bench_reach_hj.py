@@ -57,8 +57,9 @@ def constraints(xp, x, y, beta, *, alpha, L_s, r_0):
 
 
 def run(k1: float, grid_size: int = GRID, horizon: float = HORIZON) -> dict[str, float]:
-    import hj_reachability as hj
-    import jax.numpy as jnp
+    # optional peers, installed apart (see the module docstring): absent from viscert's venv
+    import hj_reachability as hj  # pyright: ignore[reportMissingImports]
+    import jax.numpy as jnp  # pyright: ignore[reportMissingImports]
 
     f = FORMATION
 
