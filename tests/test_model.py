@@ -625,11 +625,8 @@ def test_jacobian_form_at_a_corner_equals_both_corner_faces(kind: LawKind) -> No
     rng = np.random.default_rng(11)
     for theta in rng.uniform(-np.pi, np.pi, 6):
         u_L, w_L = rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3)
-        x, y, beta = polar_to_cartesian(
-            scenario.sensor.L_s,  # pyright: ignore[reportArgumentType] - broadcasts scalars
-            theta,
-            scenario.sensor.alpha,  # pyright: ignore[reportArgumentType] - broadcasts scalars
-        )
+        # polar_to_cartesian broadcasts scalars, though annotated for arrays only
+        x, y, beta = polar_to_cartesian(scenario.sensor.L_s, theta, scenario.sensor.alpha)  # pyright: ignore[reportArgumentType]
         got = [float(v) for v in rows(x, y, beta, u_L, w_L, *vec)]
         for row, name in ((0, "corner+front:h1"), (1, "corner+front:h2")):
             assert faces[name].constraint.value == f"h{row + 1}"
