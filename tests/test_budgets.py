@@ -15,6 +15,7 @@ import time
 
 import pytest
 from viscert.invariance import certify as certify_module
+from viscert.invariance import simulate as simulate_module
 from viscert.invariance.budget import (
     EVALUATIONS_PER_STEP,
     Budget,
@@ -129,7 +130,8 @@ def test_issue_16_case_ends_with_the_verdict_it_has_without_the_replay(monkeypat
     def skipped(scenario: Scenario, cex: Counterexample) -> dict:
         return {"leaves_K": False, "status": "not simulated"}
 
-    monkeypatch.setattr(certify_module, "simulate_counterexample", skipped)
+    # certify imports simulate_counterexample at call time, from its own module: patch it there
+    monkeypatch.setattr(simulate_module, "simulate_counterexample", skipped)
     without = certify(ISSUE_16)
     assert cert.verdict is without.verdict is Verdict.REFUTED
     assert cert.margin == without.margin
