@@ -22,7 +22,7 @@ import time
 from collections import Counter
 
 import numpy as np
-from viscert.invariance import certify as certify_module
+from viscert.invariance import simulate as simulate_module
 from viscert.invariance.certify import certify
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import (
@@ -70,8 +70,8 @@ def random_scenario(rng: np.random.Generator) -> Scenario:
 
 
 def _counting_replays(replays: list[tuple[float, str]]) -> None:
-    """Wrap the certifier's replay so that every replay's time and outcome is recorded."""
-    replay = certify_module.simulate_counterexample
+    """Wrap the counterexample replay so that every replay's time and outcome is recorded."""
+    replay = simulate_module.simulate_counterexample
 
     def timed(*args: object, **kwargs: object) -> dict:
         start = time.perf_counter()
@@ -79,7 +79,7 @@ def _counting_replays(replays: list[tuple[float, str]]) -> None:
         replays.append((time.perf_counter() - start, sim["outcome"]))
         return sim
 
-    certify_module.simulate_counterexample = timed
+    simulate_module.simulate_counterexample = timed  # certify imports it from there on use
 
 
 def main(count: int = DEFAULT_COUNT, seed: int = DEFAULT_SEED) -> None:
