@@ -16,7 +16,8 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/viscert tune --map
 
-test: $(STAMP)
+# The whole check: lint, types (pyright, basic), then the test suite.
+test: lint typecheck
 	$(BIN)/pytest -q
 
 bench: $(STAMP)

@@ -20,9 +20,11 @@ import math
 import sys
 import time
 from collections import Counter
+from typing import Any
 
 import numpy as np
 from viscert.invariance import simulate as simulate_module
+from viscert.invariance.certificate import Counterexample
 from viscert.invariance.certify import certify
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import (
@@ -73,9 +75,9 @@ def _counting_replays(replays: list[tuple[float, str]]) -> None:
     """Wrap the counterexample replay so that every replay's time and outcome is recorded."""
     replay = simulate_module.simulate_counterexample
 
-    def timed(*args: object, **kwargs: object) -> dict:
+    def timed(scenario: Scenario, cex: Counterexample, **kwargs: Any) -> dict[str, Any]:
         start = time.perf_counter()
-        sim = replay(*args, **kwargs)
+        sim = replay(scenario, cex, **kwargs)
         replays.append((time.perf_counter() - start, sim["outcome"]))
         return sim
 

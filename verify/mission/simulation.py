@@ -472,7 +472,8 @@ def simulate_mission(
         t_end = float(sol.t[-1])
         grid = _samples(t, t_end, sample_dt)[: max(0, MAX_SAMPLES + 1 - len(times))]
         if grid.size:
-            times.extend(grid.tolist()), states.extend(sol.sol(grid).T)
+            times.extend(grid.tolist())
+            states.extend(sol.sol(grid).T)
             modes.extend([frozen] * grid.size)
         if len(times) > MAX_SAMPLES:
             outcome = Outcome.CUT_STEPS
@@ -483,11 +484,15 @@ def simulate_mission(
             break
         if sol.status == 0:  # the horizon
             if times[-1] != t_end:
-                times.append(t_end), states.append(sol.y[:, -1]), modes.append(frozen)
+                times.append(t_end)
+                states.append(sol.y[:, -1])
+                modes.append(frozen)
             break
         hit = [i for i, te in enumerate(sol.t_events) if te.size]
         t, z = float(sol.t_events[hit[0]][0]), sol.y_events[hit[0]][0]
-        times.append(t), states.append(z), modes.append(frozen)
+        times.append(t)
+        states.append(z)
+        modes.append(frozen)
         if any(sim.update(named[i][0], t, z, mode) for i in hit):
             reached, outcome, why = True, Outcome.EVENT, "the leader reached the goal"
             break
@@ -547,7 +552,9 @@ def _trace(
             a, b = sim.inputs(zz, m)
         except LAW_ERRORS:  # the state where a singular replay stopped: no inputs there
             a, b = (math.nan, math.nan), [math.nan, math.nan]
-        v_L.append(a), v_F.append(b), rel.append(sim.relative(zz))
+        v_L.append(a)
+        v_F.append(b)
+        rel.append(sim.relative(zz))
     x, y, beta = np.array(rel).T
     h1, h2, h3 = constraint_values()(x, y, beta, *scenario_vector(scenario))
     cm = sim.map
