@@ -15,6 +15,7 @@ import math
 import sys
 from typing import Any
 
+from viscert.cli.exit_codes import ExitCode
 from viscert.cli.option_types import number
 from viscert.cli.scenario_options import add_scenario_options
 from viscert.invariance.methods import MethodName
@@ -158,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
             f"viscert: error: gains: got none in the box k1 <= {k1_max:g}, k2 <= {k2_max:g},"
             f" expected certified gains ({region.empty_reason})\n"
         )
-        return 2
+        return ExitCode.BAD_INPUT
     text = json.dumps(
         finite_json(region_json(region, scenario)), sort_keys=True, indent=2, allow_nan=False
     )
@@ -171,4 +172,4 @@ def run(args: argparse.Namespace) -> int:
         title = f"certified gains, law {scenario.law.kind.value}"
         build_files(Path(args.plot), lambda stem: plot_region(region, stem, title=title))
     sys.stdout.write((text if args.json else report(region)) + "\n")
-    return 0
+    return ExitCode.OK
