@@ -5,10 +5,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 from viscert.cli.main import main
+from viscert.gains.region import GainRegion
 from viscert.gains.tuning import tune
 from viscert.invariance.certificate import Verdict
 from viscert.invariance.ultimate import certify_ultimate, paper_eps_r
@@ -145,11 +147,9 @@ def test_cli_region_bad_box_exits_2(capsys) -> None:
     assert "k1_max" in capsys.readouterr().err
 
 
-def test_region_figure_is_byte_reproducible(tmp_path) -> None:
-    from viscert.gains.region import GainRegion
-    from viscert.report.region_figure import plot_region
-
-    region = GainRegion(
+def _triangle_region(**extra: Any) -> GainRegion:
+    """A hand-made region (a triangle in the box 5 x 5) for the figure tests."""
+    return GainRegion(
         vertices=((1.0, 1.0), (4.0, 1.0), (4.0, 4.0)),
         halfplanes=(),
         k2_min=1.0,
@@ -163,8 +163,14 @@ def test_region_figure_is_byte_reproducible(tmp_path) -> None:
         rounds=0,
         cuts=0,
         seconds=0.0,
-        outer=((0.5, 0.9), (5.0, 0.9), (5.0, 5.0)),
+        **extra,
     )
+
+
+def test_region_figure_is_byte_reproducible(tmp_path) -> None:
+    from viscert.report.region_figure import plot_region
+
+    region = _triangle_region(outer=((0.5, 0.9), (5.0, 0.9), (5.0, 5.0)))
     first = plot_region(region, tmp_path / "a", chosen=(2.0, 2.0))
     second = plot_region(region, tmp_path / "b", chosen=(2.0, 2.0))
     assert first[1].read_bytes() == second[1].read_bytes()
@@ -198,24 +204,9 @@ def test_cut_edges_keep_only_the_limit_line() -> None:
 
 
 def test_region_figure_draws_the_limits_deterministically(tmp_path) -> None:
-    from viscert.gains.region import GainRegion
     from viscert.report.region_figure import plot_region
 
-    region = GainRegion(
-        vertices=((1.0, 1.0), (4.0, 1.0), (4.0, 4.0)),
-        halfplanes=(),
-        k2_min=1.0,
-        k2_min_lower=0.9,
-        k1_min=None,
-        k1_min_lower=None,
-        k2_query=None,
-        box=(5.0, 5.0),
-        points=(),
-        empty_reason="",
-        rounds=0,
-        cuts=0,
-        seconds=0.0,
-    )
+    region = _triangle_region()
     limits = (("actuator limit |u_F| <= 3", ((0.0, 0.0), (3.0, 0.0), (3.0, 5.0), (0.0, 5.0))),)
     first = plot_region(region, tmp_path / "a", chosen=(2.0, 2.0), limits=limits)
     second = plot_region(region, tmp_path / "b", chosen=(2.0, 2.0), limits=limits)
