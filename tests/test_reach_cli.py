@@ -43,6 +43,15 @@ def test_reach_certified_default_is_invariant(capsys, tmp_path) -> None:
         (["falsify", "--from=-2,0,0", "--horizon", "-1"], "horizon"),
         (["falsify", "--from=-2,0,0", "--intervals", "0"], "intervals"),
         (["falsify", "--from=-2,0,0", "--plot", "x.txt"], "plot"),
+        # states outside K (the kernel, the tubes and the falsifier are about states of K)
+        (["reach", "--query", "1e308,0,0"], "query"),
+        (["falsify", "--from", "9,0,0"], "from"),
+        (["reach", "--horizon", "1", "--from", "-1,1,0"], "from"),
+        # budgets bounded; a negative state is a value even without "=" (not an option)
+        (["falsify", "--from", "-2,0,0", "--horizon", "1e308"], "horizon"),
+        (["falsify", "--from", "-2,0,0", "--intervals", "1000000000"], "intervals"),
+        (["reach", "--horizon", "1e308", "--from", "-2,0,0"], "horizon"),
+        (["reach", "--samples", "1000000000"], "samples"),
     ],
 )
 def test_bad_input_exits_2_naming_the_field(capsys, argv, field) -> None:

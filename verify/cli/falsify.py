@@ -32,7 +32,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
 
 def run(args: argparse.Namespace) -> int:
     from viscert.cli.certify import build_scenario, settings
-    from viscert.cli.reach_options import parse_state, positive
+    from viscert.cli.reach_options import (
+        MAX_HORIZON,
+        MAX_INTERVALS,
+        parse_state,
+        positive,
+        require_in_k,
+    )
     from viscert.models.errors import ParameterError
     from viscert.reachability.falsify import DEFAULT_HORIZON, DEFAULT_INTERVALS, falsify
 
@@ -40,9 +46,12 @@ def run(args: argparse.Namespace) -> int:
     if args.start is None:
         raise ParameterError("from", None, "a start state X,Y,BETA")
     start = parse_state("from", args.start)
-    horizon = positive("horizon", DEFAULT_HORIZON if args.horizon is None else args.horizon)
+    require_in_k("from", start, scenario)
+    horizon = positive(
+        "horizon", DEFAULT_HORIZON if args.horizon is None else args.horizon, at_most=MAX_HORIZON
+    )
     intervals = DEFAULT_INTERVALS if args.intervals is None else args.intervals
-    positive("intervals", intervals, integer=True)
+    positive("intervals", intervals, integer=True, at_most=MAX_INTERVALS)
     if args.plot is not None:
         from viscert.cli.reach_options import check_writable
 

@@ -41,9 +41,11 @@ NUMPY_NOISE = r"(overflow|invalid value|divide by zero|underflow) encountered"
 
 
 def _is_number(text: str) -> bool:
-    """True for ``-inf``, ``-nan``, ``-1e308``: argparse would take them for options."""
+    """True for ``-inf``, ``-nan``, ``-1e308`` and number lists such as a state ``-2,0,0``:
+    argparse would take them for options."""
     try:
-        float(text)
+        for part in text.split(","):
+            float(part)
     except ValueError:
         return False
     return True

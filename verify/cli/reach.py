@@ -43,7 +43,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
 
 
 def _options(args: argparse.Namespace) -> dict[str, Any]:
-    from viscert.cli.reach_options import check_writable, parse_state, positive
+    from viscert.cli.reach_options import MAX_SAMPLES, check_writable, parse_state, positive
     from viscert.reachability.kernel import OUTER_SAMPLES, OUTER_SEED
 
     out: dict[str, Any] = {
@@ -51,7 +51,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         "samples": OUTER_SAMPLES if args.samples is None else args.samples,
         "seed": OUTER_SEED if args.seed is None else args.seed,
     }
-    positive("samples", out["samples"], integer=True)
+    positive("samples", out["samples"], integer=True, at_most=MAX_SAMPLES)
     if isinstance(out["seed"], bool) or not isinstance(out["seed"], int) or out["seed"] < 0:
         from viscert.models.errors import ParameterError
 
@@ -68,10 +68,10 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _tube_options(args: argparse.Namespace) -> tuple[tuple[float, float, float], float, float]:
-    from viscert.cli.reach_options import parse_state, positive
+    from viscert.cli.reach_options import MAX_HORIZON, parse_state, positive
     from viscert.models.errors import ParameterError
 
-    horizon = float(positive("horizon", args.horizon))
+    horizon = float(positive("horizon", args.horizon, at_most=MAX_HORIZON))
     if args.start is None:
         raise ParameterError("from", None, "a start state X,Y,BETA with --horizon")
     centre = parse_state("from", args.start)
@@ -83,9 +83,11 @@ def _tube_options(args: argparse.Namespace) -> tuple[tuple[float, float, float],
 
 def run_tube(args: argparse.Namespace, scenario: Any) -> int:
     """``--horizon T --from X,Y,BETA [--from-radius d]``: the finite-horizon tube."""
+    from viscert.cli.reach_options import require_in_k
     from viscert.reachability.tube import tube
 
     centre, radius, horizon = _tube_options(args)
+    require_in_k("from", centre, scenario)
     result = tube(scenario, centre, radius, horizon)
     out = result.to_json()
     if args.json:
@@ -141,6 +143,10 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError("horizon", None, "a horizon T > 0 with --from")
         return run_tube(args, scenario)
     options = _options(args)
+    if options["query"] is not None:
+        from viscert.cli.reach_options import require_in_k
+
+        require_in_k("query", options["query"], scenario)
     start = time.perf_counter()
     inner = inner_estimate(scenario)
     outer = outer_estimate(scenario, inner, samples=options["samples"], seed=options["seed"])
