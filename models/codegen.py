@@ -16,6 +16,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 from viscert.models import symbols as s
+from viscert.models.derivation_cache import cached
 
 if TYPE_CHECKING:  # CasADi is imported where a Function is built: ~0.4 s off every start-up
     import casadi as ca
@@ -41,11 +42,35 @@ def mpmath_wrap(a: Any) -> Any:  # mpmath.mpf in, mpmath.mpf out (mpmath is unty
 MPMATH_MODULES: list[object] = [{"wrap": mpmath_wrap, "sign": mpmath.sign}, "mpmath"]
 
 
+def _lambdify_source(
+    exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]
+) -> tuple[str, dict[str, object]]:
+    """lambdify's generated source and the globals it reads (numpy functions, wrap, pi...)."""
+    import inspect
+
+    fn = sp.lambdify(list(args), list(exprs), modules=NUMPY_MODULES, cse=True)
+    names = fn.__code__.co_names
+    return inspect.getsource(fn), {n: fn.__globals__[n] for n in names if n in fn.__globals__}
+
+
+def _numpy_function(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Callable[..., Any]:
+    """The lambdified function, its source read from the per-machine derivation cache.
+
+    sympy's lambdify costs ~10 ms a call (cse, and numpy's namespace copied each time); the
+    cached source and the few globals it names are exec'd instead: the same function.
+    """
+    name = ("to_numpy", tuple(sp.srepr(e) for e in exprs), tuple(sp.srepr(a) for a in args))
+    source, namespace = cached(name, lambda: _lambdify_source(exprs, args))
+    scope: dict[str, Any] = dict(namespace)
+    exec(compile(source, "<viscert-generated>", "exec"), scope)
+    return scope["_lambdifygenerated"]
+
+
 def to_numpy(
     exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]
 ) -> Callable[..., tuple[FloatArray, ...]]:
     """A numpy callable f(*args) -> tuple of arrays, broadcasting over its inputs."""
-    fn = sp.lambdify(list(args), list(exprs), modules=NUMPY_MODULES, cse=True)
+    fn = _numpy_function([sp.sympify(e) for e in exprs], args)
 
     def evaluate(*values: FloatArray | float) -> tuple[FloatArray, ...]:
         arrays = [np.asarray(v, dtype=np.float64) for v in values]

@@ -16,6 +16,7 @@ from typing import cast
 import sympy as sp
 from viscert.models import symbols as s
 from viscert.models.closed_loop import cartesian_closed_loop, polar_closed_loop
+from viscert.models.derivation_cache import cached
 from viscert.models.parameters import LawKind
 from viscert.models.visibility import Constraint, Face, cartesian_constraints
 
@@ -68,7 +69,15 @@ def polar_split(kind: LawKind, h: sp.Expr) -> AffineSplit:
 
 @cache
 def face_split(kind: LawKind, face: Face) -> AffineSplit:
-    """The affine parts of hdot on ``face``, in the face's free coordinates."""
+    """The affine parts of hdot on ``face``, in the face's free coordinates.
+
+    Derived once per machine (seconds of trigsimp), then read from
+    :mod:`viscert.models.derivation_cache`.
+    """
+    return cached(("face_split", kind.value, repr(face)), lambda: _derive_face_split(kind, face))
+
+
+def _derive_face_split(kind: LawKind, face: Face) -> AffineSplit:
     fixed = dict(face.fixed)
 
     def on_face(part: sp.Expr) -> sp.Expr:

@@ -27,6 +27,7 @@ from typing import Any, cast
 import numpy as np
 import sympy as sp
 from flint import arb, ctx
+from viscert.arithmetic import interval_codegen
 from viscert.arithmetic.arb import (
     ARB_PRECISION,
     ArbInterval,
@@ -38,6 +39,7 @@ from viscert.arithmetic.arb import (
 from viscert.arithmetic.interval import Interval, NumpyIntervals, intersect, point
 from viscert.arithmetic.interval_codegen import IntervalBackend, Program, compile_program, run
 from viscert.models import symbols as s
+from viscert.models.derivation_cache import cached
 from viscert.models.lie import AffineSplit
 
 _PARTS = sp.symbols("P_c0 P_c1 P_c2 P_bu P_bw", real=True)
@@ -61,7 +63,22 @@ class FacePrograms:
 def face_programs(
     split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: bool
 ) -> FacePrograms:
-    """Generate (once per face, law and leader kind) every program the enclosure needs."""
+    """Generate (once per face, law and leader kind) every program the enclosure needs.
+
+    Read from the per-machine derivation cache when it holds them (the gradients are seconds
+    of sympy over all faces); keyed by the split, this module and the interval code generator.
+    """
+    name = (
+        "face_programs",
+        tuple(sp.srepr(p) for p in split.parts()),
+        tuple(sp.srepr(v) for v in free),
+        forward_only,
+    )
+    sources = (__file__, interval_codegen.__file__)
+    return cached(name, lambda: _generate(split, free, forward_only), sources=sources)
+
+
+def _generate(split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: bool) -> FacePrograms:
     args = free + s.SCENARIO
     parts = compile_program(split.parts(), args)
     try:
