@@ -183,7 +183,21 @@ def run(
 
     Return (enclosures of the outputs, smooth flags of the outputs); a flag is True where
     no switching node of that output switches inside the box. Sound if the backend is.
+    Runs the program's generated straight-line kernel
+    (:mod:`viscert.arithmetic.interval_kernel`), which computes what :func:`interpret` does.
     """
+    from viscert.arithmetic.interval_kernel import kernel
+
+    if len(inputs) != len(program.args):
+        raise ValueError(f"inputs: got {len(inputs)}, expected {len(program.args)}")
+    return kernel(program, cast(type, backend))(inputs)
+
+
+def interpret(
+    program: Program, backend: IntervalBackend, inputs: Sequence[Any]
+) -> tuple[list[Any], list[Any]]:
+    """:func:`run` by the op-by-op interpreter: the reference the kernels are tested against
+    (and the baseline of the benchmark)."""
     if len(inputs) != len(program.args):
         raise ValueError(f"inputs: got {len(inputs)}, expected {len(program.args)}")
     values: list[Any] = list(inputs)

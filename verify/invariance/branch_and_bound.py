@@ -32,7 +32,7 @@ from viscert.invariance.certificate import FaceResult, Verdict
 from viscert.invariance.margin_enclosure import (
     FacePrograms,
     arb_upper,
-    enclose_float,
+    enclose_float_forms,
     face_programs,
 )
 from viscert.invariance.refutation import (
@@ -110,8 +110,11 @@ class _Search:
     best: float = -math.inf
     #: The first point where hdot = 0 could not be excluded (None: none seen).
     touch: PointProof | None = None
-    #: Float-proved boxes (lo, hi, float upper bound), awaiting the arb re-check.
-    proved: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
+    #: Float-proved boxes (lo, hi, float upper bound, float upper bound of the natural form
+    #: alone), awaiting the arb re-check.
+    proved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
+        default_factory=list
+    )
     unresolved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]] = field(
         default_factory=list
     )
@@ -138,7 +141,9 @@ class _Search:
                     BUDGET,
                 )
                 lo, hi = lo[:room], hi[:room]
-            enclosure, at_mid = enclose_float(self.programs, lo, hi, self.scenario, self.gains)
+            enclosure, at_mid, natural_hi = enclose_float_forms(
+                self.programs, lo, hi, self.scenario, self.gains
+            )
             self.boxes += lo.shape[0]
             if self.progress is not None:
                 self.progress(self.boxes)
@@ -151,7 +156,7 @@ class _Search:
             proved = (enclosure.hi < 0.0) & (
                 (enclosure.hi <= self.best + self.margin_tol) | (width < self.min_width)
             )
-            self.proved.append((lo[proved], hi[proved], enclosure.hi[proved]))
+            self.proved.append((lo[proved], hi[proved], enclosure.hi[proved], natural_hi[proved]))
             finite = np.isfinite(enclosure.lo) & np.isfinite(enclosure.hi)
             stop = ~proved & ((width < self.min_width) | (~finite & (width < SINGULAR_MIN_WIDTH)))
             for mask, reason in ((stop & finite, MIN_WIDTH), (stop & ~finite, SINGULAR)):
@@ -194,15 +199,18 @@ class _Search:
     def recheck(self) -> tuple[float, int, list[tuple[np.ndarray, np.ndarray]]]:
         """Re-prove every float-proved box with arb: (max proved upper bound, count, failures)."""
         margin, count, failed = -math.inf, 0, []
-        for lo, hi, upper in self.proved:
-            for b_lo, b_hi, b_up in zip(lo, hi, upper, strict=True):
+        for lo, hi, upper, natural in self.proved:
+            for b_lo, b_hi, b_up, b_nat in zip(lo, hi, upper, natural, strict=True):
+                accept = min(float(b_up) + self.margin_tol, 0.0)
                 bound = arb_upper(
                     self.programs,
                     b_lo,
                     b_hi,
                     self.scenario,
                     self.gains,
-                    accept=min(float(b_up) + self.margin_tol, 0.0),
+                    accept=accept,
+                    # the natural form failed in floats: it (almost) surely fails in arb too
+                    natural_first=bool(b_nat < 0.0 and b_nat <= accept),
                 )
                 count += 1
                 if bound < 0:

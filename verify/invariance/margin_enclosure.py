@@ -57,6 +57,9 @@ class FacePrograms:
     gradients: Program | None
     natural: Program
     mean_value: Program
+    #: The parts then the gradients in ONE program (shared subtrees computed once): the float
+    #: search runs it on the boxes and their midpoints stacked (None: no gradients).
+    combined: Program | None = None
 
 
 @cache
@@ -84,10 +87,11 @@ def _generate(split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: boo
     try:
         grads = [_derivative(p, v) for p in split.parts() for v in free]
         gradients: Program | None = compile_program(grads, args)
+        combined: Program | None = compile_program([*split.parts(), *grads], args)
     except NotImplementedError:
-        gradients = None  # an unsupported node in a derivative: natural form only
+        gradients = combined = None  # an unsupported node in a derivative: natural form only
     natural, mean_value = _margin_programs(len(free), forward_only)
-    return FacePrograms(free, parts, gradients, natural, mean_value)
+    return FacePrograms(free, parts, gradients, natural, mean_value, combined)
 
 
 def _derivative(expr: sp.Expr, v: sp.Symbol) -> sp.Expr:
@@ -153,6 +157,56 @@ def _enclose(
     return natural, mean_value, slopes, valid, at_mid
 
 
+def _rows(a: Interval, size: int, part: slice) -> Interval:
+    """Rows ``part`` of an enclosure of ``size`` rows (a constant one is broadcast first)."""
+    lo, hi = a
+    if np.shape(lo) != (size,):
+        lo = np.broadcast_to(lo, (size,))
+    if np.shape(hi) != (size,):
+        hi = np.broadcast_to(hi, (size,))
+    return Interval(lo[part], hi[part])
+
+
+def _enclose_stacked(
+    programs: FacePrograms,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mid: np.ndarray,
+    consts: Sequence[Interval],
+    gains: Sequence[Interval],
+) -> tuple[Interval, Interval, list[Interval], Any, Interval]:
+    """:func:`_enclose` on numpy, boxes and midpoints stacked: 3 program runs instead of 6.
+
+    The combined program gives the parts and gradients over the boxes and the parts at the
+    midpoints in one run (its extra rows, the gradients at the midpoints, are unused); every
+    output row is computed exactly as the separate runs compute it (the operations are
+    elementwise), so the enclosures are the same.
+    """
+    combined = programs.combined
+    if combined is None:
+        box = [Interval(lo[:, j], hi[:, j]) for j in range(lo.shape[1])]
+        centre = [point(mid[:, j]) for j in range(lo.shape[1])]
+        return _enclose(NumpyIntervals, programs, box, centre, consts, gains)
+    n = lo.shape[0]
+    stacked = [
+        Interval(np.concatenate([lo[:, j], mid[:, j]]), np.concatenate([hi[:, j], mid[:, j]]))
+        for j in range(lo.shape[1])
+    ]
+    outputs, smooth = run(combined, NumpyIntervals, [*stacked, *consts])
+    n_parts = len(programs.parts.outputs)
+    (margin,), _ = run(programs.natural, NumpyIntervals, [*outputs[:n_parts], *gains])
+    natural, at_mid = _rows(margin, 2 * n, slice(0, n)), _rows(margin, 2 * n, slice(n, None))
+    on_box = [_rows(o, 2 * n, slice(0, n)) for o in outputs]
+    box = [Interval(lo[:, j], hi[:, j]) for j in range(lo.shape[1])]
+    centre = [point(mid[:, j]) for j in range(lo.shape[1])]
+    inputs = [*on_box, at_mid, *box, *centre, *gains]
+    *slopes, mean_value = run(programs.mean_value, NumpyIntervals, inputs)[0]
+    valid: Any = True
+    for flag in smooth[:n_parts]:
+        valid = valid & (np.broadcast_to(flag, (2 * n,))[:n] if np.ndim(flag) else flag)
+    return natural, mean_value, slopes, valid, at_mid
+
+
 def _float_pass(
     programs: FacePrograms,
     lo: np.ndarray,
@@ -160,13 +214,11 @@ def _float_pass(
     scenario: Sequence[float],
     gains: Sequence[float],
 ) -> tuple[Interval, Interval, list[Interval], np.ndarray]:
-    n, d = lo.shape
+    n, _ = lo.shape
     mid = 0.5 * (lo + hi)
-    box = [Interval(lo[:, j], hi[:, j]) for j in range(d)]
-    centre = [point(mid[:, j]) for j in range(d)]
     consts = [point(v) for v in scenario]
-    natural, mean_value, slopes, valid, at_mid = _enclose(
-        NumpyIntervals, programs, box, centre, consts, [point(g) for g in gains]
+    natural, mean_value, slopes, valid, at_mid = _enclose_stacked(
+        programs, lo, hi, mid, consts, [point(g) for g in gains]
     )
     valid = np.broadcast_to(valid, (n,))
     tight = intersect(natural, mean_value)
@@ -175,7 +227,7 @@ def _float_pass(
         np.broadcast_to(np.where(valid, tight.hi, natural.hi), (n,)),
     )
     at_mid = Interval(np.broadcast_to(at_mid.lo, (n,)), np.broadcast_to(at_mid.hi, (n,)))
-    return out, at_mid, slopes, valid
+    return out, at_mid, slopes, valid, np.broadcast_to(natural.hi, (n,))
 
 
 def enclose_float(
@@ -191,20 +243,56 @@ def enclose_float(
     upper bound uses the monotonicity test: where a slope S_j has one sign on the box, the
     maximum lies on the face x_j = hi_j (or lo_j), which is enclosed again.
     """
-    out, at_mid, slopes, valid = _float_pass(programs, lo, hi, scenario, gains)
+    out, at_mid, _ = enclose_float_forms(programs, lo, hi, scenario, gains)
+    return out, at_mid
+
+
+def enclose_float_forms(
+    programs: FacePrograms,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    scenario: Sequence[float],
+    gains: Sequence[float],
+) -> tuple[Interval, Interval, np.ndarray]:
+    """:func:`enclose_float`, plus the upper bound of the natural form alone on each box (the
+    branch and bound tells the arb re-check which form to try first)."""
+    out, at_mid, slopes, valid, natural_hi = _float_pass(programs, lo, hi, scenario, gains)
     if not slopes:
-        return out, at_mid
+        return out, at_mid, natural_hi
     up = np.stack([valid & (np.broadcast_to(sl.lo, valid.shape) > 0.0) for sl in slopes], axis=1)
     down = np.stack([valid & (np.broadcast_to(sl.hi, valid.shape) < 0.0) for sl in slopes], axis=1)
     rows = np.flatnonzero(np.any(up | down, axis=1))
     if rows.size:
         r_lo = np.where(up[rows], hi[rows], lo[rows])
         r_hi = np.where(down[rows], lo[rows], hi[rows])
-        reduced, _, _, _ = _float_pass(programs, r_lo, r_hi, scenario, gains)
+        reduced = _float_pass(programs, r_lo, r_hi, scenario, gains)[0]
         upper = out.hi.copy()
         upper[rows] = np.minimum(upper[rows], reduced.hi)
         out = Interval(out.lo, upper)
-    return out, at_mid
+    return out, at_mid, natural_hi
+
+
+def _enclose_arb_combined(
+    programs: FacePrograms,
+    box: Sequence[ArbInterval],
+    mid: Sequence[ArbInterval],
+    consts: Sequence[ArbInterval],
+    gains: Sequence[ArbInterval],
+) -> tuple[ArbInterval, ArbInterval, list[ArbInterval], bool, ArbInterval]:
+    """:func:`_enclose` in arb with the parts and gradients over the box from one run of the
+    combined program (shared subtrees computed once; the same values as separate runs)."""
+    combined = programs.combined
+    if combined is None:
+        return _enclose(ArbIntervals, programs, box, mid, consts, gains)
+    outputs, smooth = run(combined, ArbIntervals, [*box, *consts])
+    n_parts = len(programs.parts.outputs)
+    parts_box, grads = outputs[:n_parts], outputs[n_parts:]
+    parts_mid, _ = run(programs.parts, ArbIntervals, [*mid, *consts])
+    (natural,), _ = run(programs.natural, ArbIntervals, [*parts_box, *gains])
+    (at_mid,), _ = run(programs.natural, ArbIntervals, [*parts_mid, *gains])
+    inputs = [*parts_box, *grads, at_mid, *box, *mid, *gains]
+    *slopes, mean_value = run(programs.mean_value, ArbIntervals, inputs)[0]
+    return natural, mean_value, slopes, all(smooth[:n_parts]), at_mid
 
 
 def _arb_pass(
@@ -216,8 +304,7 @@ def _arb_pass(
 ) -> tuple[ArbInterval, ArbInterval, list[ArbInterval], bool]:
     box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
     mid = [arb_point(0.5 * (a + b)) for a, b in zip(lo, hi, strict=True)]
-    natural, mean_value, slopes, valid, at_mid = _enclose(
-        ArbIntervals,
+    natural, mean_value, slopes, valid, at_mid = _enclose_arb_combined(
         programs,
         box,
         mid,
@@ -256,12 +343,16 @@ def arb_upper(
     gains: Sequence[float],
     *,
     accept: float,
+    natural_first: bool = True,
 ) -> arb:
     """A guaranteed upper bound of the robust margin over one box (an exact arb number).
 
-    Tries the cheap natural form first and keeps it when it is < 0 and <= ``accept``;
-    otherwise the full form of :func:`enclose_arb`.
+    Tries the cheap natural form first (unless ``natural_first`` is False: the float search
+    saw it fail) and keeps it when it is < 0 and <= ``accept``; otherwise the full form of
+    :func:`enclose_arb`, which is never looser.
     """
+    if not natural_first:
+        return enclose_arb(programs, lo, hi, scenario, gains)[0].hi
     with ctx.workprec(ARB_PRECISION):
         box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
         consts = [arb_point(v) for v in scenario]

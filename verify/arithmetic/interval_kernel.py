@@ -1,0 +1,174 @@
+"""Straight-line Python generated from an interval :class:`Program`: the fast path of ``run``.
+
+The op-by-op interpreter (:func:`viscert.arithmetic.interval_codegen.interpret`) pays, per
+instruction, a dispatch, a list append and, in :class:`viscert.arithmetic.interval.NumpyIntervals`,
+an ``np.errstate`` context and an ``np.any`` (about 20 us of the ~25 us of a multiplication on a
+few boxes). :func:`kernel` translates a program once into one Python function whose body is the
+program itself, each slot a pair of local variables (lo, hi):
+
+* for the numpy backend the cheap operations (const, add, neg, mul, abs, max, min and sign) are
+  written out inline, with exactly the numpy calls of the backend's methods in the same order
+  (one ``np.nextafter`` outwards after each rounded operation, NaN endpoints to the whole line),
+  so the enclosures are bit for bit those of the interpreter; everything else (sqrt, recip,
+  powers, sin, cos, tan, atan2, wrap, and any method a subclass overrides, such as
+  :class:`viscert.arithmetic.face_lifting.FilippovIntervals`' sign) calls the backend's method;
+* for any other backend (arb balls) every instruction is a direct call of the backend's method
+  on local variables: the same operations as the interpreter, without its bookkeeping.
+
+The whole numpy kernel runs under one ``np.errstate(all="ignore")`` (errstate changes warnings,
+never values). tests/test_interval_kernel.py compares kernel and interpreter on random programs
+and boxes, and both with dense point evaluations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from viscert.arithmetic.interval import INF, Interval, NumpyIntervals
+from viscert.arithmetic.interval_codegen import SWITCHING, Program
+
+#: Operations written out inline for the numpy backend (when the backend does not override them).
+INLINE = frozenset({"const", "add", "neg", "mul", "abs", "max", "min", "sign"})
+
+Kernel = Callable[[Sequence[Any]], tuple[list[Any], list[Any]]]
+
+#: Generated kernels, by (id of the program, backend); the program is kept so its id stays valid.
+_KERNELS: dict[tuple[int, type], tuple[Program, Kernel]] = {}
+
+
+def _sanitised(lo: str, hi: str) -> list[str]:
+    """NaN endpoints -> the whole line (as ``viscert.arithmetic.interval._sanitise``)."""
+    return [
+        f"_b = _isnan({lo}) | _isnan({hi})",
+        "if _b.any():",
+        f"    {lo} = _where(_b, -_INF, {lo}); {hi} = _where(_b, _INF, {hi})",
+    ]
+
+
+def _inline(op: str, out: int, args: tuple[int, ...]) -> list[str]:
+    """Lines computing slot ``out`` as NumpyIntervals' method ``op`` does, bit for bit."""
+    lo, hi = f"l{out}", f"h{out}"
+    a_lo, a_hi = f"l{args[0]}", f"h{args[0]}"
+    if op == "neg":
+        return [f"{lo} = -{a_hi}; {hi} = -{a_lo}"]
+    if op == "abs":
+        return [
+            f"{lo} = _where({a_lo} >= 0.0, {a_lo}, _where({a_hi} <= 0.0, -{a_hi}, 0.0))",
+            f"{hi} = _maximum(_absolute({a_lo}), _absolute({a_hi}))",
+        ]
+    if op == "sign":
+        return [
+            f"{lo} = _where({a_lo} > 0.0, 1.0, _where({a_lo} == 0.0, 0.0, -1.0))",
+            f"{hi} = _where({a_hi} < 0.0, -1.0, _where({a_hi} == 0.0, 0.0, 1.0))",
+            f"s{out} = ({a_lo} > 0.0) | ({a_hi} < 0.0)",
+        ]
+    b_lo, b_hi = f"l{args[1]}", f"h{args[1]}"
+    if op in ("max", "min"):
+        fn = "_maximum" if op == "max" else "_minimum"
+        return [f"{lo} = {fn}({a_lo}, {b_lo}); {hi} = {fn}({a_hi}, {b_hi})"]
+    if op == "add":
+        lines = [
+            f"{lo} = _nextafter({a_lo} + {b_lo}, -_INF)",
+            f"{hi} = _nextafter({a_hi} + {b_hi}, _INF)",
+        ]
+    elif op == "mul":
+        lines = [
+            f"_p0 = {a_lo} * {b_lo}; _p1 = {a_lo} * {b_hi}",
+            f"_p2 = {a_hi} * {b_lo}; _p3 = {a_hi} * {b_hi}",
+            f"{lo} = _nextafter(_minimum(_minimum(_p0, _p1), _minimum(_p2, _p3)), -_INF)",
+            f"{hi} = _nextafter(_maximum(_maximum(_p0, _p1), _maximum(_p2, _p3)), _INF)",
+        ]
+    else:
+        raise ValueError(f"op: got {op!r}, expected one of {sorted(INLINE)}")
+    return lines + _sanitised(lo, hi)
+
+
+def _inlined_ops(backend: type) -> frozenset[str]:
+    """The INLINE ops whose method in ``backend`` is NumpyIntervals' own (not overridden)."""
+    if not (isinstance(backend, type) and issubclass(backend, NumpyIntervals)):
+        return frozenset()
+    return frozenset(op for op in INLINE if getattr(backend, op) is getattr(NumpyIntervals, op))
+
+
+def kernel_source(program: Program, backend: type) -> tuple[str, dict[str, Any]]:
+    """The Python source of ``program``'s kernel for ``backend`` and the globals it needs."""
+    numpy_slots = isinstance(backend, type) and issubclass(backend, NumpyIntervals)
+    inline = _inlined_ops(backend)
+    n_args = len(program.args)
+    names: dict[str, Any] = {
+        "_isnan": np.isnan,
+        "_where": np.where,
+        "_maximum": np.maximum,
+        "_minimum": np.minimum,
+        "_absolute": np.abs,
+        "_nextafter": np.nextafter,
+        "_INF": INF,
+        "_Interval": Interval,
+        "_errstate": np.errstate,
+    }
+    body: list[str] = []
+    if numpy_slots:
+        body += [f"l{i}, h{i} = inputs[{i}]" for i in range(n_args)]
+    else:
+        body += [f"v{i} = inputs[{i}]" for i in range(n_args)]
+    for slot, (op, args, param) in enumerate(program.code, start=n_args):
+        if op in inline:
+            if op == "const":
+                value = backend.const(param)
+                names[f"_cl{slot}"], names[f"_ch{slot}"] = value.lo, value.hi
+                body.append(f"l{slot} = _cl{slot}; h{slot} = _ch{slot}")
+            else:
+                body += _inline(op, slot, args)
+            continue
+        fn = f"_op_{op}"
+        names[fn] = getattr(backend, op)
+        if op == "const":
+            names[f"_c{slot}"] = backend.const(param)
+            call = f"_c{slot}"
+        elif numpy_slots:
+            operands = ", ".join(f"_Interval(l{a}, h{a})" for a in args)
+            call = f"{fn}({operands}, {param})" if op == "pow_int" else f"{fn}({operands})"
+        else:
+            operands = ", ".join(f"v{a}" for a in args)
+            call = f"{fn}({operands}, {param})" if op == "pow_int" else f"{fn}({operands})"
+        target = f"l{slot}, h{slot}" if numpy_slots else f"v{slot}"
+        if op in SWITCHING:
+            body.append(
+                f"({target}), s{slot} = {call}" if numpy_slots else f"{target}, s{slot} = {call}"
+            )
+        else:
+            body.append(f"{target} = {call}")
+    if numpy_slots:
+        outputs = ", ".join(f"_Interval(l{o}, h{o})" for o in program.outputs)
+    else:
+        outputs = ", ".join(f"v{o}" for o in program.outputs)
+    flags = ", ".join(
+        " & ".join(f"s{d}" for d in deps) if deps else "True" for deps in program.switching
+    )
+    body.append(f"return [{outputs}], [{flags}]")
+    if numpy_slots:
+        lines = ["def kernel(inputs):", '    with _errstate(all="ignore"):']
+        lines += [f"        {line}" for line in body]
+    else:
+        lines = ["def kernel(inputs):"] + [f"    {line}" for line in body]
+    return "\n".join(lines) + "\n", names
+
+
+def kernel(program: Program, backend: type) -> Kernel:
+    """The generated kernel of ``program`` on ``backend`` (built once per program and backend).
+
+    ``kernel(program, backend)(inputs)`` returns what
+    :func:`viscert.arithmetic.interval_codegen.interpret` returns, with the same values.
+    """
+    key = (id(program), backend)
+    found = _KERNELS.get(key)
+    if found is not None and found[0] is program:
+        return found[1]
+    source, names = kernel_source(program, backend)
+    scope = dict(names)
+    exec(compile(source, f"<interval kernel {len(program.code)} ops>", "exec"), scope)
+    fn: Kernel = scope["kernel"]
+    _KERNELS[key] = (program, fn)
+    return fn
