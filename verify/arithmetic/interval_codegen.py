@@ -18,10 +18,9 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol, cast
 
 import sympy as sp
+from viscert.arithmetic.interval_kernel import SWITCHING, kernel
 from viscert.models import symbols as s
 
-#: Nodes whose value may jump inside a box; their backend methods return (value, smooth).
-SWITCHING = frozenset({"sign", "wrap", "atan2"})
 _UNARY: dict[type, str] = {
     sp.sin: "sin",
     sp.cos: "cos",
@@ -186,8 +185,6 @@ def run(
     Runs the program's generated straight-line kernel
     (:mod:`viscert.arithmetic.interval_kernel`), which computes what :func:`interpret` does.
     """
-    from viscert.arithmetic.interval_kernel import kernel
-
     if len(inputs) != len(program.args):
         raise ValueError(f"inputs: got {len(inputs)}, expected {len(program.args)}")
     return kernel(program, cast(type, backend))(inputs)

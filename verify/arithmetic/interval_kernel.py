@@ -23,11 +23,16 @@ and boxes, and both with dense point evaluations.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from viscert.arithmetic.interval import INF, Interval, NumpyIntervals
-from viscert.arithmetic.interval_codegen import SWITCHING, Program
+
+if TYPE_CHECKING:  # the code generator imports this module (its fast path)
+    from viscert.arithmetic.interval_codegen import Program
+
+#: Nodes whose value may jump inside a box; their backend methods return (value, smooth).
+SWITCHING = frozenset({"sign", "wrap", "atan2"})
 
 #: Operations written out inline for the numpy backend (when the backend does not override them).
 INLINE = frozenset({"const", "add", "neg", "mul", "abs", "max", "min", "sign"})
