@@ -110,7 +110,12 @@ def scenario_subs(scenario: Scenario) -> dict[sp.Symbol, float]:
 def scenario_vector(scenario: Scenario) -> tuple[float, ...]:
     """Scenario constants in the order of :data:`viscert.models.symbols.SCENARIO`."""
     named = scenario.symbol_values()
-    return tuple(named[str(sym)] for sym in s.SCENARIO)
+    return tuple(named[name] for name in _SCENARIO_NAMES)
+
+
+#: The names of :data:`viscert.models.symbols.SCENARIO` (``str`` of a symbol runs sympy's
+#: printer: ~60 us a symbol, a third of a millisecond-certificate's budget).
+_SCENARIO_NAMES = tuple(sym.name for sym in s.SCENARIO)
 
 
 @cache

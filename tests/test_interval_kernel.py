@@ -140,12 +140,12 @@ def test_kernel_contains_dense_float_and_mpmath_points(
 
 
 def test_generated_source_inlines_only_what_the_backend_does_not_override() -> None:
-    program = ic.compile_program([sp.sign(A) * B + sp.sin(A)], (A, B))
+    program = ic.compile_program([sp.sign(A) * B + sp.sin(A) + sp.tan(B / 4)], (A, B))
     plain, _ = kernel_source(program, NumpyIntervals)
     filippov, names = kernel_source(program, FilippovIntervals)
     assert "_op_sign" not in plain and "_op_sign" in filippov  # Filippov's own sign is called
     assert names["_op_sign"] is FilippovIntervals.sign
-    assert "_op_sin" in plain  # sin keeps the backend's range reasoning
+    assert "_op_sin" not in plain and "_op_tan" in plain  # tan: the backend's own method
 
 
 def _face_cases() -> list[tuple[Scenario, Any]]:

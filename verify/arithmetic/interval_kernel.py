@@ -6,11 +6,11 @@ an ``np.errstate`` context and an ``np.any`` (about 20 us of the ~25 us of a mul
 few boxes). :func:`kernel` translates a program once into one Python function whose body is the
 program itself, each slot a pair of local variables (lo, hi):
 
-* for the numpy backend the cheap operations (const, add, neg, mul, abs, max, min and sign) are
-  written out inline, with exactly the numpy calls of the backend's methods in the same order
+* for the numpy backend the frequent operations (const, add, neg, mul, abs, max, min, sign, sin
+  and cos) are written out inline, with exactly the numpy calls of the backend's methods in order
   (one ``np.nextafter`` outwards after each rounded operation, NaN endpoints to the whole line),
   so the enclosures are bit for bit those of the interpreter; everything else (sqrt, recip,
-  powers, sin, cos, tan, atan2, wrap, and any method a subclass overrides, such as
+  powers, tan, atan2, wrap, and any method a subclass overrides, such as
   :class:`viscert.arithmetic.face_lifting.FilippovIntervals`' sign) calls the backend's method;
 * for any other backend (arb balls) every instruction is a direct call of the backend's method
   on local variables: the same operations as the interpreter, without its bookkeeping.
@@ -26,7 +26,13 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from viscert.arithmetic.interval import INF, Interval, NumpyIntervals
+from viscert.arithmetic.interval import (
+    INF,
+    LIBM_ULPS,
+    PERIOD_SLACK,
+    Interval,
+    NumpyIntervals,
+)
 
 if TYPE_CHECKING:  # the code generator imports this module (its fast path)
     from viscert.arithmetic.interval_codegen import Program
@@ -35,7 +41,7 @@ if TYPE_CHECKING:  # the code generator imports this module (its fast path)
 SWITCHING = frozenset({"sign", "wrap", "atan2"})
 
 #: Operations written out inline for the numpy backend (when the backend does not override them).
-INLINE = frozenset({"const", "add", "neg", "mul", "abs", "max", "min", "sign"})
+INLINE = frozenset({"const", "add", "neg", "mul", "abs", "max", "min", "sign", "sin", "cos"})
 
 Kernel = Callable[[Sequence[Any]], tuple[list[Any], list[Any]]]
 
@@ -69,6 +75,8 @@ def _inline(op: str, out: int, args: tuple[int, ...]) -> list[str]:
             f"{hi} = _where({a_hi} < 0.0, -1.0, _where({a_hi} == 0.0, 0.0, 1.0))",
             f"s{out} = ({a_lo} > 0.0) | ({a_hi} < 0.0)",
         ]
+    if op in _PERIODIC:
+        return _inline_periodic(op, lo, hi, a_lo, a_hi)
     b_lo, b_hi = f"l{args[1]}", f"h{args[1]}"
     if op in ("max", "min"):
         fn = "_maximum" if op == "max" else "_minimum"
@@ -88,6 +96,36 @@ def _inline(op: str, out: int, args: tuple[int, ...]) -> list[str]:
     else:
         raise ValueError(f"op: got {op!r}, expected one of {sorted(INLINE)}")
     return lines + _sanitised(lo, hi)
+
+
+#: sin and cos: (numpy function, where the maximum is, where the minimum is), as in
+#: ``viscert.arithmetic.interval.NumpyIntervals``.
+_PERIODIC = {"sin": ("_sin", "_HALF_PI", "-_HALF_PI"), "cos": ("_cos", "0.0", "_PI")}
+
+
+def _inline_periodic(op: str, lo: str, hi: str, a_lo: str, a_hi: str) -> list[str]:
+    """``viscert.arithmetic.interval._periodic`` written out: the endpoint values widened by
+    LIBM_ULPS ulps and one nextafter, then -1 / 1 where a minimum / maximum may lie inside
+    (an integer k with offset + 2 pi k in the box, PERIOD_SLACK periods of slack)."""
+    fn, max_at, min_at = _PERIODIC[op]
+
+    def contains(offset: str) -> str:
+        k_lo = f"_ceil(({a_lo} - {offset}) / _TWO_PI - _SLACK)"
+        k_hi = f"_floor(({a_hi} - {offset}) / _TWO_PI + _SLACK)"
+        return f"~({k_lo} > {k_hi})"
+
+    return [
+        f"_f0 = {fn}({a_lo}); _f1 = {fn}({a_hi})",
+        "_wl = _minimum(_f0, _f1); _wh = _maximum(_f0, _f1)",
+        "_wl = _where(_isinf(_wl), _wl, _wl - _ULPS * _spacing(_absolute(_wl)))",
+        "_wh = _where(_isinf(_wh), _wh, _wh + _ULPS * _spacing(_absolute(_wh)))",
+        "_wl = _nextafter(_wl, -_INF); _wh = _nextafter(_wh, _INF)",
+        *_sanitised("_wl", "_wh"),
+        f"_wide = ~({a_hi} - {a_lo} < _TWO_PI)",
+        f"{lo} = _where(_wide | {contains(min_at)}, -1.0, _wl)",
+        f"{hi} = _where(_wide | {contains(max_at)}, 1.0, _wh)",
+        f"{lo} = _minimum(_maximum({lo}, -1.0), 1.0); {hi} = _minimum(_maximum({hi}, -1.0), 1.0)",
+    ]
 
 
 def _inlined_ops(backend: type) -> frozenset[str]:
@@ -112,6 +150,17 @@ def kernel_source(program: Program, backend: type) -> tuple[str, dict[str, Any]]
         "_INF": INF,
         "_Interval": Interval,
         "_errstate": np.errstate,
+        "_sin": np.sin,
+        "_cos": np.cos,
+        "_ceil": np.ceil,
+        "_floor": np.floor,
+        "_isinf": np.isinf,
+        "_spacing": np.spacing,
+        "_ULPS": LIBM_ULPS,
+        "_SLACK": PERIOD_SLACK,
+        "_TWO_PI": 2.0 * np.pi,
+        "_HALF_PI": np.pi / 2,
+        "_PI": np.pi,
     }
     body: list[str] = []
     if numpy_slots:

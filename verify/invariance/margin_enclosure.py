@@ -158,11 +158,13 @@ def _enclose(
 
 
 def _rows(a: Interval, size: int, part: slice) -> Interval:
-    """Rows ``part`` of an enclosure of ``size`` rows (a constant one is broadcast first)."""
-    lo, hi = a
-    if np.shape(lo) != (size,):
+    """Rows ``part`` of an enclosure of ``size`` rows (a constant one stays as it is)."""
+    lo, hi = np.asanyarray(a.lo), np.asanyarray(a.hi)  # no copy: arrays or numpy scalars
+    if lo.ndim == 0 and hi.ndim == 0:
+        return a
+    if lo.shape != (size,):
         lo = np.broadcast_to(lo, (size,))
-    if np.shape(hi) != (size,):
+    if hi.shape != (size,):
         hi = np.broadcast_to(hi, (size,))
     return Interval(lo[part], hi[part])
 

@@ -1,0 +1,203 @@
+"""Benchmark of issue 13 (start-up and interval kernel), each figure with its baseline measured
+in the same run.
+
+* Interval certificate, all faces, in process: the generated kernels (stacked boxes and
+  midpoints, combined parts+gradients program, arb re-check skipping the form the float pass saw
+  fail) against the reference path they replace: the op-by-op interpreter, separate programs,
+  the natural form always tried first in arb. The share of the arb re-check is timed apart.
+* ``viscert certify`` as a whole process: a cold derivation cache (first run on a machine) and a
+  warm one (every later run), against the cache switched off (what every run cost before).
+* ``viscert tune --map`` as a whole process, cold cache and warm cache.
+* z3 on the front face: only when z3-solver is installed in the benchmark's environment (it is
+  not a dependency); otherwise the line says so.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+from viscert.arithmetic import interval_codegen
+from viscert.invariance import branch_and_bound as bb
+from viscert.invariance import margin_enclosure as me
+from viscert.invariance import refutation as rf
+from viscert.models.numeric import face_models
+from viscert.models.parameters import FollowerLaw, LawKind, Scenario, default_scenario
+
+#: Repetitions of each in-process measurement; the best is kept (the machine is shared).
+REPEATS = 7
+#: Repetitions of each whole-process measurement.
+PROCESS_REPEATS = 3
+
+
+@contextlib.contextmanager
+def reference_path() -> Iterator[None]:
+    """The interval certificate as it ran before the kernels (the baseline)."""
+    programs, upper = bb.face_programs, bb.arb_upper
+
+    def unstacked(*args: Any) -> me.FacePrograms:
+        return dataclasses.replace(programs(*args), combined=None)
+
+    def natural_first(*args: Any, **kwargs: Any) -> Any:
+        kwargs["natural_first"] = True
+        return upper(*args, **kwargs)
+
+    with contextlib.ExitStack() as stack:
+        patch = stack.enter_context(_patches())
+        patch(me, "run", interval_codegen.interpret)
+        patch(rf, "run", interval_codegen.interpret)
+        patch(bb, "face_programs", unstacked)
+        patch(bb, "arb_upper", natural_first)
+        yield
+
+
+@contextlib.contextmanager
+def _patches() -> Iterator[Callable[[Any, str, Any], None]]:
+    saved: list[tuple[Any, str, Any]] = []
+
+    def patch(owner: Any, name: str, value: Any) -> None:
+        saved.append((owner, name, getattr(owner, name)))
+        setattr(owner, name, value)
+
+    try:
+        yield patch
+    finally:
+        for owner, name, value in reversed(saved):
+            setattr(owner, name, value)
+
+
+@contextlib.contextmanager
+def recheck_clock(spent: list[float]) -> Iterator[None]:
+    """Accumulate the seconds of every arb re-check (``_Search.recheck``) into ``spent``."""
+    original = bb._Search.recheck
+
+    def timed(self: Any) -> Any:
+        start = time.perf_counter()
+        try:
+            return original(self)
+        finally:
+            spent.append(time.perf_counter() - start)
+
+    bb._Search.recheck = timed  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        bb._Search.recheck = original  # type: ignore[method-assign]
+
+
+def scenarios() -> dict[str, Scenario]:
+    base = default_scenario()  # alpha 30 deg, L_s 5, r_d 2, r_0 .25, u_LM 1, w_LM .5, k1 3, k2 2
+    measured = Scenario(base.formation, base.leader, base.gains, FollowerLaw(LawKind.LOS_MEASURED))
+    return {"los default": base, "los-measured default": measured}
+
+
+def certificate(scenario: Scenario) -> tuple[float, float, tuple[Any, ...]]:
+    """Best (seconds, arb re-check seconds, face results) over REPEATS runs of all faces."""
+    models = face_models(scenario.law.kind, scenario.include_collision)
+    [bb.bound_face(m, scenario) for m in models]  # generate the kernels before timing
+    best = (float("inf"), 0.0, ())
+    for _ in range(REPEATS):
+        spent: list[float] = []
+        with recheck_clock(spent):
+            start = time.perf_counter()
+            faces = tuple(bb.bound_face(m, scenario) for m in models)
+            total = time.perf_counter() - start
+        if total < best[0]:
+            best = (total, sum(spent), faces)
+    return best
+
+
+def _digest(faces: tuple[Any, ...]) -> list[tuple[str, str, float, int]]:
+    return [(f.name, f.verdict.value, f.margin, f.boxes) for f in faces]
+
+
+def interval_figures() -> dict[str, dict[str, float]]:
+    out = {}
+    for label, scenario in scenarios().items():
+        new_s, new_arb, new_faces = certificate(scenario)
+        with reference_path():
+            old_s, old_arb, old_faces = certificate(scenario)
+        out[label] = {
+            "kernel_s": new_s,
+            "kernel_arb_recheck_s": new_arb,
+            "interpreter_s": old_s,
+            "interpreter_arb_recheck_s": old_arb,
+            "speedup": old_s / new_s,
+            "boxes": float(sum(f.boxes for f in new_faces)),
+            "same_verdicts_and_boxes": float(
+                [d[:2] + d[3:] for d in _digest(new_faces)]
+                == [d[:2] + d[3:] for d in _digest(old_faces)]
+            ),
+        }
+    return out
+
+
+def _process(argv: list[str], cache: str) -> float:
+    env = {**os.environ, "VISCERT_CACHE_DIR": cache}
+    start = time.perf_counter()
+    done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
+    seconds = time.perf_counter() - start
+    if done.returncode not in (0, 1, 3):
+        raise RuntimeError(f"{argv}: exit {done.returncode}: {done.stderr[-400:]}")
+    return seconds
+
+
+def process_figures(*, with_tune: bool = True) -> dict[str, float]:
+    """Whole-process seconds: cold cache, warm cache, cache off (best of PROCESS_REPEATS)."""
+    viscert = [sys.executable, "-m", "viscert.cli.main"]
+    out: dict[str, float] = {}
+    commands = {"certify": [*viscert, "certify"]}
+    with tempfile.TemporaryDirectory() as tmp:
+        if with_tune:
+            commands["tune --map"] = [*viscert, "tune", "--map", "--out", os.path.join(tmp, "r")]
+        out["help_s"] = min(_process([*viscert, "--help"], "off") for _ in range(PROCESS_REPEATS))
+        for name, argv in commands.items():
+            repeats = PROCESS_REPEATS if name == "certify" else 1
+            colds, warms = [], []
+            for i in range(repeats):
+                cache = os.path.join(tmp, f"cache-{name}-{i}")
+                colds.append(_process(argv, cache))
+                warms.append(_process(argv, cache))
+            out[f"{name} cold_cache_s"] = min(colds)
+            out[f"{name} warm_cache_s"] = min(warms)
+            out[f"{name} cache_off_s"] = min(_process(argv, "off") for _ in range(repeats))
+            out[f"{name} ratio_off_over_warm"] = out[f"{name} cache_off_s"] / min(warms)
+    return out
+
+
+def z3_line() -> str:
+    try:
+        import z3  # noqa: F401  # optional: only in the benchmark's own environment
+    except ImportError:
+        return "z3-solver not installed in this environment: no z3 front-face baseline"
+    return "z3 is installed, but the front-face z3 query is not written yet (see the note)"
+
+
+def report_lines(intervals: dict[str, dict[str, float]], processes: dict[str, float]) -> list[str]:
+    lines = []
+    for label, f in intervals.items():
+        lines.append(
+            f"{label:22s} kernel {1e3 * f['kernel_s']:7.1f} ms (arb re-check "
+            f"{1e3 * f['kernel_arb_recheck_s']:5.1f} ms), "
+            f"interpreter {1e3 * f['interpreter_s']:7.1f} ms "
+            f"(arb {1e3 * f['interpreter_arb_recheck_s']:5.1f} ms): {f['speedup']:.2f}x, "
+            f"{int(f['boxes'])} boxes, same verdicts/boxes {bool(f['same_verdicts_and_boxes'])}"
+        )
+    for key, value in processes.items():
+        lines.append(f"{key:34s} {value:8.3f}")
+    lines.append(z3_line())
+    return lines
+
+
+if __name__ == "__main__":
+    for line in report_lines(
+        interval_figures(), process_figures(with_tune="--no-tune" not in sys.argv)
+    ):
+        print(line, flush=True)
