@@ -13,6 +13,7 @@ from functools import cache
 import sympy as sp
 from viscert.models import symbols as s
 from viscert.models.closed_loop import polar_closed_loop
+from viscert.models.derivation_cache import cached
 from viscert.models.lie import AffineSplit, affine_split
 from viscert.models.parameters import LawKind
 from viscert.models.ultimate import frac
@@ -34,7 +35,14 @@ K_REGION = Face(
 
 @cache
 def input_split(kind: LawKind, which: str) -> AffineSplit:
-    """Affine split of u_F ("u_F") or w_F ("w_F") over the region K, in (frac, theta, phi)."""
+    """Affine split of u_F ("u_F") or w_F ("w_F") over the region K, in (frac, theta, phi)
+    (derived once per machine, :mod:`viscert.models.derivation_cache`)."""
+    if which not in ("u_F", "w_F"):
+        raise ValueError(f"which: got {which!r}, expected 'u_F' or 'w_F'")
+    return cached(("input_split", kind.value, which), lambda: _derive_input_split(kind, which))
+
+
+def _derive_input_split(kind: LawKind, which: str) -> AffineSplit:
     loop = polar_closed_loop(kind)
     if which == "u_F":
         expr = loop.u_F

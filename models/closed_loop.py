@@ -14,6 +14,7 @@ from typing import cast
 
 import sympy as sp
 from viscert.models import symbols as s
+from viscert.models.derivation_cache import cached
 from viscert.models.kinematics import cartesian_in_polar, polar_rates, relative_dynamics
 from viscert.models.laws import LawGeometry, heading_error, law_geometry, psi, speed_law
 from viscert.models.parameters import LawKind
@@ -90,7 +91,12 @@ def open_loop_polar_rates() -> sp.Matrix:
 
 @cache
 def cartesian_closed_loop(kind: LawKind) -> ClosedLoop:
-    """(7) with (12) substituted, in (x, y, beta); varphidot along the closed loop."""
+    """(7) with (12) substituted, in (x, y, beta); varphidot along the closed loop (derived
+    once per machine, :mod:`viscert.models.derivation_cache`)."""
+    return cached(("cartesian_closed_loop", kind.value), lambda: _derive_cartesian(kind))
+
+
+def _derive_cartesian(kind: LawKind) -> ClosedLoop:
     geometry = law_geometry(kind)
     varphi = geometry.varphi.subs(psi, sp.atan2(-s.y, -s.x))
     u_F = speed_law(geometry)
@@ -114,7 +120,15 @@ def _polar_heading_error(geometry: LawGeometry) -> sp.Expr:
 
 @cache
 def polar_closed_loop(kind: LawKind) -> ClosedLoop:
-    """(rho, theta, phi) rates of the closed loop, valid where |phi| < pi/2 and rho > 0."""
+    """(rho, theta, phi) rates of the closed loop, valid where |phi| < pi/2 and rho > 0.
+
+    Derived once per machine (seconds of trigsimp), then read from
+    :mod:`viscert.models.derivation_cache`.
+    """
+    return cached(("polar_closed_loop", kind.value), lambda: _derive_polar(kind))
+
+
+def _derive_polar(kind: LawKind) -> ClosedLoop:
     geometry = law_geometry(kind)
     raw = open_loop_polar_rates()
     u_F = _simplify_signs(_polar(speed_law(geometry)))

@@ -4,7 +4,9 @@ Machines are noisy, so the figures that matter are ratios against a baseline tim
 - interval certificate vs. the sampling falsifier on the same scenario (issue 3);
 - the certified gain region (CEGIS) vs. a naive grid of certificates over the same box
   (issue 4), and the tuning time with its number of CEGIS rounds;
-- the proved leader and follower-offset tubes vs. one replay of the mission (issue 6).
+- the proved leader and follower-offset tubes vs. one replay of the mission (issue 6);
+- the generated interval kernels vs. the op-by-op interpreter, and whole ``viscert`` processes
+  with a warm derivation cache vs. none (issue 13, bench_kernel.py).
 """
 
 from __future__ import annotations
@@ -112,6 +114,12 @@ def main() -> None:
     from bench_sos import report_lines
 
     for line in report_lines(sos_benchmark()):
+        print("  " + line)
+    print("== start-up and interval kernel (issue 13): kernels vs interpreter, cache vs none ==")
+    from bench_kernel import interval_figures, process_figures
+    from bench_kernel import report_lines as kernel_lines
+
+    for line in kernel_lines(interval_figures(), process_figures()):
         print("  " + line)
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -35,6 +36,10 @@ from viscert.models.parameters import FollowerLaw, LawKind, Scenario, default_sc
 REPEATS = 7
 #: Repetitions of each whole-process measurement.
 PROCESS_REPEATS = 3
+#: Report CPU seconds (user + system) instead of wall seconds: ``VISCERT_BENCH_CPU=1``.
+CPU_TIME = os.environ.get("VISCERT_BENCH_CPU", "") == "1"
+#: The clock of the in-process measurements (the same choice).
+CLOCK = time.process_time if CPU_TIME else time.perf_counter
 
 
 @contextlib.contextmanager
@@ -79,11 +84,11 @@ def recheck_clock(spent: list[float]) -> Iterator[None]:
     original = bb._Search.recheck
 
     def timed(self: Any) -> Any:
-        start = time.perf_counter()
+        start = CLOCK()
         try:
             return original(self)
         finally:
-            spent.append(time.perf_counter() - start)
+            spent.append(CLOCK() - start)
 
     bb._Search.recheck = timed  # type: ignore[method-assign]
     try:
@@ -106,9 +111,9 @@ def certificate(scenario: Scenario) -> tuple[float, float, tuple[Any, ...]]:
     for _ in range(REPEATS):
         spent: list[float] = []
         with recheck_clock(spent):
-            start = time.perf_counter()
+            start = CLOCK()
             faces = tuple(bb.bound_face(m, scenario) for m in models)
-            total = time.perf_counter() - start
+            total = CLOCK() - start
         if total < best[0]:
             best = (total, sum(spent), faces)
     return best
@@ -140,12 +145,18 @@ def interval_figures() -> dict[str, dict[str, float]]:
 
 
 def _process(argv: list[str], cache: str) -> float:
+    """Seconds of the process: wall time, or its CPU time (user + system) with CPU_TIME set
+    (on a machine shared by many jobs, wall time mostly measures the others)."""
     env = {**os.environ, "VISCERT_CACHE_DIR": cache}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
     seconds = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode not in (0, 1, 3):
         raise RuntimeError(f"{argv}: exit {done.returncode}: {done.stderr[-400:]}")
+    if CPU_TIME:
+        return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return seconds
 
 
@@ -181,7 +192,7 @@ def z3_line() -> str:
 
 
 def report_lines(intervals: dict[str, dict[str, float]], processes: dict[str, float]) -> list[str]:
-    lines = []
+    lines = [f"clock: {'CPU seconds (user + system)' if CPU_TIME else 'wall seconds'}"]
     for label, f in intervals.items():
         lines.append(
             f"{label:22s} kernel {1e3 * f['kernel_s']:7.1f} ms (arb re-check "

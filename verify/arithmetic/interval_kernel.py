@@ -22,7 +22,10 @@ and boxes, and both with dense point evaluations.
 
 from __future__ import annotations
 
+import hashlib
+import marshal
 from collections.abc import Callable, Sequence
+from types import CodeType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -33,6 +36,7 @@ from viscert.arithmetic.interval import (
     Interval,
     NumpyIntervals,
 )
+from viscert.models.derivation_cache import cached
 
 if TYPE_CHECKING:  # the code generator imports this module (its fast path)
     from viscert.arithmetic.interval_codegen import Program
@@ -44,6 +48,9 @@ SWITCHING = frozenset({"sign", "wrap", "atan2"})
 INLINE = frozenset({"const", "add", "neg", "mul", "abs", "max", "min", "sign", "sin", "cos"})
 
 Kernel = Callable[[Sequence[Any]], tuple[list[Any], list[Any]]]
+
+#: Kernels kept at most (the model's programs are a few dozen per law).
+MAX_KERNELS = 4096
 
 #: Generated kernels, by (id of the program, backend); the program is kept so its id stays valid.
 _KERNELS: dict[tuple[int, type], tuple[Program, Kernel]] = {}
@@ -210,6 +217,17 @@ def kernel_source(program: Program, backend: type) -> tuple[str, dict[str, Any]]
     return "\n".join(lines) + "\n", names
 
 
+def _compiled(source: str) -> CodeType:
+    """``compile(source)``, from the per-machine derivation cache (compiling the kernels of one
+    law takes ~0.1-0.3 s, a third of a command's start-up); keyed by the source itself."""
+    digest = hashlib.sha256(source.encode()).hexdigest()
+
+    def build() -> bytes:
+        return marshal.dumps(compile(source, "<interval kernel>", "exec"))
+
+    return marshal.loads(cached(("interval kernel", digest), build))
+
+
 def kernel(program: Program, backend: type) -> Kernel:
     """The generated kernel of ``program`` on ``backend`` (built once per program and backend).
 
@@ -222,7 +240,9 @@ def kernel(program: Program, backend: type) -> Kernel:
         return found[1]
     source, names = kernel_source(program, backend)
     scope = dict(names)
-    exec(compile(source, f"<interval kernel {len(program.code)} ops>", "exec"), scope)
+    exec(_compiled(source), scope)
     fn: Kernel = scope["kernel"]
+    if len(_KERNELS) >= MAX_KERNELS:  # programs made on the fly (tests): bound the memory
+        _KERNELS.clear()
     _KERNELS[key] = (program, fn)
     return fn

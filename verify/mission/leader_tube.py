@@ -34,12 +34,14 @@ from typing import cast
 import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
+from viscert.arithmetic import interval_codegen
 from viscert.arithmetic.face_lifting import FilippovIntervals, lift
 from viscert.arithmetic.interval import Interval, NumpyIntervals, scalar_interval
 from viscert.arithmetic.interval_codegen import Program, compile_program, run
 from viscert.invariance.budget import Budget, IntegrationStopped, Meter
 from viscert.mission.follower_tube import LeaderSchedule
 from viscert.models.cellmap import CellMap
+from viscert.models.derivation_cache import cached
 from viscert.models.leader_plan import (
     APPROACH_ARGS,
     APPROACH_STATE,
@@ -99,7 +101,14 @@ I = NumpyIntervals  # noqa: E741 -- the interval operations, read like a module
 
 @cache
 def _programs() -> dict[str, Program]:
-    """Interval programs generated from the symbolic leader law (one source)."""
+    """Interval programs generated from the symbolic leader law (one source); generated once
+    per machine (:mod:`viscert.models.derivation_cache`, keyed by this module and the
+    interval code generator besides the models)."""
+    sources = (__file__, interval_codegen.__file__)
+    return cached(("leader tube programs",), _generate_programs, sources=sources)
+
+
+def _generate_programs() -> dict[str, Program]:
     from viscert.models import symbols as s
 
     rates, w = approach_frame_law()
