@@ -102,7 +102,7 @@ def _inline(op: str, out: int, args: tuple[int, ...]) -> list[str]:
         ]
     else:
         raise ValueError(f"op: got {op!r}, expected one of {sorted(INLINE)}")
-    return lines + _sanitised(lo, hi)
+    return lines  # NaN endpoints: the caller's deferred sanitising (see PROPAGATING)
 
 
 #: sin and cos: (numpy function, where the maximum is, where the minimum is), as in
@@ -133,6 +133,14 @@ def _inline_periodic(op: str, lo: str, hi: str, a_lo: str, a_hi: str) -> list[st
         f"{hi} = _where(_wide | {contains(max_at)}, 1.0, _wh)",
         f"{lo} = _minimum(_maximum({lo}, -1.0), 1.0); {hi} = _minimum(_maximum({hi}, -1.0), 1.0)",
     ]
+
+
+#: Inline operations through which a NaN endpoint propagates to a NaN endpoint (IEEE: NaN op x
+#: is NaN; np.minimum / np.maximum / np.nextafter propagate NaN). Their outputs are sanitised
+#: (NaN -> the whole line) only where a non-propagating operation or an output reads them: the
+#: same result as sanitising after each, because the whole line through add, neg or mul is the
+#: whole line again (inf - inf and 0 * inf are NaN), and saves four numpy calls per operation.
+PROPAGATING = frozenset({"add", "mul", "neg"})
 
 
 def _inlined_ops(backend: type) -> frozenset[str]:
@@ -174,7 +182,16 @@ def kernel_source(program: Program, backend: type) -> tuple[str, dict[str, Any]]
         body += [f"l{i}, h{i} = inputs[{i}]" for i in range(n_args)]
     else:
         body += [f"v{i} = inputs[{i}]" for i in range(n_args)]
+    dirty: set[int] = set()  # slots that may hold a NaN endpoint not yet sanitised
     for slot, (op, args, param) in enumerate(program.code, start=n_args):
+        if op in inline and op in PROPAGATING:
+            body += _inline(op, slot, args)
+            if op != "neg" or args[0] in dirty:
+                dirty.add(slot)
+            continue
+        for a in sorted(dirty.intersection(args)):
+            body += _sanitised(f"l{a}", f"h{a}")
+            dirty.discard(a)
         if op in inline:
             if op == "const":
                 value = backend.const(param)
@@ -201,6 +218,8 @@ def kernel_source(program: Program, backend: type) -> tuple[str, dict[str, Any]]
             )
         else:
             body.append(f"{target} = {call}")
+    for o in sorted(dirty.intersection(program.outputs)):
+        body += _sanitised(f"l{o}", f"h{o}")
     if numpy_slots:
         outputs = ", ".join(f"_Interval(l{o}, h{o})" for o in program.outputs)
     else:
