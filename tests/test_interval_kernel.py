@@ -207,8 +207,9 @@ def test_arb_upper_without_natural_first_is_never_looser() -> None:
     for _ in range(6):
         lo = bounds[:, 0] + rng.uniform(0, 0.8, 2) * (bounds[:, 1] - bounds[:, 0])
         hi = lo + 0.1 * (bounds[:, 1] - bounds[:, 0])
-        natural = me.arb_upper(programs, lo, hi, vector, gains, accept=0.0)
-        full = me.arb_upper(programs, lo, hi, vector, gains, accept=0.0, natural_first=False)
+        box = (lo.tolist(), hi.tolist())
+        natural = me.arb_upper(programs, *box, vector, gains, accept=0.0)
+        full = me.arb_upper(programs, *box, vector, gains, accept=0.0, natural_first=False)
         assert full <= natural or not natural.is_finite()
         (enc, _) = me.enclose_float(programs, lo[None, :], hi[None, :], vector, gains)
         assert float(full.upper()) >= float(enc.lo[0])  # an upper bound is above the lower one

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import importlib.util
 import os
 import resource
 import subprocess
@@ -184,9 +185,7 @@ def process_figures(*, with_tune: bool = True) -> dict[str, float]:
 
 
 def z3_line() -> str:
-    try:
-        import z3  # noqa: F401  # optional: only in the benchmark's own environment
-    except ImportError:
+    if importlib.util.find_spec("z3") is None:  # optional: only in the benchmark's own env
         return "z3-solver not installed in this environment: no z3 front-face baseline"
     return "z3 is installed, but the front-face z3 query is not written yet (see the note)"
 

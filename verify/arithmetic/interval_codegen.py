@@ -187,7 +187,8 @@ def run(
     """
     if len(inputs) != len(program.args):
         raise ValueError(f"inputs: got {len(inputs)}, expected {len(program.args)}")
-    return kernel(program, cast(type, backend))(inputs)
+    # cast: pyright sees this module under two names (verify.… and viscert.…), one Program each
+    return kernel(cast(Any, program), cast(type, backend))(inputs)
 
 
 def interpret(

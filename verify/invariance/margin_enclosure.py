@@ -215,7 +215,8 @@ def _float_pass(
     hi: np.ndarray,
     scenario: Sequence[float],
     gains: Sequence[float],
-) -> tuple[Interval, Interval, list[Interval], np.ndarray]:
+) -> tuple[Interval, Interval, list[Interval], np.ndarray, np.ndarray]:
+    """(enclosure, at the midpoints, slopes, mean-value form valid, natural form's upper bound)."""
     n, _ = lo.shape
     mid = 0.5 * (lo + hi)
     consts = [point(v) for v in scenario]
