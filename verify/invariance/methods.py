@@ -21,6 +21,10 @@ if TYPE_CHECKING:
     from viscert.models.parameters import Scenario
 
 
+#: The laws the SOS method polynomialises (viscert.invariance.sos.polynomial.COVERED_LAWS).
+SOS_LAWS: tuple[LawKind, ...] = (LawKind.LOS, LawKind.LOS_MEASURED)
+
+
 class MethodName(enum.StrEnum):
     """The ``method`` strings of the API, the CLI and the certificate JSON (byte-identical)."""
 
@@ -108,9 +112,9 @@ class Sos:
     summary: str = "CERTIFIED after the exact check, else UNKNOWN; never REFUTED"
 
     def applies_to(self, scenario: Scenario) -> str | None:
-        if scenario.law.kind is LawKind.LOS:
+        if scenario.law.kind in SOS_LAWS:
             return None
-        return "los (the SOS method covers it only)"
+        return " or ".join(k.value for k in SOS_LAWS) + " (the laws the SOS method covers)"
 
     def run(self, scenario: Scenario, *, options: MethodOptions) -> Certificate:
         from viscert.invariance.sos import certify_sos

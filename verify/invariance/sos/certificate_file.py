@@ -91,8 +91,9 @@ def to_json(scenario: Scenario, degree: int, certs: tuple[ExactCertificate, ...]
     return {
         "format": FORMAT,
         "schema_version": SCHEMA_VERSION,
-        "variables": ["cos(phi)", "sin(phi)", "cos(theta)", "sin(theta)"],
-        "statement": "for each condition: -c^m hdot_upper(vertex) - delta = sigma_0 + "
+        # Slot 0 is rho / L_s on the faces where rho varies (phi fixed), see polynomial.py.
+        "variables": ["cos(phi) or rho/L_s", "sin(phi)", "cos(theta)", "sin(theta)"],
+        "statement": "for each condition: -c^m t^n hdot_upper(vertex) - delta = sigma_0 + "
         "sum sigma_i g_i + sum lambda_j e_j, all Gram matrices positive definite",
         "scenario": inputs,
         "degree": degree,

@@ -2,13 +2,25 @@
 :func:`viscert.models.lie.face_split`.
 
 On a face, hdot = c0 + k1 c1 + k2 c2 + b_u u_L + b_w w_L. Each part becomes a polynomial in
-the variables :data:`VARIABLES` = (c, s, ct, st) = (cos phi, sin phi, cos theta, sin theta):
+four variable slots (x, s, ct, st): ct, st = cos theta, sin theta always; slot 0 is the
+face's range-like coordinate and slot 1 its sine. A face of dK has theta and ONE of rho, phi
+free (it is two-dimensional), so: on a face where phi varies, (x, s) = (cos phi, sin phi)
+(:data:`VARIABLES`); on a face where rho varies (the side faces, phi = +-alpha fixed),
+x = t = rho / L_s in [rho_lo / L_s, 1] and slot 1 is unused (:data:`RANGE_VARIABLES`).
 
 1. ``sign(arg)`` atoms are replaced by the sign of ``arg`` proved on the whole face with arb
-   balls (c in [cos_lo, 1], |s| <= s_max, |ct|, |st| <= 1); an undecided sign is an error.
-2. Denominators c^m (the only ones the line-of-sight law has; c >= cos_lo > 0 on the face)
-   are cleared: every part is multiplied by the same c^m, and c^m hdot <= -delta implies
-   hdot <= -delta / c^m <= -delta because 0 < c <= 1.
+   balls (c in [cos_lo, 1], |s| <= s_max, |ct|, |st| <= 1, t in its interval). A sign that
+   changes on a rho face (the line-of-sight-without-feed-forward law's sgn(r_d - rho) on the
+   side faces) splits the face at the root t* of its argument (affine in t) into two closed
+   pieces with the sign +-1 on each (:func:`range_pieces`). Sound: off t* one piece has the
+   true sign; at t* the law's sgn(0) = 0 and hdot is affine in the sign's value
+   (checked), so hdot(t*) = (P+ + P-) / 2 <= max(P+, P-), and both pieces contain t*
+   (their ends are rounded outward so that they overlap). Any other undecided sign: error.
+2. Denominators c^m (c >= cos_lo > 0) and t^n (t > 0 where rho > 0) are cleared: every part
+   is multiplied by the same c^m t^n, and c^m t^n hdot <= -delta implies
+   hdot <= -delta / (c^m t^n) <= -delta because 0 < c, t <= 1. (Without the collision face
+   the side faces reach t = 0, a point outside the state space: proving the polynomial there
+   too only proves more.)
 3. The bare bearing phi appears only as phi * s * c^k (k2's coefficient on the front face) and
    gets the enclosure of :func:`phi_s_enclosure`; the sound side (upper or lower) is chosen by
    the sign of the (state-free) coefficient and of the weight the part is multiplied by.
@@ -18,10 +30,11 @@ the variables :data:`VARIABLES` = (c, s, ct, st) = (cos phi, sin phi, cos theta,
    |phi s c^k| <= pi / 2 < 2 on the face, the part lies within ``sum err * bound`` of the
    rounded polynomial (``PartPolynomial.error``).
 
-Only the line-of-sight law (with feed-forward) is covered: its faces, corners and collision
-face all polynomialise this way. The fixed law (atan2 of the dipolar field, rho-dependent
-denominators) and the law without feed-forward are *not* covered; :func:`face_polynomials`
-raises ParameterError("law", ...) for them.
+Covered (:data:`COVERED_LAWS`): the line-of-sight law with feed-forward (``los``) and
+without it (``los-measured``, rational in rho on the side faces, whose sgn(r_d - rho) splits
+them); every face, corner and the collision face. The fixed law (atan2 of the dipolar
+field, rho-dependent denominators that vanish at its field centre) is *not* covered;
+:func:`face_polynomials` raises ParameterError("law", ...) for it.
 """
 
 from __future__ import annotations
@@ -37,17 +50,22 @@ from flint import arb, ctx, fmpq
 from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
 from viscert.models.lie import face_split
+from viscert.invariance.methods import SOS_LAWS
 from viscert.models.parameters import LawKind, Scenario
-from viscert.models.visibility import boundary_faces
+from viscert.models.visibility import Face, boundary_faces
 
 Monomial = tuple[int, int, int, int]
 Poly = dict[Monomial, Fraction]
 
 C, S, CT, ST = sp.symbols("c s ct st", real=True)
+#: t = rho / L_s, slot 0 on the faces where rho varies (phi is fixed there, so c is not).
+T = sp.Symbol("t", positive=True)
+#: The slots on a face where phi varies, and on one where rho varies (slot 1 unused there).
 VARIABLES: tuple[sp.Symbol, ...] = (C, S, CT, ST)
+RANGE_VARIABLES: tuple[sp.Symbol, ...] = (T, S, CT, ST)
 PARTS = ("c0", "c1", "c2", "b_u", "b_w")
-#: Laws this module polynomialises.
-COVERED_LAWS = (LawKind.LOS,)
+#: Laws this module polynomialises (the registry's list: Sos.applies_to reads the same one).
+COVERED_LAWS: tuple[LawKind, ...] = SOS_LAWS
 #: Working precision of the arb evaluation of coefficients [bits].
 ARB_BITS = 192
 #: Coefficients and bounds are rounded to multiples of 2**-DYADIC_BITS (smaller rationals).
@@ -189,7 +207,8 @@ class PartPolynomial:
 
 @dataclass(frozen=True)
 class FacePolynomials:
-    """One face: c^power hdot_part for each part, and the semialgebraic face description."""
+    """One face (or piece of one): c^power t^range_power hdot_part for each part, and the
+    semialgebraic description of the face."""
 
     face: str
     constraint: str
@@ -198,57 +217,152 @@ class FacePolynomials:
     #: g_i(x) >= 0 on the face, and e_j(x) = 0 on the face, with a label each.
     inequalities: tuple[tuple[str, Poly], ...]
     equalities: tuple[tuple[str, Poly], ...]
-    #: Indices into VARIABLES of the variables the face uses.
+    #: Indices of the variable slots the face uses.
     variables: tuple[int, ...]
+    #: The power of t = rho / L_s cleared, and the interval of t (None: slot 0 is cos phi).
+    range_power: int = 0
+    range_interval: tuple[Fraction, Fraction] | None = None
+
+    @property
+    def symbols(self) -> tuple[sp.Symbol, ...]:
+        """What the four slots stand for on this face."""
+        return VARIABLES if self.range_interval is None else RANGE_VARIABLES
 
 
-def _ball_values(bounds: Bounds) -> dict[sp.Symbol, arb]:
+def _ball_values(
+    bounds: Bounds, t_range: tuple[Fraction, Fraction] | None = None
+) -> dict[sp.Symbol, arb]:
     s_max = to_arb(bounds.s_max2).sqrt()
-    return {
+    balls = {
         C: to_arb(bounds.cos_lo).union(arb(1)),
         S: arb(0, s_max.upper()),
         CT: arb(0, 1),
         ST: arb(0, 1),
         s.phi: arb(0, PHI_BOUND.numerator),
     }
+    if t_range is not None:
+        balls[T] = to_arb(t_range[0]).union(to_arb(t_range[1]))
+    return balls
 
 
 def _to_variables(expr: sp.Expr) -> sp.Expr:
-    expr = expr.subs(sp.tan(s.phi), sp.sin(s.phi) / sp.cos(s.phi))
+    expr = expr.subs(sp.tan(s.phi), sp.sin(s.phi) / sp.cos(s.phi)).subs(s.rho, s.L_s * T)
     return expr.subs({sp.cos(s.phi): C, sp.sin(s.phi): S, sp.cos(s.theta): CT, sp.sin(s.theta): ST})
 
 
+def _sign_value(ball: arb) -> int | None:
+    """The sign of every number in ``ball``, or None if the ball straddles or touches 0."""
+    if ball == 0:
+        return 0
+    if ball > 0:
+        return 1
+    if ball < 0:
+        return -1
+    return None
+
+
 def _decide_signs(
-    expr: sp.Expr, consts: dict[sp.Symbol, arb], balls: dict[sp.Symbol, arb]
+    expr: sp.Expr,
+    consts: dict[sp.Symbol, arb],
+    balls: dict[sp.Symbol, arb],
+    forced: dict[sp.Expr, int] | None = None,
 ) -> sp.Expr:
-    """Replace every sign(arg) by the sign of arg, proved over the face (arb)."""
+    """Replace every sign(arg) by the sign of arg, proved over the face (arb), or by its
+    value in ``forced`` (the sign a piece of :func:`range_pieces` gives it)."""
     values = {**consts, **balls}
+    forced = forced or {}
     for atom in sorted(expr.atoms(sp.sign), key=str):
-        ball = arb_eval(_to_variables(cast(sp.Expr, atom.args[0])), values)
-        if ball == 0:
-            value = 0
-        elif ball > 0:
-            value = 1
-        elif ball < 0:
-            value = -1
-        else:
+        value = forced.get(atom)
+        if value is None:
+            value = _sign_value(arb_eval(_to_variables(cast(sp.Expr, atom.args[0])), values))
+        if value is None:
             raise ParameterError("sign", atom, "a sign that is constant on the face")
         expr = expr.subs(atom, value)
     return expr
 
 
-def _denominator_power(expr: sp.Expr) -> int:
+@dataclass(frozen=True)
+class RangePiece:
+    """A closed piece of a rho face: its name, its t interval, the signs fixed on it."""
+
+    name: str
+    interval: tuple[Fraction, Fraction]
+    forced: dict[sp.Expr, int]
+
+
+def range_pieces(
+    face: Face, parts: tuple[sp.Expr, ...], consts: dict[sp.Symbol, arb], bounds: Bounds
+) -> tuple[RangePiece, ...]:
+    """The face itself, or its two pieces at the root of the one sign that changes on it.
+
+    Only a face where rho varies (from rho_lo to L_s) can be split: a sign whose argument is
+    affine in rho with its root rho* strictly inside. The pieces [t_lo, t*] and [t*, 1]
+    (t = rho / L_s, ends rounded outward so that they overlap) carry the sign +-1 of each
+    side; see the module docstring for why the root itself is covered.
+    """
+    rho_bounds = [(lo, hi) for v, lo, hi in face.free if v == s.rho]
+    if not rho_bounds:
+        return (RangePiece(face.name, (Fraction(0), Fraction(1)), {}),)
+    lo_expr, hi_expr = rho_bounds[0]
+    if hi_expr != s.L_s:
+        raise ParameterError("face", face.name, "a rho face reaching up to L_s")
+    with ctx.workprec(ARB_BITS):
+        t_lo = max(Fraction(0), lower(arb_eval(lo_expr / s.L_s, consts)))
+        whole = (t_lo, Fraction(1))
+        values = {**consts, **_ball_values(bounds, whole)}
+        atoms = {a for p in parts for a in p.atoms(sp.sign)}
+        undecided = sorted(
+            (
+                a
+                for a in atoms
+                if _sign_value(arb_eval(_to_variables(cast(sp.Expr, a.args[0])), values)) is None
+            ),
+            key=str,
+        )
+        if not undecided:
+            return (RangePiece(face.name, whole, {}),)
+        if len(undecided) > 1:
+            raise ParameterError("sign", undecided, "at most one sign changing on the face")
+        atom = undecided[0]
+        arg = sp.expand(cast(sp.Expr, atom.args[0]))
+        slope, offset = sp.diff(arg, s.rho), arg.subs(s.rho, 0)
+        state = {s.rho, s.phi, s.theta}
+        if sp.expand(arg - slope * s.rho - offset) != 0 or (slope + offset).free_symbols & state:
+            raise ParameterError("sign", atom, "a sign whose argument is affine in rho")
+        sig = sp.Dummy("sign")
+        if any(sp.diff(p.subs(atom, sig), sig, 2) != 0 for p in parts):
+            raise ParameterError("sign", atom, "a sign that enters hdot affinely")
+        slope_sign = _sign_value(arb_eval(slope, consts))
+        root_expr = -offset / slope
+        root = arb_eval(root_expr / s.L_s, consts)
+        if slope_sign in (None, 0) or not (root > to_arb(t_lo) and root < 1):
+            raise ParameterError("sign", atom, "a root strictly inside the face's rho range")
+        below = -cast(int, slope_sign)
+    return (
+        RangePiece(f"{face.name}[rho<={root_expr}]", (t_lo, upper(root)), {atom: below}),
+        RangePiece(f"{face.name}[rho>={root_expr}]", (lower(root), Fraction(1)), {atom: -below}),
+    )
+
+
+def _denominator_powers(expr: sp.Expr) -> tuple[int, int]:
+    """(m, n) with the denominator of ``expr`` a constant times c^m t^n."""
     _, den = sp.fraction(sp.together(expr))
-    poly = sp.Poly(den, *VARIABLES, s.phi, s.rho)
-    if len(poly.terms()) != 1 or any(e != 0 for e in poly.monoms()[0][1:]):
-        raise ParameterError("denominator", den, "a power of cos(phi)")
-    return poly.monoms()[0][0]
+    poly = sp.Poly(den, C, T, S, CT, ST, s.phi, s.rho)
+    if len(poly.terms()) != 1 or any(e != 0 for e in poly.monoms()[0][2:]):
+        raise ParameterError("denominator", den, "a power of cos(phi) or of rho")
+    return poly.monoms()[0][0], poly.monoms()[0][1]
 
 
 def _part_polynomial(
-    expr: sp.Expr, power: int, consts: dict[sp.Symbol, arb], bounds: Bounds
+    expr: sp.Expr,
+    power: int,
+    consts: dict[sp.Symbol, arb],
+    bounds: Bounds,
+    range_power: int = 0,
 ) -> PartPolynomial:
-    poly = sp.Poly(sp.expand(sp.cancel(expr * C**power)), *VARIABLES, s.phi)
+    x0 = T if expr.has(T) or range_power else C
+    weight = C**power * T**range_power
+    poly = sp.Poly(sp.expand(sp.cancel(expr * weight)), x0, S, CT, ST, s.phi)
     lo_enc, hi_enc = phi_s_enclosure(bounds)
     lower_p: Poly = {}
     upper_p: Poly = {}
@@ -284,31 +398,46 @@ def _part_polynomial(
 
 
 @cache
-def _symbolic_faces(include_collision: bool) -> tuple:
-    return tuple((f, face_split(LawKind.LOS, f)) for f in boundary_faces(include_collision))
+def _symbolic_faces(kind: LawKind, include_collision: bool) -> tuple[tuple[Face, tuple], ...]:
+    return tuple((f, face_split(kind, f).parts()) for f in boundary_faces(include_collision))
 
 
 def face_polynomials(scenario: Scenario, *, degree: int = 4) -> tuple[FacePolynomials, ...]:
-    """The polynomial form of hdot on every face of dK for ``scenario`` (LOS law only)."""
+    """The polynomial form of hdot on every face (or piece of a face) of dK for ``scenario``
+    (laws of :data:`COVERED_LAWS`)."""
     if scenario.law.kind not in COVERED_LAWS:
-        raise ParameterError("law", scenario.law.kind.value, "los (the SOS method covers it only)")
+        covered = ", ".join(k.value for k in COVERED_LAWS)
+        raise ParameterError("law", scenario.law.kind.value, f"{covered} (the SOS method covers)")
     if degree < 4 or degree % 2:
         raise ParameterError("degree", degree, "an even integer >= 4")
     bounds = enclosure_bounds(scenario, degree)
     with ctx.workprec(ARB_BITS):
         consts = {k: to_arb(v) for k, v in scenario_rationals(scenario).items()}
-        balls = _ball_values(bounds)
     out = []
-    for face, split in _symbolic_faces(scenario.include_collision):
-        parts = [_to_variables(_decide_signs(p, consts, balls)) for p in split.parts()]
-        if any(p.has(s.rho) for p in parts):
-            raise ParameterError("face", face.name, "a face whose parts do not depend on rho")
-        power = max(_denominator_power(p) for p in parts)
-        polys = {
-            n: _part_polynomial(p, power, consts, bounds) for n, p in zip(PARTS, parts, strict=True)
-        }
-        used = sorted({i for pp in polys.values() for m in pp.upper for i in range(4) if m[i]})
-        out.append(_face(face.name, face.constraint.value, power, polys, used, bounds))
+    for face, symbolic in _symbolic_faces(scenario.law.kind, scenario.include_collision):
+        ranged = any(v == s.rho for v, _, _ in face.free)
+        for piece in range_pieces(face, symbolic, consts, bounds):
+            t_range = piece.interval if ranged else None
+            with ctx.workprec(ARB_BITS):
+                balls = _ball_values(bounds, t_range)
+                parts = [
+                    _to_variables(_decide_signs(p, consts, balls, piece.forced)) for p in symbolic
+                ]
+            if any(p.has(s.rho) or (ranged and p.has(C, S)) for p in parts):
+                raise ParameterError("face", face.name, "parts in (cos phi, sin phi) or in rho")
+            powers = [_denominator_powers(p) for p in parts]
+            power, range_power = max(m for m, _ in powers), max(n for _, n in powers)
+            polys = {
+                n: _part_polynomial(p, power, consts, bounds, range_power)
+                for n, p in zip(PARTS, parts, strict=True)
+            }
+            used = sorted({i for pp in polys.values() for m in pp.upper for i in range(4) if m[i]})
+            out.append(
+                _face(
+                    piece.name, face.constraint.value, power, polys, used, bounds, t_range,
+                    range_power,
+                )
+            )
     return tuple(out)
 
 
@@ -319,11 +448,30 @@ def _face(
     parts: dict[str, PartPolynomial],
     used: list[int],
     bounds: Bounds,
+    t_range: tuple[Fraction, Fraction] | None = None,
+    range_power: int = 0,
 ) -> FacePolynomials:
     ineqs: list[tuple[str, Poly]] = []
     eqs: list[tuple[str, Poly]] = []
     variables: list[int] = []
-    if 0 in used or 1 in used:
+    if t_range is not None:
+        if 0 in used:
+            t_lo, t_hi = t_range
+            variables += [0]
+            # One quadratic, not two linear constraints: the degree-2 multiplier of
+            # (t - t_lo)(t_hi - t) cancels the t^degree term that sigma_0's Gram floor puts
+            # in (a linear g's multiplier cannot reach that degree).
+            ineqs.append(
+                (
+                    "(t - t_lo)(t_hi - t)",
+                    {
+                        (2, 0, 0, 0): Fraction(-1),
+                        (1, 0, 0, 0): t_lo + t_hi,
+                        (0, 0, 0, 0): -t_lo * t_hi,
+                    },
+                )
+            )
+    elif 0 in used or 1 in used:
         variables += [0, 1]
         ineqs.append(("c - cos_lo", {(1, 0, 0, 0): Fraction(1), (0, 0, 0, 0): -bounds.cos_lo}))
         eqs.append(
@@ -344,7 +492,15 @@ def _face(
         variables += [2]
         ineqs.append(("1 - ct^2", {(0, 0, 0, 0): Fraction(1), (0, 0, 2, 0): Fraction(-1)}))
     return FacePolynomials(
-        name, constraint, power, parts, tuple(ineqs), tuple(eqs), tuple(variables)
+        name,
+        constraint,
+        power,
+        parts,
+        tuple(ineqs),
+        tuple(eqs),
+        tuple(variables),
+        range_power,
+        t_range,
     )
 
 
