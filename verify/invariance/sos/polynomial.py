@@ -47,10 +47,10 @@ from typing import cast
 
 import sympy as sp
 from flint import arb, ctx, fmpq
+from viscert.invariance.methods import SOS_LAWS
 from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
 from viscert.models.lie import face_split
-from viscert.invariance.methods import SOS_LAWS
 from viscert.models.parameters import LawKind, Scenario
 from viscert.models.visibility import Face, boundary_faces
 
@@ -434,7 +434,13 @@ def face_polynomials(scenario: Scenario, *, degree: int = 4) -> tuple[FacePolyno
             used = sorted({i for pp in polys.values() for m in pp.upper for i in range(4) if m[i]})
             out.append(
                 _face(
-                    piece.name, face.constraint.value, power, polys, used, bounds, t_range,
+                    piece.name,
+                    face.constraint.value,
+                    power,
+                    polys,
+                    used,
+                    bounds,
+                    t_range,
                     range_power,
                 )
             )
