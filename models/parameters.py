@@ -26,6 +26,11 @@ class LawKind(enum.Enum):
     LOS_MEASURED = "los-measured"
 
 
+#: The law of every command, map and scenario that does not name one: the one a follower that
+#: sees L only through its camera can run (no leader velocities). ``los`` is the paper's.
+DEFAULT_LAW = LawKind.LOS_MEASURED
+
+
 #: One degree in radians: the scale of the angle fields (user unit deg, model unit rad).
 DEG = math.pi / 180.0
 
@@ -204,7 +209,7 @@ SCENARIO_FIELDS: tuple[ScenarioField, ...] = (
         "k2",
         "follower.k2_per_s",
         float,
-        1.0,
+        2.0,
         "heading gain k2",
         "1/s",
         0.0,
@@ -216,7 +221,7 @@ SCENARIO_FIELDS: tuple[ScenarioField, ...] = (
         "law",
         "follower.law",
         str,
-        "los",
+        DEFAULT_LAW.value,
         "follower law",
         choices=tuple(k.value for k in LawKind),
         map_required=False,
@@ -351,7 +356,7 @@ class FollowerLaw:
     r_d (-cos gamma, -sin gamma) in the leader frame, so 0 puts it directly behind L.
     """
 
-    kind: LawKind = LawKind.LOS
+    kind: LawKind = DEFAULT_LAW
     gamma: float = 0.0
 
     def __post_init__(self) -> None:
@@ -460,9 +465,12 @@ def model_value(name: str, user: object) -> object:
 def default_scenario() -> Scenario:
     """A formation like the paper's: 30 deg half view, 4 m range, r_d = 1.5 m.
 
-    The gains k1 = 2, k2 = 1 are certified for the line-of-sight law. The paper gives no
-    gains; k2 = 2 is certified with any k1 >= 1.4698 here (the front-corner closed form needs
-    k1 > 1.46795: hdot2 grows with k2 and falls with k1 there), so only small k1 such as
-    the pair (1, 2) fail.
+    The law is :data:`DEFAULT_LAW` (line of sight without feed-forward). The gains k1 = 2,
+    k2 = 2 are certified for it (margin -0.2347, at the far end of the side faces, where the
+    speed term k1 (1 - r_d/rho) sin(alpha) pushes outward and only k2 alpha holds it: k2 = 1
+    is refuted there) and for the paper's line-of-sight law. The paper gives no gains; for
+    ``los``, k2 = 2 is certified with any k1 >= 1.4698 here (the front-corner closed form
+    needs k1 > 1.46795: hdot2 grows with k2 and falls with k1 there), so only small k1 such
+    as the pair (1, 2) fail.
     """
     return Scenario.from_dict({f.name: model_value(f.name, f.default) for f in SCENARIO_FIELDS})
