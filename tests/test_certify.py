@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from paper_law import paper_scenario
 from test_sampling import los_closed_form, los_scenarios
 from viscert.invariance.budget import Outcome
 from viscert.invariance.certificate import Counterexample, FaceResult, Verdict
@@ -138,7 +139,7 @@ def test_los_verdict_and_margin_match_the_closed_form(scenario: Scenario) -> Non
 
 def flip_scenario(factor: float) -> Scenario:
     """LOS, front and collision faces safe (k1 = 3); side faces decided by k2 vs w_LM/alpha."""
-    base = default_scenario()
+    base = paper_scenario()
     k2 = base.leader.w_LM / base.sensor.alpha * factor
     return dataclasses.replace(base, gains=Gains(3.0, k2))
 
@@ -248,7 +249,7 @@ def test_missing_interval_engine_is_unknown_not_certified(monkeypatch: pytest.Mo
 
 def test_sampling_margin_is_the_largest_face_sample() -> None:
     """The certificate margin is the largest face sample and no grid point exceeds it."""
-    scenario = dataclasses.replace(default_scenario(), gains=Gains(1.0, 2.0))  # front refuted
+    scenario = dataclasses.replace(paper_scenario(), gains=Gains(1.0, 2.0))  # front refuted
     cert = certify(scenario, method="sampling", grid=32)
     assert cert.verdict is Verdict.REFUTED
     assert cert.margin == max(f.margin for f in cert.faces)

@@ -14,10 +14,11 @@ import pytest
 from viscert.cli.certify import PROGRESS_AFTER, StderrProgress
 from viscert.cli.main import main
 
-#: A certified LOS set (k1 large enough for the front face, k2 > w_LM / alpha).
-CERTIFIED = ["--k1", "3", "--k2", "2"]
+#: A certified LOS set (k1 large enough for the front face, k2 > w_LM / alpha); the paper's
+#: law is named, the default is los-measured.
+CERTIFIED = ["--law", "los", "--k1", "3", "--k2", "2"]
 #: A refuted LOS set: the front corner (k2 pushes phi to 0 where the range shrinks).
-REFUTED = ["--k1", "1", "--k2", "2"]
+REFUTED = ["--law", "los", "--k1", "1", "--k2", "2"]
 
 
 def run_cli(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
@@ -59,7 +60,9 @@ def test_refuted_readable_report(capsys: pytest.CaptureFixture[str]) -> None:
 def test_unknown_exit_status(capsys: pytest.CaptureFixture[str]) -> None:
     """Without h3 the side faces reach rho = 0, where the measured law is singular."""
     pytest.importorskip("viscert.invariance.branch_and_bound")
-    code, out, _ = run_cli(capsys, *REFUTED, "--law", "los-measured", "--no-collision", "--json")
+    code, out, _ = run_cli(
+        capsys, "--law", "los-measured", "--k1", "1", "--k2", "2", "--no-collision", "--json"
+    )
     assert code == 3
     assert json.loads(out)["verdict"] == "unknown"
 

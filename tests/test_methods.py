@@ -37,14 +37,15 @@ def test_an_unknown_method_is_a_parameter_error_naming_method(bad: object) -> No
         certify(default_scenario(), method=bad)  # type: ignore[arg-type]
 
 
-def test_sos_applies_to_the_line_of_sight_law_only() -> None:
+def test_sos_applies_to_the_line_of_sight_laws_only() -> None:
     sos = method_named("sos")
-    los = default_scenario()
+    los = dataclasses.replace(default_scenario(), law=FollowerLaw(LawKind.LOS))
+    measured = dataclasses.replace(default_scenario(), law=FollowerLaw(LawKind.LOS_MEASURED))
     fixed = dataclasses.replace(los, law=FollowerLaw(LawKind.FIXED, 0.0))
-    assert sos.applies_to(los) is None
-    assert sos.applies_to(fixed) == "los (the SOS method covers it only)"
+    assert sos.applies_to(los) is None and sos.applies_to(measured) is None
+    assert sos.applies_to(fixed) == "los or los-measured (the laws the SOS method covers)"
     assert all(m.applies_to(fixed) is None for m in METHODS if m.name != MethodName.SOS)
-    with pytest.raises(ParameterError, match=r"^law: got 'fixed', expected los \(the SOS"):
+    with pytest.raises(ParameterError, match=r"^law: got 'fixed', expected los or los-measured"):
         certify(fixed, method="sos")
 
 
