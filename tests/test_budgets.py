@@ -53,7 +53,7 @@ ISSUE_16 = Scenario(
     ),
     LeaderBounds(0.0012717862649728783, 4.528836251028859, False),
     Gains(1.750297050150168, 26.090814765858077),
-    FollowerLaw(),
+    FollowerLaw(LawKind.LOS),  # the law the sweep ran (then the default)
     include_collision=False,
 )
 
@@ -215,12 +215,15 @@ def test_exit_below_integrator_resolution_is_said_so(capsys) -> None:
     """Issue 10: k2 = w_LM / alpha to the last digit, hdot = 5.6e-17 on the side face."""
     from viscert.cli.main import main
 
-    code = main(["certify", "--w-lm", "0.5", "--k2", "0.954929658551372"])
+    code = main(["certify", "--law", "los", "--w-lm", "0.5", "--k2", "0.954929658551372"])
     out = capsys.readouterr().out
     assert code == 1 and "refuted" in out
     assert "does not leave K" not in out
     assert "below what the integrator resolves" in out
-    assert main(["certify", "--w-lm", "0.5", "--k2", "0.954929658551372", "--json"]) == 1
+    assert (
+        main(["certify", "--law", "los", "--w-lm", "0.5", "--k2", "0.954929658551372", "--json"])
+        == 1
+    )
     cex = json.loads(capsys.readouterr().out)["counterexample"]
     sim = cex["simulation"]
     assert sim["outcome"] == Outcome.COMPLETED.value and sim["leaves_K"] is False

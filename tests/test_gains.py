@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from paper_law import paper_scenario
 from scipy.optimize import OptimizeResult, minimize_scalar
 from viscert.gains.polygon import contains
 from viscert.gains.region import gain_region
 from viscert.invariance.certificate import Verdict
 from viscert.invariance.certify import certify
-from viscert.models.parameters import Gains, default_scenario
+from viscert.models.parameters import Gains
 
 #: The least k1 / k2_min may exceed the closed form by at most this (issue: 0.5 %).
 CLOSED_FORM_RTOL = 5e-3
@@ -55,11 +56,11 @@ def least_k1_closed_form(scenario, k2: float) -> float:
 
 @pytest.fixture(scope="module")
 def region():
-    return gain_region(default_scenario(), k2=K2_QUERY)
+    return gain_region(paper_scenario(), k2=K2_QUERY)
 
 
 def test_k2_min_matches_the_side_face_closed_form(region) -> None:
-    sc = default_scenario()
+    sc = paper_scenario()
     exact = sc.leader.w_LM / sc.sensor.alpha
     assert region.k2_min is not None
     assert exact <= region.k2_min <= exact * (1 + CLOSED_FORM_RTOL)
@@ -67,22 +68,22 @@ def test_k2_min_matches_the_side_face_closed_form(region) -> None:
 
 
 def test_least_k1_matches_the_front_face_closed_form(region) -> None:
-    exact = least_k1_closed_form(default_scenario(), K2_QUERY)
+    exact = least_k1_closed_form(paper_scenario(), K2_QUERY)
     assert region.k1_min is not None
     assert exact <= region.k1_min <= exact * (1 + CLOSED_FORM_RTOL)
     assert region.k1_min_lower <= exact * (1 + 1e-9)
 
 
 def test_just_below_the_least_k1_is_refuted(region) -> None:
-    exact = least_k1_closed_form(default_scenario(), K2_QUERY)
-    below = dataclasses.replace(default_scenario(), gains=Gains(exact * 0.99, K2_QUERY))
+    exact = least_k1_closed_form(paper_scenario(), K2_QUERY)
+    below = dataclasses.replace(paper_scenario(), gains=Gains(exact * 0.99, K2_QUERY))
     assert certify(below, method="interval").verdict is Verdict.REFUTED
 
 
 def test_every_vertex_is_certified(region) -> None:
     assert len(region.vertices) >= 3
     for k1, k2 in region.vertices:
-        sc = dataclasses.replace(default_scenario(), gains=Gains(k1, k2))
+        sc = dataclasses.replace(paper_scenario(), gains=Gains(k1, k2))
         assert certify(sc, method="interval").verdict is Verdict.CERTIFIED
 
 
@@ -103,7 +104,7 @@ def test_convex_combinations_inside_are_certified(region, weights) -> None:
     idx = [0, len(v) // 2, len(v) - 1]
     w = np.array(weights) / np.sum(weights)
     k = w @ v[idx]
-    sc = dataclasses.replace(default_scenario(), gains=Gains(float(k[0]), float(k[1])))
+    sc = dataclasses.replace(paper_scenario(), gains=Gains(float(k[0]), float(k[1])))
     assert certify(sc, method="interval").verdict is Verdict.CERTIFIED
 
 
@@ -114,12 +115,12 @@ def test_points_outside_the_sampled_boundary_are_refuted(region, k1, k2) -> None
     # Stay clearly outside the sampled true boundary (the outer polygon of the cuts).
     if contains(outer, np.array([k1, k2]), atol=0.05):
         return
-    sc = dataclasses.replace(default_scenario(), gains=Gains(k1, k2))
+    sc = dataclasses.replace(paper_scenario(), gains=Gains(k1, k2))
     assert certify(sc, method="interval").verdict is Verdict.REFUTED
 
 
 def test_an_empty_region_names_the_face() -> None:
     # A tiny search box below k2_min: the side faces exclude every gain pair.
-    region = gain_region(default_scenario(), k1_max=5.0, k2_max=0.3)
+    region = gain_region(paper_scenario(), k1_max=5.0, k2_max=0.3)
     assert region.empty
     assert "side" in region.empty_reason

@@ -15,6 +15,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from paper_law import paper_scenario
 from viscert.cli.main import main
 from viscert.gains.tuning import prove_actuator_limits
 from viscert.invariance.certificate import Verdict
@@ -35,8 +36,8 @@ SIDE_POINTS = ((0.4, -math.pi), (2.59375, -3.03), (4.0, 0.5), (1.5, math.pi))
 
 
 def side_scenario(w_LM: float, k2: float, k1: float = 3.0) -> Scenario:
-    """The default formation with leader turn bound w_LM and gains (k1, k2)."""
-    base = default_scenario()
+    """The default formation under the paper's law, leader turn bound w_LM, gains (k1, k2)."""
+    base = paper_scenario()
     return dataclasses.replace(base, leader=LeaderBounds(0.5, w_LM), gains=Gains(k1, k2))
 
 
@@ -110,7 +111,8 @@ def test_point_proof_sign_matches_the_exact_closed_form(w_LM: float) -> None:
 
 
 def test_cli_exit_code_of_an_exactly_zero_hdot(capsys: pytest.CaptureFixture[str]) -> None:
-    code = main(["certify", "--w-lm", repr(ALPHA), "--k2", "1", "--method", "sampling", "--json"])
+    argv = ["certify", "--law", "los", "--w-lm", repr(ALPHA), "--k2", "1"]
+    code = main([*argv, "--method", "sampling", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 3
     assert out["verdict"] == "unknown" and out["counterexample"] is None

@@ -220,7 +220,10 @@ def test_zero_margin_only_touches_the_boundary() -> None:
     """k2 alpha = w_LM exactly: phidot = 0 on phi = alpha, so h1 stays at 0."""
     sensor = Sensor(alpha=0.5, L_s=4.0)
     scenario = Scenario(
-        Formation(0.2, 1.5, sensor), LeaderBounds(0.5, 0.5), Gains(3.0, 1.0), FollowerLaw()
+        Formation(0.2, 1.5, sensor),
+        LeaderBounds(0.5, 0.5),
+        Gains(3.0, 1.0),
+        FollowerLaw(LawKind.LOS),
     )
     model = model_for(scenario, "side+")
     free = (3.0, 0.4)
