@@ -264,3 +264,16 @@ def test_cli_region_sos_least_k1_for_measured(capsys) -> None:
     from viscert.invariance.certify import certify
 
     assert certify(again, method="interval").verdict is Verdict.CERTIFIED
+
+
+def test_touching_collision_face_is_unknown_not_an_error() -> None:
+    """r_d = 2 r_0: the root of sgn(r_d - rho) is the side faces' lower end (a one-point
+    piece), and hdot3 = u_L cos(theta) reaches u_LM > 0 on the collision face."""
+    sc = measured()
+    formation = dataclasses.replace(sc.formation, r_d=2 * sc.formation.r_0)
+    touching = measured(formation=formation)
+    low = pieces_of(face_polynomials(touching, degree=4), "side+")[0]
+    assert low.range_interval is not None
+    assert low.range_interval[0] <= Fraction(formation.r_d) / Fraction(sc.sensor.L_s)
+    assert max(smp.margin for smp in falsify(touching, grid=GRID)) > 0.0
+    assert certify_sos(touching).verdict is Verdict.UNKNOWN

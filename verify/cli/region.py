@@ -45,7 +45,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         dest="region_method",
         choices=(str(MethodName.INTERVAL), str(MethodName.SOS)),  # the sound certifiers
         default=str(MethodName.INTERVAL),
-        help="certifier of the candidate gains: interval (default) or sos (line of sight only)",
+        help="certifier of the candidate gains: interval (default) or sos (the line-of-sight laws)",
     )
     p.set_defaults(run=run)
 

@@ -76,7 +76,7 @@ def certify(
     ----------
     scenario : the parameter set; its law and ``include_collision`` select the faces.
     method : a name of :data:`viscert.invariance.methods.METHODS`: "auto", "sampling",
-        "interval" or "sos" (the line-of-sight law only: else ParameterError "law"); anything
+        "interval" or "sos" (the line-of-sight laws only: else ParameterError "law"); anything
         else: ParameterError "method".
     grid : sampling points per free coordinate of a face (>= 2).
     max_boxes : box budget per face of the interval method (>= 1).

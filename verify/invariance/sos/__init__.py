@@ -11,7 +11,8 @@ CERTIFIED
 - :func:`sos_search` -- the run behind them (SDP result, exact certificates, checks), for
   certificate files (:mod:`viscert.invariance.sos.certificate_file`) and the notebook.
 
-Covers the line-of-sight law (every face, corner and the collision face); other laws raise
+Covers the line-of-sight laws, with and without feed-forward (every face, corner and the
+collision face; see :mod:`viscert.invariance.sos.polynomial`); the fixed law raises
 ParameterError("law", ...). The implementation lives here (the package's driver) because
 the module list of issue 5 has no separate driver module.
 """
@@ -144,7 +145,7 @@ def certify_sos(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> Certific
 
     Parameters
     ----------
-    scenario : a line-of-sight scenario (other laws: ParameterError "law").
+    scenario : a ``los`` or ``los-measured`` scenario (the fixed law: ParameterError "law").
     degree : the degree of sigma_0 (even, >= 4); also the order of the phi enclosure.
     """
     return certificate_of_run(scenario, sos_search(scenario, degree=degree, mode=SosMode.MARGIN))

@@ -296,8 +296,8 @@ def range_pieces(
     """The face itself, or its two pieces at the root of the one sign that changes on it.
 
     Only a face where rho varies (from rho_lo to L_s) can be split: a sign whose argument is
-    affine in rho with its root rho* strictly inside. The pieces [t_lo, t*] and [t*, 1]
-    (t = rho / L_s, ends rounded outward so that they overlap) carry the sign +-1 of each
+    affine in rho, with root rho*. The pieces [t_lo, t*] and [t*, 1] (t = rho / L_s, ends
+    rounded outward so that they overlap, clipped to [t_lo, 1]) carry the sign +-1 of each
     side; see the module docstring for why the root itself is covered.
     """
     rho_bounds = [(lo, hi) for v, lo, hi in face.free if v == s.rho]
@@ -333,14 +333,18 @@ def range_pieces(
         if any(sp.diff(p.subs(atom, sig), sig, 2) != 0 for p in parts):
             raise ParameterError("sign", atom, "a sign that enters hdot affinely")
         slope_sign = _sign_value(arb_eval(slope, consts))
+        if slope_sign is None or slope_sign == 0:
+            raise ParameterError("sign", atom, "a sign whose argument has a slope of known sign")
         root_expr = -offset / slope
         root = arb_eval(root_expr / s.L_s, consts)
-        if slope_sign in (None, 0) or not (root > to_arb(t_lo) and root < 1):
-            raise ParameterError("sign", atom, "a root strictly inside the face's rho range")
-        below = -cast(int, slope_sign)
+        below = -slope_sign
+        # Clipped to the face: a root at (or, within arb's radius, beyond) an end of the range
+        # leaves one piece a single point or the whole face, which the covering still needs.
+        split_hi = min(max(upper(root), t_lo), Fraction(1))
+        split_lo = min(max(lower(root), t_lo), Fraction(1))
     return (
-        RangePiece(f"{face.name}[rho<={root_expr}]", (t_lo, upper(root)), {atom: below}),
-        RangePiece(f"{face.name}[rho>={root_expr}]", (lower(root), Fraction(1)), {atom: -below}),
+        RangePiece(f"{face.name}[rho<={root_expr}]", (t_lo, split_hi), {atom: below}),
+        RangePiece(f"{face.name}[rho>={root_expr}]", (split_lo, Fraction(1)), {atom: -below}),
     )
 
 
