@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from paper_law import paper_map
 from viscert.mission.simulation import simulate_mission, switched_law
 from viscert.models.leader_plan import EXIT_CAPTURE, leader_plan
 from viscert.models.map_format import default_map
@@ -110,8 +111,8 @@ def test_turning_radius_outside_the_interval_hits_a_wall(R_L) -> None:
 
 
 def test_far_too_tight_turn_breaks_visibility_and_the_leader_bound() -> None:
-    m = default_map()
-    trace = simulate_mission(m, R_L=0.15)
+    m = paper_map()  # under los-measured, w_L does not enter phidot: L stays in view here
+    trace = simulate_mission(m, m.scenario, R_L=0.15)
     assert trace.max_h > 0.0 and trace.min_wall_clearance < 0.0
     assert trace.max_leader_turn_rate > m.scenario.leader.w_LM
 

@@ -8,6 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from paper_law import paper_map
 from viscert.invariance.certificate import Verdict
 from viscert.mission.clearance import _lower_distance, _sight_clearance, prove_clearance
 from viscert.mission.leader_tube import LeaderTube, leader_tube
@@ -26,7 +27,7 @@ REPLAY_ATOL = 1e-7
 
 @pytest.fixture(scope="module")
 def mission():
-    m = default_map()
+    m = paper_map()  # GAINS and RADII were derived for the paper's law
     scenario = dataclasses.replace(m.scenario, gains=GAINS)
     trace = simulate_mission(m, scenario, R_L=RADII, sample_dt=SAMPLE_DT)
     leader = leader_tube(m, RADII)

@@ -1,5 +1,9 @@
 """Per-cell mission certification (issue 6): the default plan is certified and its replay is
-safe; deliberately bad parameters are flagged by the certifier and fail visibly in simulation."""
+safe; deliberately bad parameters are flagged by the certifier and fail visibly in simulation.
+
+Written for the paper's law (LOS oracles: k2 > w_LM / alpha, the radii and offsets derived for
+it), so the built-in map is used with ``law = los`` (:func:`paper_law.paper_map`); the same
+map under its own law, los-measured, is tests/test_measured_map.py's."""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ import math
 from pathlib import Path
 
 import pytest
+from paper_law import paper_map, paper_map_text
 from viscert.cli.main import main
 from viscert.invariance.certificate import Verdict
 from viscert.mission.plan import MissionPlan, plan_json
@@ -22,7 +27,7 @@ from viscert.mission.tune import (
     tune_mission,
 )
 from viscert.mission.turns import SOURCE_MAP, SOURCE_NONE, SOURCE_PROVED, corner_geometry
-from viscert.models.map_format import default_map, default_map_text
+from viscert.models.map_format import default_map_text
 from viscert.models.parameters import Gains
 from viscert.report.params_files import (
     JSON_NAME,
@@ -49,7 +54,7 @@ DIGEST = "sha256:" + hashlib.sha256(default_map_text().encode("utf-8")).hexdiges
 
 @pytest.fixture(scope="module")
 def plan() -> MissionPlan:
-    return tune_mission(default_map(), map_digest=DIGEST)
+    return tune_mission(paper_map(), map_digest=DIGEST)
 
 
 def test_default_plan_is_certified(plan: MissionPlan) -> None:
@@ -64,7 +69,7 @@ def test_default_plan_is_certified(plan: MissionPlan) -> None:
 
 
 def test_replay_with_certified_parameters_is_safe(plan: MissionPlan) -> None:
-    m, tr = default_map(), plan.trace
+    m, tr = paper_map(), plan.trace
     assert tr.reached_goal
     assert tr.max_h <= 0.0
     assert tr.min_wall_clearance >= 0.0
@@ -76,7 +81,7 @@ def test_replay_with_certified_parameters_is_safe(plan: MissionPlan) -> None:
 def test_cell_bounds_cover_the_leader_and_include_the_turn(plan: MissionPlan) -> None:
     """Every sampled leader rate lies under its cell's proved bound (the leader tube; no
     sampling margin is used); arcs give u_L / R_L exactly."""
-    m = default_map()
+    m = paper_map()
     assert plan.turns[0].R_L is not None
     arc = m.u_L / plan.turns[0].R_L
     assert plan.leader_tube is not None and plan.leader_tube.failure is None
@@ -106,7 +111,7 @@ def test_cell_bounds_cover_the_leader_and_include_the_turn(plan: MissionPlan) ->
 
 
 def test_gains_below_the_region_are_refuted_and_fail_in_simulation(plan: MissionPlan) -> None:
-    m = default_map()
+    m = paper_map()
     alpha = m.scenario.sensor.alpha
     assert min(c.w_LM for c in plan.cells) / alpha > BAD_K2
     bad = check_mission(m, gains=Gains(plan.k1, BAD_K2), R_L=plan.R_L)
@@ -120,7 +125,7 @@ def test_gains_below_the_region_are_refuted_and_fail_in_simulation(plan: Mission
 
 
 def test_turn_radius_outside_the_interval_is_flagged_and_collides(plan: MissionPlan) -> None:
-    m = default_map()
+    m = paper_map()
     assert plan.turns[0].interval.R_L_max is not None
     R_L = {0: BAD_R_L_FACTOR * plan.turns[0].interval.R_L_max}
     bad = check_mission(m, gains=Gains(plan.k1, plan.k2), R_L=R_L)
@@ -165,16 +170,16 @@ def test_bad_follower_offset_is_a_parameter_error() -> None:
     from viscert.models.errors import ParameterError
 
     with pytest.raises(ParameterError, match="follower_offset"):
-        tune_mission(default_map(), follower_offset=-1.0)
+        tune_mission(paper_map(), follower_offset=-1.0)
     with pytest.raises(ParameterError, match="follower_offset"):
-        tune_mission(default_map(), follower_offset=math.nan)
+        tune_mission(paper_map(), follower_offset=math.nan)
 
 
 def test_cli_default_map_json_and_byte_identical_files(
     plan: MissionPlan, tmp_path: Path, capsys
 ) -> None:
     """One CLI run; its files equal those written from the fixture's independent computation."""
-    code = main(["tune", "--map", "--json", "--out", str(tmp_path / "a")])
+    code = main(["tune", "--map", "--law", "los", "--json", "--out", str(tmp_path / "a")])
     captured = capsys.readouterr()
     assert code == 0
     assert captured.err == ""  # no progress lines with --json
@@ -191,7 +196,7 @@ def test_cli_default_map_json_and_byte_identical_files(
 def test_offset_is_proved_without_an_assumption(plan: MissionPlan) -> None:
     """The default map states no Y: the corner's Y is the bound proved by reachability, the
     replay's offset lies under it, and it leaves the corner feasible."""
-    m, turn = default_map(), plan.turns[0]
+    m, turn = paper_map(), plan.turns[0]
     assert m.follower_offset is None
     assert turn.offset_source == SOURCE_PROVED
     assert turn.proved_offset is not None
@@ -210,7 +215,7 @@ def test_plan_is_certified_only_under_the_stated_offset(plan: MissionPlan) -> No
     still reported beside it."""
     import dataclasses
 
-    m = dataclasses.replace(default_map(), follower_offset=STATED_Y)
+    m = dataclasses.replace(paper_map(), follower_offset=STATED_Y)
     stated = check_mission(m, gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
     turn = stated.turns[0]
     assert stated.verdict is Verdict.CERTIFIED, stated.reason
@@ -232,7 +237,7 @@ def test_without_a_bound_the_turn_is_infeasible(
         "prove_offsets",
         lambda cellmap, *_a, **_k: {0: OffsetProof(None, "disabled by the test")},
     )
-    bad = check_mission(default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    bad = check_mission(paper_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
     turn = bad.turns[0]
     assert bad.verdict is Verdict.REFUTED and turn.offset_source == SOURCE_NONE
     assert not turn.feasible and turn.interval.feasible_offset is not None
@@ -245,7 +250,7 @@ def test_replay_beyond_the_stated_offset_refutes(plan: MissionPlan) -> None:
     measured = plan.turns[0].replay_offset
     assert measured is not None
     bad = check_mission(
-        default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L, follower_offset=measured / 2
+        paper_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L, follower_offset=measured / 2
     )
     assert bad.turns[0].offset_source == "assumed (--follower-offset)"
     assert bad.verdict is Verdict.REFUTED and bad.reason.startswith("assumption violated")
@@ -256,7 +261,7 @@ def test_turn_model_is_the_geometry_the_leader_flies(plan: MissionPlan) -> None:
     handover d before the model's face x = 0 (the near wall of the inflated next cell); at both
     ends of the interval the simulated mission clears the walls and F has crossed that face at
     E. (The old model put the arc start at the face: d = 0, off by r_0 + EXIT_CAPTURE.)"""
-    m = default_map()
+    m = paper_map()
     geom = plan.turns[0].interval.geometry
     assert geom == corner_geometry(m, 0, plan.turns[0].proved_offset)
     face = m.exit_face(0)
@@ -281,7 +286,7 @@ def test_turn_model_is_the_geometry_the_leader_flies(plan: MissionPlan) -> None:
 def test_replay_respects_the_actuator_limits(plan: MissionPlan) -> None:
     import dataclasses
 
-    m = default_map()
+    m = paper_map()
     assert m.u_FM is not None and m.w_FM is not None and plan.eps_r is not None
     assert plan.trace.max_follower_speed <= m.u_FM
     assert plan.trace.max_follower_turn_rate <= m.w_FM
@@ -294,7 +299,7 @@ def test_report_shows_the_offset_tube(plan: MissionPlan, tmp_path: Path) -> None
     """The report draws the proved |y_F| bound (it is the tube's, at the corner's event)."""
     from viscert.report.mission_report import OFFSET_STEM, write_report
 
-    written = write_report(plan, default_map(), tmp_path)
+    written = write_report(plan, paper_map(), tmp_path)
     assert tmp_path / f"{OFFSET_STEM}.png" in written
     assert f"![offset]({OFFSET_STEM}.png)" in (tmp_path / "report.md").read_text(encoding="utf-8")
     tube = plan.offset_tube
@@ -309,7 +314,7 @@ def test_given_gains_beyond_the_actuator_limit_are_refuted_over_K(plan: MissionP
     u_FM below max u_F = k1 (L_s - r_d) + u_LM (at the corner of K) the plan is refuted."""
     import dataclasses
 
-    m = default_map()
+    m = paper_map()
     sc = plan.scenario
     peak = plan.k1 * (sc.sensor.L_s - sc.formation.r_d) + sc.leader.u_LM  # closed form over K
     assert all(a.verdict is Verdict.CERTIFIED for a in plan.actuators) and len(plan.actuators) == 4
@@ -333,7 +338,7 @@ def test_without_the_leader_tube_the_sampled_margin_is_stated(
     assert "leader rates proved (leader tube)" in plan.reason
     failed = LeaderTube((), {}, "disabled by the test")
     monkeypatch.setattr(mission_tune, "_cached_tube", lambda *_a: failed)
-    fallback = check_mission(default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    fallback = check_mission(paper_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
     assert f"sampled x {LEADER_MARGIN:g} (stated margin" in fallback.reason
     assert all("field_bound" in c.w_sources for c in fallback.cells)
     turn = fallback.turns[0]
@@ -354,7 +359,7 @@ def test_replay_cut_short_is_unknown_with_its_reason(
     monkeypatch.setattr(
         simulation, "simulate_mission", lambda *a, **k: full(*a, **{**k, "budget": tiny})
     )
-    cut = check_mission(default_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
+    cut = check_mission(paper_map(), gains=Gains(plan.k1, plan.k2), R_L=plan.R_L)
     assert cut.verdict is Verdict.UNKNOWN
     assert "ended before the goal" in cut.reason and "cut short: steps" in cut.reason
     assert "BUG" not in cut.reason and cut.replay_problems == ()
@@ -366,7 +371,10 @@ def test_cli_check_mission_certifies_the_tuned_parameters(
 ) -> None:
     """``viscert check-mission`` with the tuned gains and radius: exit 0, the same plan JSON
     keys, the given parameters echoed; bad inputs exit 2 with one line and write nothing."""
-    args = ["check-mission", "--k1", repr(plan.k1), "--k2", repr(plan.k2), "--json"]
+    paper = tmp_path / "paper_map.toml"
+    paper.write_text(paper_map_text(), encoding="utf-8")
+    args = ["check-mission", "--map", str(paper), "--k1", repr(plan.k1), "--k2", repr(plan.k2)]
+    args += ["--json"]
     code = main([*args, "--R-L", repr(plan.R_L[0]), "--out", str(tmp_path / "ok")])
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["verdict"] == "certified"

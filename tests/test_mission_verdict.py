@@ -203,6 +203,10 @@ def test_z_corridor_is_not_certified_when_the_tubes_fail(
 #: A left-turn radius of the Z corridor inside its safe interval ([2.84, 3.81] m) with
 #: which the tubes prove the mission (with the tuner's midpoint 3.33 m they cannot).
 Z_LEFT_R_L = 3.7
+#: The gains and right-turn radius of the Z corridor's check: the tuner's for the built-in map
+#: under the Z map's law, the paper's (the README's example is for the default law now).
+Z_GAINS = Gains(0.9988, 1.146)
+Z_RIGHT_R_L = 3.418
 
 
 def test_z_corridor_with_another_radius_is_proved(tmp_path: Path) -> None:
@@ -211,8 +215,7 @@ def test_z_corridor_with_another_radius_is_proved(tmp_path: Path) -> None:
 
     path = tmp_path / "z.toml"
     path.write_text(Z_MAP, encoding="utf-8")
-    k1, k2, (right,) = readme_check_mission()
-    plan = check_mission(load_map(str(path)), gains=Gains(k1, k2), R_L={0: right, 1: Z_LEFT_R_L})
+    plan = check_mission(load_map(str(path)), gains=Z_GAINS, R_L={0: Z_RIGHT_R_L, 1: Z_LEFT_R_L})
     assert all(t.safe for t in plan.turns)
     assert plan.clearance is not None and plan.clearance.verdict is Verdict.CERTIFIED
     assert plan.clearance.follower_clearance > 0.0
