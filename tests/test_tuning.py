@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from paper_law import paper_scenario
 from viscert.cli.main import main
 from viscert.gains.region import GainRegion
 from viscert.gains.tuning import tune
@@ -29,7 +30,8 @@ E_U_RTOL = 0.15
 
 @pytest.fixture(scope="module")
 def tuned():
-    return tune(default_scenario(), u_FM=U_FM, w_FM=W_FM)
+    """The tuner on the paper's law: the oracles below (eps_r, phidot) are its closed forms."""
+    return tune(paper_scenario(), u_FM=U_FM, w_FM=W_FM)
 
 
 def test_tuned_gains_are_certified(tuned) -> None:
@@ -41,7 +43,7 @@ def test_tuned_gains_are_certified(tuned) -> None:
 
 def test_tuned_gains_meet_the_actuator_limits_densely(tuned) -> None:
     """Independent of the tuner's own cuts: the Cartesian law on a dense grid of K."""
-    sc = dataclasses.replace(default_scenario(), gains=Gains(tuned.k1, tuned.k2))
+    sc = dataclasses.replace(paper_scenario(), gains=Gains(tuned.k1, tuned.k2))
     D, alpha = sc.sensor.front_distance, sc.sensor.alpha
     frac, theta, phi = np.meshgrid(
         np.linspace(0, 1, DENSE),
@@ -61,7 +63,7 @@ def test_tuned_gains_meet_the_actuator_limits_densely(tuned) -> None:
 
 
 def test_eps_r_matches_the_closed_form_and_not_the_paper(tuned) -> None:
-    sc = default_scenario()
+    sc = paper_scenario()
     phi_u = sc.leader.w_LM / tuned.k2
     exact = sc.leader.u_LM * (1 - math.cos(phi_u)) / (tuned.k1 * math.cos(phi_u))
     assert tuned.ultimate is not None and tuned.ultimate.verdict is Verdict.CERTIFIED
@@ -75,7 +77,7 @@ def test_ultimate_box_is_invariant_in_simulation(tuned) -> None:
     """Start on the faces of U, play random bang-bang leader inputs: stay in U."""
     from viscert.models.numeric import closed_loop_rhs
 
-    sc = dataclasses.replace(default_scenario(), gains=Gains(tuned.k1, tuned.k2))
+    sc = dataclasses.replace(paper_scenario(), gains=Gains(tuned.k1, tuned.k2))
     u = tuned.ultimate
     rhs = closed_loop_rhs(LawKind.LOS)
     vec = scenario_vector(sc)
