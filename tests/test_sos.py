@@ -1,4 +1,7 @@
-"""SOS certificates: enclosures, the generated polynomials, known answers, exactness, files."""
+"""SOS certificates: enclosures, the generated polynomials, known answers, exactness, files.
+
+For the paper's law (the closed forms are its): :func:`paper_law.paper_scenario`; the law the
+robot runs, los-measured, is tests/test_sos_measured.py's."""
 
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from paper_law import PAPER_FLAGS, paper_scenario
 from test_gains import least_k1_closed_form
 from viscert.cli import check_sos
 from viscert.invariance.certificate import Verdict
@@ -29,7 +33,6 @@ from viscert.models.parameters import (
     LawKind,
     LeaderBounds,
     Scenario,
-    default_scenario,
 )
 
 #: Issue 5: the SOS least k1 is within this of the closed form at degree 4.
@@ -54,17 +57,17 @@ def _eval(poly: dict, c: np.ndarray, s: np.ndarray, ct: np.ndarray, st_: np.ndar
 
 @pytest.fixture(scope="module")
 def run():
-    return sos_search(default_scenario(), degree=4, mode="margin")
+    return sos_search(paper_scenario(), degree=4, mode="margin")
 
 
 @pytest.mark.parametrize("degree", [4, 6])
 def test_phi_sin_phi_enclosure_is_sound(degree: int) -> None:
-    bounds = enclosure_bounds(default_scenario(), degree)
+    bounds = enclosure_bounds(paper_scenario(), degree)
     lo, hi = phi_s_enclosure(bounds)
     # Dense check, in 30 digits, over the whole enlarged face |phi| <= acos(cos_lo).
     with mpmath.workdps(30):
         edge = mpmath.acos(mpmath.mpf(bounds.cos_lo.numerator) / bounds.cos_lo.denominator)
-        assert edge >= mpmath.mpf(default_scenario().sensor.alpha)
+        assert edge >= mpmath.mpf(paper_scenario().sensor.alpha)
         for t in np.linspace(-1.0, 1.0, 801):
             phi = edge * mpmath.mpf(t)
             s = mpmath.sin(phi)
@@ -81,7 +84,7 @@ def test_phi_sin_phi_enclosure_is_sound(degree: int) -> None:
 def test_polynomials_match_the_symbolic_model() -> None:
     """c^m part (generated from viscert.models.lie) equals / encloses the numpy form of the same
     split."""
-    scenario = default_scenario()
+    scenario = paper_scenario()
     rng = np.random.default_rng(5)
     faces = {fp.face: fp for fp in face_polynomials(scenario, degree=4)}
     for model in face_models(LawKind.LOS, True):
@@ -106,11 +109,11 @@ def test_polynomials_match_the_symbolic_model() -> None:
 
 
 def test_default_gains_are_certified_exactly(run) -> None:
-    cert = certify_sos(default_scenario())
+    cert = certify_sos(paper_scenario())
     assert cert.verdict is Verdict.CERTIFIED
     assert cert.method == "sos" and cert.arithmetic == ARITHMETIC
     assert run.verified and len(run.certificates) == 12 * 4
-    sc = default_scenario()
+    sc = paper_scenario()
     # The side faces are exact: hdot = -k2 alpha + w_LM (minus the Gram floor).
     side = next(f for f in cert.faces if f.name == "side+")
     np.testing.assert_allclose(
@@ -120,8 +123,8 @@ def test_default_gains_are_certified_exactly(run) -> None:
 
 @pytest.mark.parametrize("k2", K2_VALUES)
 def test_least_k1_matches_the_closed_form_at_degree_4(k2: float) -> None:
-    exact = least_k1_closed_form(default_scenario(), k2)
-    found = least_k1_sos(default_scenario(), k2, degree=4)
+    exact = least_k1_closed_form(paper_scenario(), k2)
+    found = least_k1_sos(paper_scenario(), k2, degree=4)
     assert found is not None
     assert found >= exact * (1 - ORACLE_RTOL)
     assert found <= exact * (1 + CLOSED_FORM_RTOL)
@@ -129,13 +132,13 @@ def test_least_k1_matches_the_closed_form_at_degree_4(k2: float) -> None:
 
 
 def test_least_k1_at_degree_6_is_not_below_the_closed_form() -> None:
-    exact = least_k1_closed_form(default_scenario(), 2.0)
-    found = least_k1_sos(default_scenario(), 2.0, degree=6)
+    exact = least_k1_closed_form(paper_scenario(), 2.0)
+    found = least_k1_sos(paper_scenario(), 2.0, degree=6)
     assert found is not None and exact * (1 - ORACLE_RTOL) <= found <= exact * (1 + DEGREE4_RTOL)
 
 
 def test_no_k1_below_the_side_face_bound_on_k2() -> None:
-    sc = default_scenario()
+    sc = paper_scenario()
     assert least_k1_sos(sc, 0.9 * sc.leader.w_LM / sc.sensor.alpha) is None
 
 
@@ -182,7 +185,7 @@ def test_an_indefinite_gram_fails_even_when_the_identity_holds(run) -> None:
 
 def test_certificate_file_round_trip(tmp_path, run) -> None:
     path = tmp_path / "cert.json"
-    path.write_text(dumps(default_scenario(), run.degree, run.certificates))
+    path.write_text(dumps(paper_scenario(), run.degree, run.certificates))
     assert check_sos.run(argparse.Namespace(file=str(path))) == 0
     data = json.loads(path.read_text())
     entry = data["conditions"][8]
@@ -190,7 +193,7 @@ def test_certificate_file_round_trip(tmp_path, run) -> None:
     path.write_text(json.dumps(data))
     assert check_sos.run(argparse.Namespace(file=str(path))) == 1
     # A target that does not come from the model is rejected even with matching multipliers.
-    data = json.loads(dumps(default_scenario(), run.degree, run.certificates))
+    data = json.loads(dumps(paper_scenario(), run.degree, run.certificates))
     data["scenario"]["w_LM"] = 0.25
     assert not verify_text(json.dumps(data))[0]
     path.write_text("{not json")
@@ -198,7 +201,7 @@ def test_certificate_file_round_trip(tmp_path, run) -> None:
 
 
 def test_forward_only_leader_uses_its_own_vertices() -> None:
-    sc = default_scenario()
+    sc = paper_scenario()
     fwd = dataclasses.replace(sc, leader=LeaderBounds(sc.leader.u_LM, sc.leader.w_LM, True))
     run = sos_search(fwd, degree=4)
     assert run.verified and len(run.certificates) == 12 * 4
@@ -206,7 +209,7 @@ def test_forward_only_leader_uses_its_own_vertices() -> None:
 
 
 def test_uncovered_laws_raise() -> None:
-    sc = dataclasses.replace(default_scenario(), law=FollowerLaw(LawKind.FIXED))
+    sc = dataclasses.replace(paper_scenario(), law=FollowerLaw(LawKind.FIXED))
     with pytest.raises(ParameterError, match="law"):
         certify_sos(sc)
 
@@ -214,7 +217,7 @@ def test_uncovered_laws_raise() -> None:
 @settings(max_examples=8)
 @given(k1=st.floats(0.3, 3.0), k2=st.floats(0.4, 3.0))
 def test_sos_never_certifies_refuted_gains(k1: float, k2: float) -> None:
-    sc = dataclasses.replace(default_scenario(), gains=Gains(k1, k2))
+    sc = dataclasses.replace(paper_scenario(), gains=Gains(k1, k2))
     cert = certify_sos(sc)
     assert cert.verdict is not Verdict.REFUTED
     if cert.verdict is Verdict.CERTIFIED:
@@ -223,14 +226,14 @@ def test_sos_never_certifies_refuted_gains(k1: float, k2: float) -> None:
 
 def test_touching_collision_face_is_not_certified() -> None:
     """r_d = 2 r_0: sign(r_d - 2 r_0) = 0 and hdot3 = u_L cos(theta) reaches u_LM > 0."""
-    sc = default_scenario()
+    sc = paper_scenario()
     formation = dataclasses.replace(sc.formation, r_d=2 * sc.formation.r_0)
     cert = certify_sos(Scenario(formation, sc.leader, sc.gains, sc.law))
     assert cert.verdict is Verdict.UNKNOWN
 
 
 def test_largest_margin_is_the_side_face_bound_at_the_box_edge() -> None:
-    sc = default_scenario()
+    sc = paper_scenario()
     found = largest_margin_sos(sc, k1_max=5.0, k2_max=3.0)
     assert found is not None
     k1, k2, margin = found
@@ -246,13 +249,14 @@ def test_cli_certify_sos_writes_a_file_check_sos_verifies(tmp_path, capsys) -> N
     from viscert.cli.main import main
 
     path = tmp_path / "cert.json"
-    assert main(["certify", "--method", "sos", "--sos-file", str(path), "--json"]) == 0
+    paper = list(PAPER_FLAGS)  # the paper's law; los-measured: tests/test_sos_measured.py
+    assert main(["certify", *paper, "--method", "sos", "--sos-file", str(path), "--json"]) == 0
     first = json.loads(capsys.readouterr().out)
     assert first["verdict"] == "certified" and first["method"] == "sos"
     assert main(["check-sos", str(path)]) == 0
     capsys.readouterr()
     # The certificate JSON is deterministic (digest and body without timing).
-    assert main(["certify", "--method", "sos", "--json"]) == 0
+    assert main(["certify", *paper, "--method", "sos", "--json"]) == 0
     second = json.loads(capsys.readouterr().out)
     assert first["digest"] == second["digest"]
     data = json.loads(path.read_text())
@@ -271,7 +275,7 @@ def test_cli_sos_rejects_an_uncovered_law(capsys) -> None:
 def test_cli_region_sos_least_k1(capsys) -> None:
     from viscert.cli.main import main
 
-    assert main(["region", "--method", "sos", "--k2", "2", "--json"]) == 0
+    assert main(["region", "--law", "los", "--method", "sos", "--k2", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     exact = 1.4679508289  # the closed form (tests/test_gains.py derives it independently)
     assert exact <= out["k1_min"] <= exact * 1.02

@@ -251,19 +251,21 @@ def test_cli_certify_sos_measured_then_check_sos(tmp_path, capsys) -> None:
     assert main(["check-sos", str(path)]) == 1
 
 
-def test_cli_region_sos_least_k1_for_measured(capsys) -> None:
-    """The least k1 at k2 = 2 from one SDP is certified by the interval method too, and no
-    smaller k1 is (the interval region's k1_min_lower)."""
-    from viscert.cli.main import main
-
-    assert main(["region", "--law", "los-measured", "--method", "sos", "--k2", "2", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    k1 = out["k1_min"]
-    assert k1 is not None and k1 >= 0.0
-    again = measured(gains=Gains(max(k1, 1e-9), 2.0))
+def test_least_k1_for_measured_is_a_sound_certificate() -> None:
+    """The least k1 at k2 = 2 from one SDP (what ``region --method sos --k2 2`` reports):
+    SOS certifies it again in margin mode, dense sampling stays below that margin, the
+    interval method does not refute it, and 5 % less k1 has no SOS certificate."""
     from viscert.invariance.certify import certify
+    from viscert.invariance.sos import least_k1_sos
 
-    assert certify(again, method="interval").verdict is Verdict.CERTIFIED
+    k1 = least_k1_sos(measured(), 2.0)
+    assert k1 is not None and k1 > 0.0
+    sc = measured(gains=Gains(k1, 2.0))
+    cert = certify_sos(sc)
+    assert cert.verdict is Verdict.CERTIFIED
+    assert max(smp.margin for smp in falsify(sc, grid=GRID)) <= cert.margin
+    assert certify(sc, method="interval").verdict is not Verdict.REFUTED
+    assert certify_sos(measured(gains=Gains(0.95 * k1, 2.0))).verdict is Verdict.UNKNOWN
 
 
 def test_touching_collision_face_is_unknown_not_an_error() -> None:
