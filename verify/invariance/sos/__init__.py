@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from viscert.invariance.certificate import Certificate, FaceResult, Verdict
+from viscert.invariance.sos.backends import SosBackend, solve_sdp
 from viscert.invariance.sos.exact import (
     ARITHMETIC,
     NUMERICAL,
@@ -40,7 +41,6 @@ from viscert.invariance.sos.putinar import (
     SDPStatus,
     SosMode,
     condition,
-    solve,
 )
 from viscert.models.parameters import Scenario
 
@@ -92,11 +92,14 @@ def sos_search(
     mode: SosMode | str = SosMode.MARGIN,
     k2: float | None = None,
     k_max: tuple[float, float] = (K1_CAP, K1_CAP),
+    backend: SosBackend | str = SosBackend.CLARABEL,
 ) -> SosRun:
     """Solve one SDP (``mode`` as in :func:`viscert.invariance.sos.putinar.solve`), round, check
     exactly.
 
     "margin" uses the scenario's gains; "least_k1" the given ``k2``; "best" searches both.
+    ``backend`` ("clarabel", the default, or "cvxpy") only changes how the SDP is built; the
+    rounding and the exact check are the same for both.
     """
     start = time.perf_counter()
     conds = sos_conditions(scenario, degree=degree)
@@ -115,7 +118,7 @@ def sos_search(
         from viscert.models.errors import ParameterError
 
         raise ParameterError("mode", mode, "margin, least_k1 or best")
-    sdp = solve(conds, k1=gains[0], k2=gains[1], mode=mode, k_max=k_max)
+    sdp = solve_sdp(conds, k1=gains[0], k2=gains[1], mode=mode, k_max=k_max, backend=backend)
     if sdp.status is not SDPStatus.OPTIMAL or sdp.k1 is None or sdp.k2 is None:
         return SosRun(sdp, (), (), None, None, degree, poly_s, 0.0)
     # Fixed gains are exact rationals of their floats; found gains are rounded (k1 up).

@@ -1,0 +1,324 @@
+"""One SOS programme handed to Clarabel's own API (no cvxpy): the fast path of
+:func:`viscert.invariance.sos.putinar.solve`.
+
+Columns of x: the free gains (k1, k2), t (mode "best"), then per condition its delta (not
+in mode "least_k1", where delta = DELTA_MIN is a constant) and its own block of
+:class:`viscert.invariance.sos.conic.Layout` columns. Rows: the coefficient identities
+(zero cone; rows no column and no constant touches are dropped), then the bounds
+(nonnegative cone: caps, gains >= 0, delta >= t, 1x1 Grams >= GRAM_FLOOR), then one PSD
+triangle cone per larger Gram matrix. The answer is numerical, exactly like the cvxpy
+path's: only the exact check of :mod:`viscert.invariance.sos.exact` makes it a proof.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from viscert.invariance.sos.conic import Layout, coefficients, dense, layout, shape_of, unsvec
+from viscert.invariance.sos.polynomial import Poly
+from viscert.invariance.sos.putinar import (
+    DELTA_CAP,
+    DELTA_MIN,
+    GRAM_FLOOR,
+    K1_CAP,
+    REGULARISE,
+    SOLVER_ATTEMPTS,
+    ZERO,
+    Condition,
+    SDPResult,
+    SDPStatus,
+    Solution,
+    SosMode,
+)
+
+#: Clarabel's status (its ``str``) -> ours. "AlmostSolved" and anything else are UNKNOWN.
+STATUS = {"Solved": SDPStatus.OPTIMAL, "PrimalInfeasible": SDPStatus.INFEASIBLE}
+
+
+class _Triplets:
+    """COO entries and right-hand sides of one group of rows, appended block by block."""
+
+    def __init__(self) -> None:
+        self.rows: list[NDArray[np.int64]] = []
+        self.cols: list[NDArray[np.int64]] = []
+        self.data: list[NDArray[np.float64]] = []
+        self.b: list[NDArray[np.float64]] = []
+        self.count = 0
+
+    def add(self, rows: object, cols: object, data: object, b: object) -> None:
+        r = np.asarray(rows, dtype=np.int64)
+        self.rows.append(r + self.count)
+        self.cols.append(np.asarray(cols, dtype=np.int64))
+        self.data.append(np.asarray(data, dtype=np.float64))
+        rhs = np.atleast_1d(np.asarray(b, dtype=np.float64))
+        self.b.append(rhs)
+        self.count += len(rhs)
+
+    def arrays(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], NDArray]:
+        if not self.b:
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty, np.zeros(0), np.zeros(0)
+        return (
+            np.concatenate(self.rows),
+            np.concatenate(self.cols),
+            np.concatenate(self.data),
+            np.concatenate(self.b),
+        )
+
+
+@dataclass(frozen=True)
+class _Placed:
+    """Where one condition lives in x."""
+
+    delta: int | None
+    start: int
+
+
+def _check_mode(mode: str, k1: float | None, k2: float | None) -> None:
+    if mode == SosMode.MARGIN:
+        return
+    if mode == SosMode.LEAST_K1:
+        if k1 is not None:
+            raise ValueError(f"k1: got {k1!r}, expected None (least_k1 minimises it)")
+    elif mode == SosMode.BEST:
+        if k1 is not None or k2 is not None:
+            raise ValueError(f"k1, k2: got {(k1, k2)!r}, expected None (best chooses them)")
+    else:
+        raise ValueError(f"mode: got {mode!r}, expected margin, least_k1 or best")
+
+
+def solve_clarabel(
+    conditions: list[Condition],
+    *,
+    k1: float | None,
+    k2: float | None,
+    mode: str,
+    k_max: tuple[float, float] = (K1_CAP, K1_CAP),
+) -> SDPResult:
+    """The programme of :func:`viscert.invariance.sos.putinar.solve`, built directly."""
+    import clarabel
+    import scipy.sparse as sps
+
+    start_time = time.perf_counter()
+    _check_mode(mode, k1, k2)
+    n = 0
+    k1_col = k2_col = t_col = None
+    if k1 is None:
+        k1_col, n = n, n + 1
+    if k2 is None:
+        k2_col, n = n, n + 1
+    if mode == SosMode.BEST:
+        t_col, n = n, n + 1
+    eq, nonneg, psd = _Triplets(), _Triplets(), _Triplets()
+    psd_sizes: list[int] = []
+    q_entries: dict[int, float] = {}
+    placed: list[_Placed] = []
+    layouts: list[tuple[int, Layout]] = []
+    unique, copies = _distinct(conditions)
+    fixed: dict[int, Solution] = {}
+    for number, cond in enumerate(unique):
+        constant = _constant(cond, k1=k1, k2=k2, mode=mode)
+        if constant is not None:
+            if constant.gram[0, 0] < GRAM_FLOOR:  # nothing free can lift it: no certificate
+                seconds = time.perf_counter() - start_time
+                return SDPResult(SDPStatus.INFEASIBLE, None, None, (), seconds, _sizes(conditions))
+            fixed[number] = constant
+            continue
+        shape = shape_of(cond)
+        lay = layout(shape)
+        layouts.append((number, lay))
+        delta_col = None
+        if mode != SosMode.LEAST_K1:
+            delta_col, n = n, n + 1
+        base, n = n, n + lay.columns
+        placed.append(_Placed(delta_col, base))
+        coef = coefficients(cond, shape)
+        rows = [lay.row]
+        cols = [lay.col + base]
+        data = [lay.scale * coef[lay.term]]
+        rhs = -dense(cond.base, lay.index)
+        for gain, col, p in ((k1, k1_col, cond.p1), (k2, k2_col, cond.p2)):
+            vec = dense(p, lay.index)
+            if col is None:
+                rhs -= float(gain) * vec  # type: ignore[arg-type]
+            else:
+                nz = np.flatnonzero(vec)
+                rows.append(nz)
+                cols.append(np.full(len(nz), col))
+                data.append(vec[nz])
+        one = lay.index[ZERO]
+        if delta_col is None:
+            rhs[one] -= DELTA_MIN
+        else:
+            rows.append(np.asarray([one]))
+            cols.append(np.asarray([delta_col]))
+            data.append(np.ones(1))
+            nonneg.add([0], [delta_col], [1.0], DELTA_CAP)  # delta <= DELTA_CAP
+            if t_col is not None:
+                nonneg.add([0, 0], [t_col, delta_col], [1.0, -1.0], 0.0)  # t <= delta
+            else:
+                q_entries[delta_col] = -1.0  # mode margin: maximise every delta
+        eq.add(np.concatenate(rows), np.concatenate(cols), np.concatenate(data), rhs)
+        for size, first in zip(lay.gram_sizes, lay.gram_starts, strict=True):
+            width = size * (size + 1) // 2
+            floor = np.zeros(width)
+            floor[[k * (k + 3) // 2 for k in range(size)]] = -GRAM_FLOOR  # svec(-floor I)
+            target = nonneg if size == 1 else psd
+            target.add(np.arange(width), base + first + np.arange(width), -np.ones(width), floor)
+            if size > 1:
+                psd_sizes.append(size)
+        for col in lay.diagonal:
+            q_entries[base + int(col)] = q_entries.get(base + int(col), 0.0) + REGULARISE
+    for gain_col, cap in ((k1_col, k_max[0]), (k2_col, k_max[1])):
+        if gain_col is None:
+            continue
+        nonneg.add([0], [gain_col], [-1.0], 0.0)  # gain >= 0
+        if mode == SosMode.BEST or (mode == SosMode.LEAST_K1 and gain_col == k1_col):
+            nonneg.add([0], [gain_col], [1.0], cap)
+    if mode == SosMode.LEAST_K1:
+        assert k1_col is not None  # _check_mode: k1 is free in this mode
+        q_entries[k1_col] = q_entries.get(k1_col, 0.0) + 1.0
+    elif mode == SosMode.BEST:
+        assert t_col is not None
+        q_entries[t_col] = -1.0
+    a_mat, b_vec, cones = _stack(eq, nonneg, psd, psd_sizes, n, sps, clarabel)
+    q_vec = np.zeros(n)
+    for col, v in q_entries.items():
+        q_vec[col] += v
+    p_mat = sps.csc_matrix((n, n))
+    status, x, solver_s = SDPStatus.UNKNOWN, None, 0.0
+    if n == 0:  # every condition was constant and feasible: nothing left to solve
+        status, x = SDPStatus.OPTIMAL, np.zeros(0)
+    for options in SOLVER_ATTEMPTS if n else ():
+        settings = clarabel.DefaultSettings()  # type: ignore[attr-defined]
+        settings.verbose = False
+        for key, value in options.items():
+            setattr(settings, key, value)
+        solver = clarabel.DefaultSolver(p_mat, q_vec, a_mat, b_vec, cones, settings)  # type: ignore[attr-defined]
+        answer = solver.solve()
+        solver_s += float(answer.solve_time)
+        status = STATUS.get(str(answer.status), SDPStatus.UNKNOWN)
+        x = np.asarray(answer.x, dtype=np.float64)
+        if status is SDPStatus.OPTIMAL and not np.all(np.isfinite(x)):
+            status = SDPStatus.UNKNOWN  # NaN fails closed
+        if status in (SDPStatus.OPTIMAL, SDPStatus.INFEASIBLE):
+            break
+    seconds = time.perf_counter() - start_time
+    if status is not SDPStatus.OPTIMAL or x is None:
+        return SDPResult(status, None, None, (), seconds, _sizes(conditions), solver_s)
+    solved = dict(fixed)
+    for p, (number, lay) in zip(placed, layouts, strict=True):
+        solved[number] = _solution(x, p, lay)
+    sols = tuple(solved[i] for i in copies)
+    out_k1 = float(x[k1_col]) if k1_col is not None else k1
+    out_k2 = float(x[k2_col]) if k2_col is not None else k2
+    seconds = time.perf_counter() - start_time
+    return SDPResult(status, out_k1, out_k2, sols, seconds, _sizes(conditions), solver_s)
+
+
+def _sizes(conditions: list[Condition]) -> tuple[int, ...]:
+    """Every Gram size, condition by condition (copies included, as the cvxpy path reports)."""
+    return tuple(size for cond in conditions for size in layout(shape_of(cond)).gram_sizes)
+
+
+def _constant(cond: Condition, *, k1: float | None, k2: float | None, mode: str) -> Solution | None:
+    """The only solution of a condition with no variable and nothing free, else None.
+
+    Such a condition (a side face, a corner's h1 part) reads sigma_0 = q = -T - delta with
+    T a number: in mode "least_k1" delta = DELTA_MIN fixes q; in mode "margin" the optimum
+    puts q on the floor, delta = min(DELTA_CAP, -T - GRAM_FLOOR). Solving it beside the
+    others only slows the SDP, and when q < GRAM_FLOOR the whole programme is infeasible,
+    which Clarabel (regularised) reports as "AlmostSolved" after hundreds of iterations.
+    """
+    if cond.variables or cond.multipliers or cond.equalities or mode == SosMode.BEST:
+        return None
+    if (k1 is None and cond.p1) or (k2 is None and cond.p2):
+        return None
+    t = float(cond.base.get(ZERO, 0)) + sum(
+        float(gain) * float(p.get(ZERO, 0))
+        for gain, p in ((k1, cond.p1), (k2, cond.p2))
+        if gain is not None
+    )
+    if mode == SosMode.LEAST_K1:
+        delta = DELTA_MIN
+        q = -t - delta
+    elif mode == SosMode.MARGIN:
+        q = max(GRAM_FLOOR, -t - DELTA_CAP)  # q itself, so that it is never below the floor
+        delta = -t - q
+    else:
+        raise ValueError(f"mode: got {mode!r}, expected margin or least_k1")
+    return Solution(gram=np.array([[q]]), multiplier_grams=(), lambdas=(), delta=delta)
+
+
+def _distinct(conditions: list[Condition]) -> tuple[list[Condition], list[int]]:
+    """The conditions with distinct polynomials, and for each condition its distinct one.
+
+    Faces whose hdot does not depend on u_L or w_L repeat a condition at several leader
+    vertices; one certificate serves all copies (each copy is still checked exactly).
+    """
+    first: dict[tuple, int] = {}
+    unique: list[Condition] = []
+    copies: list[int] = []
+    for cond in conditions:
+        key = (
+            shape_of(cond),
+            _items(cond.base),
+            _items(cond.p1),
+            _items(cond.p2),
+            tuple(_items(g) for _, g, _ in cond.multipliers),
+            tuple(_items(e) for _, e, _ in cond.equalities),
+        )
+        if key not in first:
+            first[key] = len(unique)
+            unique.append(cond)
+        copies.append(first[key])
+    return unique, copies
+
+
+def _items(p: Poly) -> tuple:
+    return tuple(sorted((m, v) for m, v in p.items() if v != 0))
+
+
+def _stack(
+    eq: _Triplets, nonneg: _Triplets, psd: _Triplets, psd_sizes: list[int], n: int, sps, clarabel
+) -> tuple[object, NDArray[np.float64], list[object]]:
+    """A, b and the cone list, in Clarabel's row order (zero, nonnegative, PSD)."""
+    er, ec, ed, eb = eq.arrays()
+    touched = np.zeros(len(eb), dtype=bool)
+    touched[er[ed != 0]] = True
+    keep = touched | (eb != 0)
+    renumber = np.cumsum(keep) - 1
+    mask = keep[er]
+    er, ec, ed, eb = renumber[er[mask]], ec[mask], ed[mask], eb[keep]
+    groups = [(er, ec, ed, eb)]
+    offset = len(eb)
+    cones: list[object] = [clarabel.ZeroConeT(len(eb))]
+    for group, cone in ((nonneg, clarabel.NonnegativeConeT), (psd, None)):
+        r, c, d, b = group.arrays()
+        groups.append((r + offset, c, d, b))
+        offset += len(b)
+        if cone is not None and len(b):
+            cones.append(cone(len(b)))
+    cones += [clarabel.PSDTriangleConeT(size) for size in psd_sizes]
+    rows = np.concatenate([g[0] for g in groups])
+    cols = np.concatenate([g[1] for g in groups])
+    data = np.concatenate([g[2] for g in groups])
+    b_vec = np.concatenate([g[3] for g in groups])
+    a_mat = sps.csc_matrix((data, (rows, cols)), shape=(len(b_vec), n))
+    return a_mat, b_vec, cones
+
+
+def _solution(x: NDArray[np.float64], placed: _Placed, lay) -> Solution:
+    grams = []
+    for size, first in zip(lay.gram_sizes, lay.gram_starts, strict=True):
+        width = size * (size + 1) // 2
+        grams.append(unsvec(x[placed.start + first : placed.start + first + width], size))
+    lambdas = tuple(
+        x[placed.start + first : placed.start + first + size].copy()
+        for size, first in zip(lay.lambda_sizes, lay.lambda_starts, strict=True)
+    )
+    delta = DELTA_MIN if placed.delta is None else float(x[placed.delta])
+    return Solution(gram=grams[0], multiplier_grams=tuple(grams[1:]), lambdas=lambdas, delta=delta)
