@@ -20,8 +20,14 @@ from viscert.invariance.sos.backends import SosBackend, solve_sdp
 from viscert.invariance.sos.certificate_file import dumps
 from viscert.invariance.sos.conic import SQRT2, coefficients, layout, shape_of, svec_pairs, unsvec
 from viscert.invariance.sos.exact import check, gram_poly, multiplier_sum
-from viscert.invariance.sos.putinar import SDPStatus
-from viscert.models.parameters import Scenario, default_scenario
+from viscert.invariance.sos.putinar import SDPStatus, Solution
+from viscert.invariance.sos.reuse import (
+    fresh_conditions,
+    gain_free,
+    round_and_check,
+    search_conditions,
+)
+from viscert.models.parameters import Gains, Scenario, default_scenario
 
 #: The two back ends solve the same programme: their least k1 agree this closely.
 AGREE_RTOL = 1e-6
@@ -208,3 +214,30 @@ def test_unknown_backend_and_mode_are_rejected() -> None:
         solve_sdp(conds, k1=None, k2=K2, mode="least_k1", backend="mosek")
     with pytest.raises(ValueError, match="mode"):
         solve_sdp(conds, k1=None, k2=K2, mode="fastest", backend="clarabel")
+
+
+def test_conditions_are_cached_across_gains_only_when_no_part_depends_on_them() -> None:
+    scenario = SCENARIOS["wide camera"]
+    assert gain_free(scenario)
+    other = dataclasses.replace(scenario, gains=Gains(7.0, 0.5))
+    fresh = fresh_conditions(other, degree=4)
+    assert search_conditions(scenario, degree=4) == fresh == search_conditions(other, degree=4)
+    assert search_conditions(SCENARIOS["default"], degree=4) != fresh
+    # the checker of certificate files re-derives: sos_conditions is never the cache
+    assert sos_conditions(scenario, degree=4) is not search_conditions(scenario, degree=4)
+
+
+def test_a_failed_check_of_a_repeated_condition_is_redone_for_every_copy() -> None:
+    conds = sos_conditions(SCENARIOS["default"], degree=4)
+    unique, copies = direct_module._distinct(conds)
+    first = next(i for i in range(len(unique)) if copies.count(i) > 1)
+    group = [c for c, i in zip(conds, copies, strict=True) if i == first]
+    assert len({c.face for c in group}) > 1  # copies across faces: messages must differ
+    sol = Solution(np.array([[1.0]]), (), (), 0.0)
+    deltas = [Fraction(0)] * len(group)
+    certs, checks = round_and_check(
+        group, (sol,) * len(group), deltas, k1=Fraction(2), k2=Fraction(1)
+    )
+    assert [c.condition for c in certs] == group
+    assert all(not ok for ok, _ in checks)
+    assert all(msg.startswith(f"{c.face}: ") for (_, msg), c in zip(checks, group, strict=True))

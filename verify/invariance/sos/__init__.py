@@ -29,10 +29,8 @@ from viscert.invariance.sos.exact import (
     ARITHMETIC,
     NUMERICAL,
     ExactCertificate,
-    check,
-    round_solution,
 )
-from viscert.invariance.sos.polynomial import face_polynomials, round_up, vertices
+from viscert.invariance.sos.polynomial import round_up
 from viscert.invariance.sos.putinar import (
     DELTA_MIN,
     K1_CAP,
@@ -40,8 +38,8 @@ from viscert.invariance.sos.putinar import (
     SDPResult,
     SDPStatus,
     SosMode,
-    condition,
 )
+from viscert.invariance.sos.reuse import fresh_conditions, round_and_check, search_conditions
 from viscert.models.parameters import Scenario
 
 __all__ = [
@@ -78,11 +76,7 @@ class SosRun:
 
 def sos_conditions(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> list[Condition]:
     """Every (face, leader vertex) condition of the scenario at SOS degree ``degree``."""
-    return [
-        condition(fp, v, degree)
-        for fp in face_polynomials(scenario, degree=degree)
-        for v in vertices(scenario)
-    ]
+    return fresh_conditions(scenario, degree=degree)
 
 
 def sos_search(
@@ -102,7 +96,7 @@ def sos_search(
     rounding and the exact check are the same for both.
     """
     start = time.perf_counter()
-    conds = sos_conditions(scenario, degree=degree)
+    conds = search_conditions(scenario, degree=degree)  # cached across gains (reuse.py)
     poly_s = time.perf_counter() - start
     if mode == SosMode.MARGIN:
         gains = (scenario.gains.k1, scenario.gains.k2)
@@ -129,17 +123,14 @@ def sos_search(
         else Fraction(round(sdp.k2 * 2**GAIN_BITS), 2**GAIN_BITS)
     )
     start = time.perf_counter()
-    certs, checks = [], []
-    for cond, sol in zip(conds, sdp.solutions, strict=True):
-        delta = Fraction(math.floor(sol.delta * 2**GAIN_BITS), 2**GAIN_BITS)
-        if mode == SosMode.LEAST_K1:
-            delta = Fraction(DELTA_MIN)
-        cert = round_solution(cond, sol, k1=k1, k2=k2q, delta=delta)
-        certs.append(cert)
-        checks.append(check(cert))
-    return SosRun(
-        sdp, tuple(certs), tuple(checks), k1, k2q, degree, poly_s, time.perf_counter() - start
-    )
+    deltas = [
+        Fraction(DELTA_MIN)
+        if mode == SosMode.LEAST_K1
+        else Fraction(math.floor(sol.delta * 2**GAIN_BITS), 2**GAIN_BITS)
+        for sol in sdp.solutions
+    ]
+    certs, checks = round_and_check(conds, sdp.solutions, deltas, k1=k1, k2=k2q)
+    return SosRun(sdp, certs, checks, k1, k2q, degree, poly_s, time.perf_counter() - start)
 
 
 def certify_sos(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> Certificate:
