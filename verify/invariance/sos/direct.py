@@ -184,6 +184,10 @@ def solve_clarabel(
     elif mode == SosMode.BEST:
         assert t_col is not None
         q_entries[t_col] = -1.0
+    elif mode == SosMode.MARGIN:
+        pass  # every delta's -1 is in q_entries already
+    else:
+        raise ValueError(f"mode: got {mode!r}, expected margin, least_k1 or best")
     a_mat, b_vec, cones = _stack(eq, nonneg, psd, psd_sizes, n, sps, clarabel)
     q_vec = np.zeros(n)
     for col, v in q_entries.items():
