@@ -19,7 +19,7 @@ from viscert.invariance.sos import direct as direct_module
 from viscert.invariance.sos.backends import SosBackend, solve_sdp
 from viscert.invariance.sos.certificate_file import dumps
 from viscert.invariance.sos.conic import SQRT2, coefficients, layout, shape_of, svec_pairs, unsvec
-from viscert.invariance.sos.exact import check, gram_poly, multiplier_sum
+from viscert.invariance.sos.exact import ExactCertificate, check, gram_poly, multiplier_sum
 from viscert.invariance.sos.putinar import SDPStatus, Solution
 from viscert.invariance.sos.reuse import (
     fresh_conditions,
@@ -27,6 +27,8 @@ from viscert.invariance.sos.reuse import (
     round_and_check,
     search_conditions,
 )
+from viscert.invariance.sos.symmetry import distinct, mapped
+from viscert.invariance.sos.symmetry import key as symmetry_key
 from viscert.models.parameters import Gains, Scenario, default_scenario
 
 #: The two back ends solve the same programme: their least k1 agree this closely.
@@ -99,8 +101,6 @@ def test_layout_reproduces_the_polynomial_identity() -> None:
         def exact(q: np.ndarray) -> tuple[tuple[Fraction, ...], ...]:
             return tuple(tuple(Fraction(float(v)) for v in r) for r in q)
 
-        from viscert.invariance.sos.exact import ExactCertificate
-
         cert = ExactCertificate(
             cond,
             Fraction(0),
@@ -171,17 +171,66 @@ def test_direct_certificates_pass_check_sos_and_tampered_ones_fail(tmp_path) -> 
     assert check_sos.run(argparse.Namespace(file=str(path))) == 1
 
 
-def test_repeated_conditions_get_their_own_checked_certificate() -> None:
-    """Faces that do not see u_L or w_L repeat a condition; each copy is rounded and checked."""
+def _flipped(p: dict, flip: tuple[int, ...]) -> dict:
+    """p(F x) by brute force: substitute -x_v for x_v, term by term."""
+    return {m: v * (-1) ** sum(m[i] for i in flip) for m, v in p.items()}
+
+
+def test_copies_up_to_a_sign_flip_are_found_and_mapped() -> None:
+    """Repeated conditions and mirror images (sin phi -> -sin phi) are solved once; each copy
+    is the image of its distinct condition, and gets its own rounded, checked certificate."""
     scenario = SCENARIOS["default"]
     conds = sos_conditions(scenario, degree=4)
-    unique, copies = direct_module._distinct(conds)
-    assert len(unique) < len(conds) and len(copies) == len(conds)
-    for cond, i in zip(conds, copies, strict=True):
-        assert (cond.base, cond.p1, cond.p2) == (unique[i].base, unique[i].p1, unique[i].p2)
+    unique, copies = distinct(conds)
+    assert len(copies) == len(conds)
+    assert any(flip for _, flip in copies)  # the default formation is mirror symmetric
+    assert len(unique) < len({symmetry_key(c) for c in conds}) < len(conds)
+    for cond, (i, flip) in zip(conds, copies, strict=True):
+        for mine, theirs in ((cond.base, unique[i].base), (cond.p1, unique[i].p1)):
+            assert mine == _flipped(theirs, flip)
     run = sos_search(scenario, degree=4, mode="margin")
     assert [c.condition for c in run.certificates] == conds
     assert run.verified and all(check(c)[0] for c in run.certificates)
+
+
+def test_a_mapped_solution_satisfies_the_mirrored_identity() -> None:
+    """sigma(F x) with D Q D: compare the coefficients of both sides for random Grams."""
+    conds = sos_conditions(SCENARIOS["default"], degree=4)
+    unique, copies = distinct(conds)
+    rng = np.random.default_rng(2)
+    cond, (i, flip) = next((c, p) for c, p in zip(conds, copies, strict=True) if p[1])
+    source = unique[i]
+
+    def sym(n: int) -> np.ndarray:
+        q = rng.normal(size=(n, n))
+        return np.round((q + q.T) * 2**8) / 2**8
+
+    sol = Solution(
+        sym(len(source.basis)),
+        tuple(sym(len(b)) for _, _, b in source.multipliers),
+        tuple(np.round(rng.normal(size=len(m)) * 2**8) / 2**8 for _, _, m in source.equalities),
+        0.5,
+    )
+    image = mapped(sol, cond, flip)
+
+    def total(c, s: Solution) -> dict:
+        cert = ExactCertificate(
+            c,
+            Fraction(0),
+            Fraction(0),
+            Fraction(0),
+            tuple(tuple(Fraction(float(v)) for v in r) for r in s.gram),
+            tuple(
+                tuple(tuple(Fraction(float(v)) for v in r) for r in q) for q in s.multiplier_grams
+            ),
+            tuple(tuple(Fraction(float(v)) for v in lam) for lam in s.lambdas),
+        )
+        out = gram_poly(c.basis, cert.gram)
+        for m, v in multiplier_sum(cert).items():
+            out[m] = out.get(m, Fraction(0)) + v
+        return {m: v for m, v in out.items() if v != 0}
+
+    assert total(cond, image) == _flipped(total(source, sol), flip)
 
 
 def test_a_solver_status_other_than_solved_never_certifies(monkeypatch) -> None:
@@ -229,9 +278,10 @@ def test_conditions_are_cached_across_gains_only_when_no_part_depends_on_them() 
 
 def test_a_failed_check_of_a_repeated_condition_is_redone_for_every_copy() -> None:
     conds = sos_conditions(SCENARIOS["default"], degree=4)
-    unique, copies = direct_module._distinct(conds)
-    first = next(i for i in range(len(unique)) if copies.count(i) > 1)
-    group = [c for c, i in zip(conds, copies, strict=True) if i == first]
+    unique, copies = distinct(conds)
+    group_of = [i for i, flip in copies if not flip]
+    first = next(i for i in range(len(unique)) if group_of.count(i) > 1)
+    group = [c for c, (i, flip) in zip(conds, copies, strict=True) if i == first and not flip]
     assert len({c.face for c in group}) > 1  # copies across faces: messages must differ
     sol = Solution(np.array([[1.0]]), (), (), 0.0)
     deltas = [Fraction(0)] * len(group)

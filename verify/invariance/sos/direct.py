@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from viscert.invariance.sos.conic import Layout, coefficients, dense, layout, shape_of, unsvec
-from viscert.invariance.sos.polynomial import Poly
 from viscert.invariance.sos.putinar import (
     DELTA_CAP,
     DELTA_MIN,
@@ -33,6 +32,7 @@ from viscert.invariance.sos.putinar import (
     Solution,
     SosMode,
 )
+from viscert.invariance.sos.symmetry import Flip, distinct, mapped
 
 #: Clarabel's status (its ``str``) -> ours. "AlmostSolved" and anything else are UNKNOWN.
 STATUS = {"Solved": SDPStatus.OPTIMAL, "PrimalInfeasible": SDPStatus.INFEASIBLE}
@@ -117,7 +117,7 @@ def solve_clarabel(
     q_entries: dict[int, float] = {}
     placed: list[_Placed] = []
     layouts: list[tuple[int, Layout]] = []
-    unique, copies = _distinct(conditions)
+    unique, copies = distinct(conditions)  # copies, also up to mirror symmetry
     fixed: dict[int, Solution] = {}
     for number, cond in enumerate(unique):
         constant = _constant(cond, k1=k1, k2=k2, mode=mode)
@@ -216,7 +216,11 @@ def solve_clarabel(
     solved = dict(fixed)
     for p, (number, lay) in zip(placed, layouts, strict=True):
         solved[number] = _solution(x, p, lay)
-    sols = tuple(solved[i] for i in copies)
+    images: dict[tuple[int, Flip], Solution] = {}  # one object per image: exact copies share it
+    for cond, (i, flip) in zip(conditions, copies, strict=True):
+        if (i, flip) not in images:
+            images[i, flip] = mapped(solved[i], cond, flip)
+    sols = tuple(images[pair] for pair in copies)
     out_k1 = float(x[k1_col]) if k1_col is not None else k1
     out_k2 = float(x[k2_col]) if k2_col is not None else k2
     seconds = time.perf_counter() - start_time
@@ -255,35 +259,6 @@ def _constant(cond: Condition, *, k1: float | None, k2: float | None, mode: str)
     else:
         raise ValueError(f"mode: got {mode!r}, expected margin or least_k1")
     return Solution(gram=np.array([[q]]), multiplier_grams=(), lambdas=(), delta=delta)
-
-
-def _distinct(conditions: list[Condition]) -> tuple[list[Condition], list[int]]:
-    """The conditions with distinct polynomials, and for each condition its distinct one.
-
-    Faces whose hdot does not depend on u_L or w_L repeat a condition at several leader
-    vertices; one certificate serves all copies (each copy is still checked exactly).
-    """
-    first: dict[tuple, int] = {}
-    unique: list[Condition] = []
-    copies: list[int] = []
-    for cond in conditions:
-        key = (
-            shape_of(cond),
-            _items(cond.base),
-            _items(cond.p1),
-            _items(cond.p2),
-            tuple(_items(g) for _, g, _ in cond.multipliers),
-            tuple(_items(e) for _, e, _ in cond.equalities),
-        )
-        if key not in first:
-            first[key] = len(unique)
-            unique.append(cond)
-        copies.append(first[key])
-    return unique, copies
-
-
-def _items(p: Poly) -> tuple:
-    return tuple(sorted((m, v) for m, v in p.items() if v != 0))
 
 
 def _stack(
