@@ -13,7 +13,8 @@ path's: only the exact check of :mod:`viscert.invariance.sos.exact` makes it a p
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -90,57 +91,42 @@ def _check_mode(mode: str, k1: float | None, k2: float | None) -> None:
         raise ValueError(f"mode: got {mode!r}, expected margin, least_k1 or best")
 
 
-def solve_clarabel(
-    conditions: list[Condition],
-    *,
-    k1: float | None,
-    k2: float | None,
-    mode: str,
-    k_max: tuple[float, float] = (K1_CAP, K1_CAP),
-) -> SDPResult:
-    """The programme of :func:`viscert.invariance.sos.putinar.solve`, built directly."""
-    import clarabel
-    import scipy.sparse as sps
+@dataclass
+class _Programme:
+    """Clarabel's data of one SOS programme, filled condition by condition."""
 
-    start_time = time.perf_counter()
-    _check_mode(mode, k1, k2)
-    n = 0
-    k1_col = k2_col = t_col = None
-    if k1 is None:
-        k1_col, n = n, n + 1
-    if k2 is None:
-        k2_col, n = n, n + 1
-    if mode == SosMode.BEST:
-        t_col, n = n, n + 1
-    eq, nonneg, psd = _Triplets(), _Triplets(), _Triplets()
-    psd_sizes: list[int] = []
-    q_entries: dict[int, float] = {}
-    placed: list[_Placed] = []
-    layouts: list[tuple[int, Layout]] = []
-    unique, copies = distinct(conditions)  # copies, also up to mirror symmetry
-    fixed: dict[int, Solution] = {}
-    for number, cond in enumerate(unique):
-        constant = _constant(cond, k1=k1, k2=k2, mode=mode)
-        if constant is not None:
-            if constant.gram[0, 0] < GRAM_FLOOR:  # nothing free can lift it: no certificate
-                seconds = time.perf_counter() - start_time
-                return SDPResult(SDPStatus.INFEASIBLE, None, None, (), seconds, _sizes(conditions))
-            fixed[number] = constant
-            continue
-        shape = shape_of(cond)
-        lay = layout(shape)
-        layouts.append((number, lay))
-        delta_col = None
-        if mode != SosMode.LEAST_K1:
-            delta_col, n = n, n + 1
-        base, n = n, n + lay.columns
-        placed.append(_Placed(delta_col, base))
-        coef = coefficients(cond, shape)
-        rows = [lay.row]
-        cols = [lay.col + base]
-        data = [lay.scale * coef[lay.term]]
+    mode: str
+    k1: float | None
+    k2: float | None
+    n: int = 0
+    k1_col: int | None = None
+    k2_col: int | None = None
+    t_col: int | None = None
+    eq: _Triplets = field(default_factory=_Triplets)
+    nonneg: _Triplets = field(default_factory=_Triplets)
+    psd: _Triplets = field(default_factory=_Triplets)
+    psd_sizes: list[int] = field(default_factory=list)
+    q: dict[int, float] = field(default_factory=dict)
+
+    def column(self) -> int:
+        self.n += 1
+        return self.n - 1
+
+    def gains(self) -> None:
+        """The free gains' columns and t's (mode "best"), first in x."""
+        self.k1_col = self.column() if self.k1 is None else None
+        self.k2_col = self.column() if self.k2 is None else None
+        self.t_col = self.column() if self.mode == SosMode.BEST else None
+
+    def add(self, cond: Condition, lay: Layout) -> _Placed:
+        """Columns, identity rows, cone rows and objective terms of one condition."""
+        delta_col = None if self.mode == SosMode.LEAST_K1 else self.column()
+        base = self.n
+        self.n += lay.columns
+        coef = coefficients(cond, shape_of(cond))
+        rows, cols, data = [lay.row], [lay.col + base], [lay.scale * coef[lay.term]]
         rhs = -dense(cond.base, lay.index)
-        for gain, col, p in ((k1, k1_col, cond.p1), (k2, k2_col, cond.p2)):
+        for gain, col, p in ((self.k1, self.k1_col, cond.p1), (self.k2, self.k2_col, cond.p2)):
             vec = dense(p, lay.index)
             if col is None:
                 rhs -= float(gain) * vec  # type: ignore[arg-type]
@@ -156,51 +142,109 @@ def solve_clarabel(
             rows.append(np.asarray([one]))
             cols.append(np.asarray([delta_col]))
             data.append(np.ones(1))
-            nonneg.add([0], [delta_col], [1.0], DELTA_CAP)  # delta <= DELTA_CAP
-            if t_col is not None:
-                nonneg.add([0, 0], [t_col, delta_col], [1.0, -1.0], 0.0)  # t <= delta
+            self.nonneg.add([0], [delta_col], [1.0], DELTA_CAP)  # delta <= DELTA_CAP
+            if self.t_col is not None:
+                self.nonneg.add([0, 0], [self.t_col, delta_col], [1.0, -1.0], 0.0)  # t <= delta
             else:
-                q_entries[delta_col] = -1.0  # mode margin: maximise every delta
-        eq.add(np.concatenate(rows), np.concatenate(cols), np.concatenate(data), rhs)
+                self.q[delta_col] = -1.0  # mode margin: maximise every delta
+        self.eq.add(np.concatenate(rows), np.concatenate(cols), np.concatenate(data), rhs)
         for size, first in zip(lay.gram_sizes, lay.gram_starts, strict=True):
             width = size * (size + 1) // 2
             floor = np.zeros(width)
             floor[[k * (k + 3) // 2 for k in range(size)]] = -GRAM_FLOOR  # svec(-floor I)
-            target = nonneg if size == 1 else psd
+            target = self.nonneg if size == 1 else self.psd
             target.add(np.arange(width), base + first + np.arange(width), -np.ones(width), floor)
             if size > 1:
-                psd_sizes.append(size)
+                self.psd_sizes.append(size)
         for col in lay.diagonal:
-            q_entries[base + int(col)] = q_entries.get(base + int(col), 0.0) + REGULARISE
-    for gain_col, cap in ((k1_col, k_max[0]), (k2_col, k_max[1])):
-        if gain_col is None:
-            continue
-        nonneg.add([0], [gain_col], [-1.0], 0.0)  # gain >= 0
-        if mode == SosMode.BEST or (mode == SosMode.LEAST_K1 and gain_col == k1_col):
-            nonneg.add([0], [gain_col], [1.0], cap)
-    if mode == SosMode.LEAST_K1:
-        assert k1_col is not None  # _check_mode: k1 is free in this mode
-        q_entries[k1_col] = q_entries.get(k1_col, 0.0) + 1.0
-    elif mode == SosMode.BEST:
-        assert t_col is not None
-        q_entries[t_col] = -1.0
-    elif mode == SosMode.MARGIN:
-        pass  # every delta's -1 is in q_entries already
-    else:
-        raise ValueError(f"mode: got {mode!r}, expected margin, least_k1 or best")
-    a_mat, b_vec, cones = _stack(eq, nonneg, psd, psd_sizes, n, sps, clarabel)
-    q_vec = np.zeros(n)
-    for col, v in q_entries.items():
+            self.q[base + int(col)] = self.q.get(base + int(col), 0.0) + REGULARISE
+        return _Placed(delta_col, base)
+
+    def finish(self, k_max: tuple[float, float]) -> None:
+        """The gains' bounds and the objective of the mode."""
+        for gain_col, cap in ((self.k1_col, k_max[0]), (self.k2_col, k_max[1])):
+            if gain_col is None:
+                continue
+            self.nonneg.add([0], [gain_col], [-1.0], 0.0)  # gain >= 0
+            if self.mode == SosMode.BEST or (
+                self.mode == SosMode.LEAST_K1 and gain_col == self.k1_col
+            ):
+                self.nonneg.add([0], [gain_col], [1.0], cap)
+        if self.mode == SosMode.LEAST_K1:
+            assert self.k1_col is not None  # _check_mode: k1 is free in this mode
+            self.q[self.k1_col] = self.q.get(self.k1_col, 0.0) + 1.0
+        elif self.mode == SosMode.BEST:
+            assert self.t_col is not None
+            self.q[self.t_col] = -1.0
+        elif self.mode == SosMode.MARGIN:
+            pass  # every delta's -1 is in q already
+        else:
+            raise ValueError(f"mode: got {self.mode!r}, expected margin, least_k1 or best")
+
+
+def solve_clarabel(
+    conditions: list[Condition],
+    *,
+    k1: float | None,
+    k2: float | None,
+    mode: str,
+    k_max: tuple[float, float] = (K1_CAP, K1_CAP),
+) -> SDPResult:
+    """The programme of :func:`viscert.invariance.sos.putinar.solve`, built directly."""
+    start_time = time.perf_counter()
+    _check_mode(mode, k1, k2)
+    prog = _Programme(mode, k1, k2)
+    prog.gains()
+    placed: list[tuple[int, Layout, _Placed]] = []
+    unique, copies = distinct(conditions)  # copies, also up to mirror symmetry
+    solved: dict[int, Solution] = {}
+    for number, cond in enumerate(unique):
+        constant = _constant(cond, k1=k1, k2=k2, mode=mode)
+        if constant is None:
+            lay = layout(shape_of(cond))
+            placed.append((number, lay, prog.add(cond, lay)))
+        elif constant.gram[0, 0] < GRAM_FLOOR:  # nothing free can lift it: no certificate
+            seconds = time.perf_counter() - start_time
+            return SDPResult(SDPStatus.INFEASIBLE, None, None, (), seconds, _sizes(conditions))
+        else:
+            solved[number] = constant
+    prog.finish(k_max)
+    status, x, solver_s = _run(prog)
+    if status is not SDPStatus.OPTIMAL:
+        seconds = time.perf_counter() - start_time
+        return SDPResult(status, None, None, (), seconds, _sizes(conditions), solver_s)
+    for number, lay, where in placed:
+        solved[number] = _solution(x, where, lay)
+    images: dict[tuple[int, Flip], Solution] = {}  # one object per image: exact copies share it
+    for cond, (i, flip) in zip(conditions, copies, strict=True):
+        if (i, flip) not in images:
+            images[i, flip] = mapped(solved[i], cond, flip)
+    sols = tuple(images[pair] for pair in copies)
+    out_k1 = float(x[prog.k1_col]) if prog.k1_col is not None else k1
+    out_k2 = float(x[prog.k2_col]) if prog.k2_col is not None else k2
+    seconds = time.perf_counter() - start_time
+    return SDPResult(status, out_k1, out_k2, sols, seconds, _sizes(conditions), solver_s)
+
+
+def _run(prog: _Programme) -> tuple[SDPStatus, NDArray[np.float64], float]:
+    """Clarabel on the programme, one SOLVER_ATTEMPTS entry after the other until a clean
+    "Solved" or "PrimalInfeasible"; NaN in x fails closed."""
+    import clarabel
+    import scipy.sparse as sps
+
+    if prog.n == 0:  # every condition was constant and feasible: nothing left to solve
+        return SDPStatus.OPTIMAL, np.zeros(0), 0.0
+    a_mat, b_vec, cones = _stack(prog, sps, clarabel)
+    q_vec = np.zeros(prog.n)
+    for col, v in prog.q.items():
         q_vec[col] += v
-    p_mat = sps.csc_matrix((n, n))
-    status, x, solver_s = SDPStatus.UNKNOWN, None, 0.0
-    if n == 0:  # every condition was constant and feasible: nothing left to solve
-        status, x = SDPStatus.OPTIMAL, np.zeros(0)
-    for options in SOLVER_ATTEMPTS if n else ():
+    p_mat = sps.csc_matrix((prog.n, prog.n))
+    status, x, solver_s = SDPStatus.UNKNOWN, np.zeros(prog.n), 0.0
+    for options in SOLVER_ATTEMPTS:
         settings = clarabel.DefaultSettings()  # type: ignore[attr-defined]
         settings.verbose = False
-        for key, value in options.items():
-            setattr(settings, key, value)
+        for name, value in options.items():
+            setattr(settings, name, value)
         solver = clarabel.DefaultSolver(p_mat, q_vec, a_mat, b_vec, cones, settings)  # type: ignore[attr-defined]
         answer = solver.solve()
         solver_s += float(answer.solve_time)
@@ -210,21 +254,7 @@ def solve_clarabel(
             status = SDPStatus.UNKNOWN  # NaN fails closed
         if status in (SDPStatus.OPTIMAL, SDPStatus.INFEASIBLE):
             break
-    seconds = time.perf_counter() - start_time
-    if status is not SDPStatus.OPTIMAL or x is None:
-        return SDPResult(status, None, None, (), seconds, _sizes(conditions), solver_s)
-    solved = dict(fixed)
-    for p, (number, lay) in zip(placed, layouts, strict=True):
-        solved[number] = _solution(x, p, lay)
-    images: dict[tuple[int, Flip], Solution] = {}  # one object per image: exact copies share it
-    for cond, (i, flip) in zip(conditions, copies, strict=True):
-        if (i, flip) not in images:
-            images[i, flip] = mapped(solved[i], cond, flip)
-    sols = tuple(images[pair] for pair in copies)
-    out_k1 = float(x[k1_col]) if k1_col is not None else k1
-    out_k2 = float(x[k2_col]) if k2_col is not None else k2
-    seconds = time.perf_counter() - start_time
-    return SDPResult(status, out_k1, out_k2, sols, seconds, _sizes(conditions), solver_s)
+    return status, x, solver_s
 
 
 def _sizes(conditions: list[Condition]) -> tuple[int, ...]:
@@ -261,10 +291,9 @@ def _constant(cond: Condition, *, k1: float | None, k2: float | None, mode: str)
     return Solution(gram=np.array([[q]]), multiplier_grams=(), lambdas=(), delta=delta)
 
 
-def _stack(
-    eq: _Triplets, nonneg: _Triplets, psd: _Triplets, psd_sizes: list[int], n: int, sps, clarabel
-) -> tuple[object, NDArray[np.float64], list[object]]:
+def _stack(prog: _Programme, sps: Any, clarabel: Any) -> tuple[Any, NDArray[np.float64], list[Any]]:
     """A, b and the cone list, in Clarabel's row order (zero, nonnegative, PSD)."""
+    eq, nonneg, psd, psd_sizes, n = prog.eq, prog.nonneg, prog.psd, prog.psd_sizes, prog.n
     er, ec, ed, eb = eq.arrays()
     touched = np.zeros(len(eb), dtype=bool)
     touched[er[ed != 0]] = True
@@ -274,7 +303,7 @@ def _stack(
     er, ec, ed, eb = renumber[er[mask]], ec[mask], ed[mask], eb[keep]
     groups = [(er, ec, ed, eb)]
     offset = len(eb)
-    cones: list[object] = [clarabel.ZeroConeT(len(eb))]
+    cones: list[Any] = [clarabel.ZeroConeT(len(eb))]
     for group, cone in ((nonneg, clarabel.NonnegativeConeT), (psd, None)):
         r, c, d, b = group.arrays()
         groups.append((r + offset, c, d, b))
@@ -290,7 +319,7 @@ def _stack(
     return a_mat, b_vec, cones
 
 
-def _solution(x: NDArray[np.float64], placed: _Placed, lay) -> Solution:
+def _solution(x: NDArray[np.float64], placed: _Placed, lay: Layout) -> Solution:
     grams = []
     for size, first in zip(lay.gram_sizes, lay.gram_starts, strict=True):
         width = size * (size + 1) // 2
