@@ -6,8 +6,12 @@ in mode "least_k1", where delta = DELTA_MIN is a constant) and its own block of
 :class:`viscert.invariance.sos.conic.Layout` columns. Rows: the coefficient identities
 (zero cone; rows no column and no constant touches are dropped), then the bounds
 (nonnegative cone: caps, gains >= 0, delta >= t, 1x1 Grams >= GRAM_FLOOR), then one PSD
-triangle cone per larger Gram matrix. The answer is numerical, exactly like the cvxpy
-path's: only the exact check of :mod:`viscert.invariance.sos.exact` makes it a proof.
+triangle cone per larger Gram matrix. Two reductions keep the SDP small without changing
+what it can certify: copies of a condition (also up to the formation's mirror symmetry,
+:mod:`viscert.invariance.sos.symmetry`) are solved once, and a condition with no variable
+and nothing free (a side face) is solved in closed form (:func:`_constant`). The answer is
+numerical, exactly like the cvxpy path's: only the exact check of
+:mod:`viscert.invariance.sos.exact`, run on every condition, makes it a proof.
 """
 
 from __future__ import annotations
