@@ -25,14 +25,13 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from viscert.invariance.certificate import Certificate, FaceResult, Verdict
+from viscert.invariance.sos.backends import SosBackend, solve_sdp
 from viscert.invariance.sos.exact import (
     ARITHMETIC,
     NUMERICAL,
     ExactCertificate,
-    check,
-    round_solution,
 )
-from viscert.invariance.sos.polynomial import face_polynomials, round_up, vertices
+from viscert.invariance.sos.polynomial import round_up
 from viscert.invariance.sos.putinar import (
     DELTA_MIN,
     K1_CAP,
@@ -40,9 +39,8 @@ from viscert.invariance.sos.putinar import (
     SDPResult,
     SDPStatus,
     SosMode,
-    condition,
-    solve,
 )
+from viscert.invariance.sos.reuse import fresh_conditions, round_and_check, search_conditions
 from viscert.models.parameters import Scenario
 
 __all__ = [
@@ -79,11 +77,7 @@ class SosRun:
 
 def sos_conditions(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> list[Condition]:
     """Every (face, leader vertex) condition of the scenario at SOS degree ``degree``."""
-    return [
-        condition(fp, v, degree)
-        for fp in face_polynomials(scenario, degree=degree)
-        for v in vertices(scenario)
-    ]
+    return fresh_conditions(scenario, degree=degree)
 
 
 def sos_search(
@@ -93,14 +87,17 @@ def sos_search(
     mode: SosMode | str = SosMode.MARGIN,
     k2: float | None = None,
     k_max: tuple[float, float] = (K1_CAP, K1_CAP),
+    backend: SosBackend | str = SosBackend.CLARABEL,
 ) -> SosRun:
     """Solve one SDP (``mode`` as in :func:`viscert.invariance.sos.putinar.solve`), round, check
     exactly.
 
     "margin" uses the scenario's gains; "least_k1" the given ``k2``; "best" searches both.
+    ``backend`` ("clarabel", the default, or "cvxpy") only changes how the SDP is built; the
+    rounding and the exact check are the same for both.
     """
     start = time.perf_counter()
-    conds = sos_conditions(scenario, degree=degree)
+    conds = search_conditions(scenario, degree=degree)  # cached across gains (reuse.py)
     poly_s = time.perf_counter() - start
     if mode == SosMode.MARGIN:
         gains = (scenario.gains.k1, scenario.gains.k2)
@@ -116,7 +113,7 @@ def sos_search(
         from viscert.models.errors import ParameterError
 
         raise ParameterError("mode", mode, "margin, least_k1 or best")
-    sdp = solve(conds, k1=gains[0], k2=gains[1], mode=mode, k_max=k_max)
+    sdp = solve_sdp(conds, k1=gains[0], k2=gains[1], mode=mode, k_max=k_max, backend=backend)
     if sdp.status is not SDPStatus.OPTIMAL or sdp.k1 is None or sdp.k2 is None:
         return SosRun(sdp, (), (), None, None, degree, poly_s, 0.0)
     # Fixed gains are exact rationals of their floats; found gains are rounded (k1 up).
@@ -127,17 +124,14 @@ def sos_search(
         else Fraction(round(sdp.k2 * 2**GAIN_BITS), 2**GAIN_BITS)
     )
     start = time.perf_counter()
-    certs, checks = [], []
-    for cond, sol in zip(conds, sdp.solutions, strict=True):
-        delta = Fraction(math.floor(sol.delta * 2**GAIN_BITS), 2**GAIN_BITS)
-        if mode == SosMode.LEAST_K1:
-            delta = Fraction(DELTA_MIN)
-        cert = round_solution(cond, sol, k1=k1, k2=k2q, delta=delta)
-        certs.append(cert)
-        checks.append(check(cert))
-    return SosRun(
-        sdp, tuple(certs), tuple(checks), k1, k2q, degree, poly_s, time.perf_counter() - start
-    )
+    deltas = [
+        Fraction(DELTA_MIN)
+        if mode == SosMode.LEAST_K1
+        else Fraction(math.floor(sol.delta * 2**GAIN_BITS), 2**GAIN_BITS)
+        for sol in sdp.solutions
+    ]
+    certs, checks = round_and_check(conds, sdp.solutions, deltas, k1=k1, k2=k2q)
+    return SosRun(sdp, certs, checks, k1, k2q, degree, poly_s, time.perf_counter() - start)
 
 
 def certify_sos(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> Certificate:
