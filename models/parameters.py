@@ -97,6 +97,10 @@ MAX_LENGTH_M = 1e6
 MAX_SPEED_MPS = 1e6
 MAX_RATE_RADPS = 1e6
 MAX_GAIN_PER_S = 1e6
+#: Upper end of the sample period and the latency [s]: an hour, far past any control loop.
+MAX_PERIOD_S = 3600.0
+#: Upper end of the bearing noise bound [deg]: a quarter turn (alpha < 90 deg already fails).
+MAX_BEARING_NOISE_DEG = 90.0
 
 #: The one table of the scenario fields: the dict/JSON form, the CLI option table, the
 #: ``--config`` keys, the map keys and the symbol values are all derived from it.
@@ -245,7 +249,68 @@ SCENARIO_FIELDS: tuple[ScenarioField, ...] = (
         "drop h3 = 2 r_0 - r <= 0",
         inverted=True,
     ),
+    # The time model of the robot's controller (issue 11): zero for all four is continuous time.
+    ScenarioField(
+        "sample_period",
+        "--sample-period",
+        "sample_period",
+        "follower.sample_period_s",
+        float,
+        0.0,
+        "sample period T_S of the zero-order hold (0: continuous time)",
+        "s",
+        0.0,
+        MAX_PERIOD_S,
+        low_open=False,
+        map_required=False,
+    ),
+    ScenarioField(
+        "latency",
+        "--latency",
+        "latency",
+        "follower.latency_s",
+        float,
+        0.0,
+        "latency TAU from a measurement to its command",
+        "s",
+        0.0,
+        MAX_PERIOD_S,
+        low_open=False,
+        map_required=False,
+    ),
+    ScenarioField(
+        "range_noise",
+        "--range-noise",
+        "range_noise",
+        "follower.range_noise_m",
+        float,
+        0.0,
+        "bound E_R of the range measurement error",
+        "m",
+        0.0,
+        MAX_LENGTH_M,
+        low_open=False,
+        map_required=False,
+    ),
+    ScenarioField(
+        "bearing_noise",
+        "--bearing-noise-deg",
+        "bearing_noise_deg",
+        "follower.bearing_noise_deg",
+        float,
+        0.0,
+        "bound E_PHI of the bearing measurement error",
+        "deg",
+        0.0,
+        MAX_BEARING_NOISE_DEG,
+        low_open=False,
+        scale=DEG,
+        map_required=False,
+    ),
 )
+#: The fields of :class:`TimeModel`; a scenario dict may leave them out (then 0: continuous
+#: time), so that certificates and files written before they existed still read.
+TIME_FIELDS: tuple[str, ...] = ("sample_period", "latency", "range_noise", "bearing_noise")
 #: The table by model name.
 FIELDS: dict[str, ScenarioField] = {f.name: f for f in SCENARIO_FIELDS}
 
@@ -365,6 +430,45 @@ class FollowerLaw:
 
 
 @dataclass(frozen=True)
+class TimeModel:
+    """How the robot runs the law: sampled, delayed and from noisy measurements.
+
+    ``sample_period`` T_S [s] (zero-order hold: the command computed from the measurement at
+    t_k is held until the next one), ``latency`` TAU [s] (that command applies from t_k + TAU),
+    ``range_noise`` E_R [m] and ``bearing_noise`` E_PHI [rad] (bounded errors of any sign and
+    time variation). All zero: the continuous-time, exact-measurement loop of the paper.
+    """
+
+    sample_period: float = 0.0
+    latency: float = 0.0
+    range_noise: float = 0.0
+    bearing_noise: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in TIME_FIELDS:
+            object.__setattr__(self, name, FIELDS[name].check(getattr(self, name)))
+
+    @property
+    def continuous(self) -> bool:
+        """True when all four are zero (the continuous-time certificate applies as it is)."""
+        return all(getattr(self, name) == 0.0 for name in TIME_FIELDS)
+
+    @property
+    def horizon(self) -> float:
+        """TAU + T_S: the largest age of the measurement behind the command in effect."""
+        return self.latency + self.sample_period
+
+    def to_json(self) -> dict[str, float]:
+        """The four values in the user's units (the certificate's ``time_model`` object)."""
+        return {
+            "sample_period_s": self.sample_period,
+            "latency_s": self.latency,
+            "range_noise_m": self.range_noise,
+            "bearing_noise_deg": self.bearing_noise / DEG,
+        }
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything a certificate is computed for.
 
@@ -376,10 +480,13 @@ class Scenario:
     gains: Gains
     law: FollowerLaw = field(default_factory=FollowerLaw)
     include_collision: bool = True
+    time: TimeModel = field(default_factory=TimeModel)
 
     def __post_init__(self) -> None:
         if not isinstance(self.include_collision, bool):
             raise ParameterError("include_collision", self.include_collision, "true or false")
+        if not isinstance(self.time, TimeModel):
+            raise ParameterError("time", self.time, "a TimeModel")
 
     @property
     def sensor(self) -> Sensor:
@@ -390,7 +497,7 @@ class Scenario:
         return {
             f.name: cast(float, value)  # f.kind is float
             for f, value in zip(SCENARIO_FIELDS, self.to_dict().values(), strict=True)
-            if f.kind is float
+            if f.kind is float and f.name not in TIME_FIELDS  # the time model is not symbolic
         }
 
     def to_dict(self) -> dict[str, object]:
@@ -400,7 +507,9 @@ class Scenario:
     @classmethod
     def from_dict(cls, values: Mapping[str, object]) -> Scenario:
         """The validated scenario of :meth:`to_dict`'s form (model units, every field)."""
-        missing = [f.name for f in SCENARIO_FIELDS if f.name not in values]
+        missing = [
+            f.name for f in SCENARIO_FIELDS if f.name not in values and f.name not in TIME_FIELDS
+        ]
         if missing:
             raise ParameterError(missing[0], None, "a value (the key is missing)")
         unknown = sorted(set(values) - set(FIELDS))
@@ -414,6 +523,7 @@ class Scenario:
             gains=Gains(v["k1"], v["k2"]),  # type: ignore[arg-type]
             law=FollowerLaw(v["law"], v["gamma"]),  # type: ignore[arg-type]
             include_collision=v["include_collision"],  # type: ignore[arg-type]
+            time=TimeModel(**{n: v.get(n, 0.0) for n in TIME_FIELDS}),  # type: ignore[arg-type]
         )
 
 
@@ -431,6 +541,7 @@ def _read(scenario: Scenario, name: str) -> object:
         "k2": scenario.gains,
         "gamma": scenario.law,
         "include_collision": scenario,
+        **{n: scenario.time for n in TIME_FIELDS},
     }
     if name == "law":
         return scenario.law.kind.value

@@ -39,6 +39,11 @@ JSON_NAMES = (
     "law",
     "gamma",
     "include_collision",
+    # issue 11: the time model (names fixed by the issue)
+    "sample_period",
+    "latency",
+    "range_noise",
+    "bearing_noise",
 )
 FLAGS = (
     "--alpha-deg",
@@ -53,8 +58,26 @@ FLAGS = (
     "--law",
     "--gamma-deg",
     "--no-collision",
+    "--sample-period",
+    "--latency",
+    "--range-noise",
+    "--bearing-noise-deg",
 )
-CONFIG_FLOATS = ("alpha_deg", "range", "rd", "r0", "u_lm", "w_lm", "k1", "k2", "gamma_deg")
+CONFIG_FLOATS = (
+    "alpha_deg",
+    "range",
+    "rd",
+    "r0",
+    "u_lm",
+    "w_lm",
+    "k1",
+    "k2",
+    "gamma_deg",
+    "sample_period",
+    "latency",
+    "range_noise",
+    "bearing_noise_deg",
+)
 MAP_KEYS = {
     "alpha": "sensor.alpha_deg",
     "L_s": "sensor.L_s_m",
@@ -67,6 +90,10 @@ MAP_KEYS = {
     "k2": "follower.k2_per_s",
     "law": "follower.law",
     "gamma": "follower.gamma_deg",
+    "sample_period": "follower.sample_period_s",
+    "latency": "follower.latency_s",
+    "range_noise": "follower.range_noise_m",
+    "bearing_noise": "follower.bearing_noise_deg",
 }
 
 
