@@ -63,6 +63,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         help="with --method sos: write the certificate's multipliers to FILE "
         "(re-check it with `viscert check-sos FILE`)",
     )
+    p.add_argument(
+        "--max-sample-period",
+        action="store_true",
+        help="bisect the largest certified --sample-period (given --latency and the noise); "
+        "JSON max_sample_period [s] with the certificate at that value",
+    )
+    p.add_argument(
+        "--max-bearing-noise",
+        action="store_true",
+        help="bisect the largest certified --bearing-noise-deg at the given --sample-period; "
+        "JSON max_bearing_noise_deg with the certificate at that value",
+    )
     p.set_defaults(run=run)
 
 
@@ -140,6 +152,28 @@ def build_scenario(values: dict[str, Any]) -> Any:
     except ParameterError as err:
         key = FIELD_TO_KEY.get(err.field, err.field)
         raise ParameterError(key, values.get(key, err.got), err.expected) from err
+
+
+def continuous_only(scenario: Any, command: str) -> Any:
+    """``scenario`` if its time model is all zero, else ParameterError naming the first field.
+
+    Only ``certify`` proves sampled control, latency and noise (issue 11); a command that
+    would silently prove the continuous-time loop instead must refuse them.
+    """
+    from viscert.models.errors import ParameterError
+    from viscert.models.parameters import FIELDS, TIME_FIELDS, user_value
+
+    for name in TIME_FIELDS:
+        value = getattr(scenario.time, name)
+        if value != 0.0:
+            f = FIELDS[name]
+            raise ParameterError(
+                f.key,
+                user_value(name, value),
+                f"0 ({command} proves continuous-time control only; "
+                "`viscert certify` proves the sampled loop)",
+            )
+    return scenario
 
 
 class StderrProgress:
@@ -239,6 +273,9 @@ def run(args: argparse.Namespace) -> int:
     from viscert.cli.exit_codes import exit_code
     from viscert.invariance.certify import certify
 
+    search = _search_field(args, values["method"])
+    if search is not None:
+        return _run_search(scenario, search, values["max_boxes"], args.json)
     sos_file = getattr(args, "sos_file", None)
     if sos_file is not None:
         from viscert.cli.output_paths import check_output_file
@@ -258,6 +295,75 @@ def run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     sys.stdout.write((cert.dumps() if args.json else report(cert)) + "\n")
+    return exit_code(cert.verdict)
+
+
+#: The search flags: field searched -> (flag, JSON key of the result, unit scale).
+SEARCH_FLAGS = {
+    "sample_period": ("--max-sample-period", "max_sample_period", 1.0),
+    "bearing_noise": ("--max-bearing-noise", "max_bearing_noise_deg", math.pi / 180.0),
+}
+
+
+def _search_field(args: argparse.Namespace, method: str) -> str | None:
+    """The field a search flag asks for (None: no search); bad combinations are errors."""
+    from viscert.models.errors import ParameterError
+
+    wanted = [
+        f
+        for f, (flag, _, _) in SEARCH_FLAGS.items()
+        if getattr(args, flag[2:].replace("-", "_"), False)
+    ]
+    if not wanted:
+        return None
+    if len(wanted) > 1:
+        raise ParameterError("--max-bearing-noise", True, "not with --max-sample-period")
+    flag = SEARCH_FLAGS[wanted[0]][0]
+    if method not in ("auto", "interval"):
+        raise ParameterError("--method", method, f"auto or interval with {flag}")
+    if getattr(args, "sos_file", None) is not None:
+        raise ParameterError("--sos-file", args.sos_file, f"no --sos-file with {flag}")
+    key = "sample_period" if wanted[0] == "sample_period" else "bearing_noise_deg"
+    if getattr(args, key, None) is not None:
+        raise ParameterError(
+            f"--{key.replace('_', '-')}",
+            getattr(args, key),
+            f"not given with {flag} (it is searched)",
+        )
+    return wanted[0]
+
+
+def _run_search(scenario: Any, field: str, max_boxes: int, as_json: bool) -> int:
+    """The search of :mod:`viscert.invariance.sampled_search`; exit by the certificate found."""
+    import dataclasses as dc
+
+    from viscert.cli.exit_codes import exit_code
+    from viscert.invariance.sampled_search import largest_certified
+
+    _, key, scale = SEARCH_FLAGS[field]
+    progress = None if as_json else StderrProgress(sys.stderr)
+    try:
+        result = largest_certified(scenario, field, max_boxes=max_boxes, progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
+    value = None if result.value is None else result.value / scale
+    cert = dc.replace(
+        result.certificate,
+        extra={
+            **result.certificate.extra,
+            "requested_method": "interval",
+            key: value,
+            f"{key}_search": result.to_json(),
+        },
+    )
+    if as_json:
+        sys.stdout.write(cert.dumps() + "\n")
+    else:
+        found = "none (not certified even at 0)" if value is None else f"{value:.6g}"
+        above = result.failed_above
+        bound = "" if above is None else f" (not certified at {above / scale:.6g})"
+        sys.stdout.write(f"{key}: {found}{bound}\ncertificate at that value:\n{report(cert)}\n")
     return exit_code(cert.verdict)
 
 

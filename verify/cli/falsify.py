@@ -31,7 +31,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
 
 
 def run(args: argparse.Namespace) -> int:
-    from viscert.cli.certify import build_scenario, settings
+    from viscert.cli.certify import build_scenario, continuous_only, settings
     from viscert.cli.reach_options import (
         MAX_HORIZON,
         MAX_INTERVALS,
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from viscert.models.errors import ParameterError
     from viscert.reachability.falsify import DEFAULT_HORIZON, DEFAULT_INTERVALS, falsify
 
-    scenario = build_scenario(settings(args))
+    scenario = continuous_only(build_scenario(settings(args)), "falsify")
     if args.start is None:
         raise ParameterError("from", None, "a start state X,Y,BETA")
     start = parse_state("from", args.start)

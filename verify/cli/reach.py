@@ -125,7 +125,7 @@ def query(scenario: Any, inner: Any, state: tuple[float, float, float]) -> dict[
 
 
 def run(args: argparse.Namespace) -> int:
-    from viscert.cli.certify import build_scenario, settings
+    from viscert.cli.certify import build_scenario, continuous_only, settings
     from viscert.cli.reach_options import write_atomic
     from viscert.reachability.kernel import (
         inner_estimate,
@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     values = settings(args)
-    scenario = build_scenario(values)
+    scenario = continuous_only(build_scenario(values), "reach")
     if args.horizon is not None or args.start is not None or args.from_radius is not None:
         if args.horizon is None:
             from viscert.models.errors import ParameterError

@@ -52,9 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
 
 def scenario_from(args: argparse.Namespace) -> Any:
     """The scenario of the shared options (gains set to placeholders where absent)."""
-    from viscert.cli.certify import build_scenario, settings
+    from viscert.cli.certify import build_scenario, continuous_only, settings
 
-    return build_scenario(settings(args))
+    return continuous_only(build_scenario(settings(args)), "this command")
 
 
 def box_from(args: argparse.Namespace) -> tuple[float, float]:

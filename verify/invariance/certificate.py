@@ -128,6 +128,7 @@ class Certificate:
             if self.counterexample is None
             else self.counterexample.to_json(),
             "inputs": scenario_json(self.scenario),
+            "time_model": self.scenario.time.to_json(),
             "version": package_version(),
             **self.extra,
         }

@@ -77,7 +77,9 @@ def certify(
     scenario : the parameter set; its law and ``include_collision`` select the faces.
     method : a name of :data:`viscert.invariance.methods.METHODS`: "auto", "sampling",
         "interval" or "sos" (the line-of-sight law only: else ParameterError "law"); anything
-        else: ParameterError "method".
+        else: ParameterError "method". A scenario whose time model is not all zero (sampled
+        control, latency, noise) goes to :mod:`viscert.invariance.sampled_data` (not "sos":
+        ParameterError naming the first non-zero time field).
     grid : sampling points per free coordinate of a face (>= 2).
     max_boxes : box budget per face of the interval method (>= 1).
     random_points, seed : extra seeded random samples per face.
@@ -94,6 +96,11 @@ def certify(
     options = MethodOptions(
         grid=grid, max_boxes=max_boxes, random_points=random_points, seed=seed, progress=progress
     )
+    if not scenario.time.continuous:  # sampled control, latency or noise: its own argument
+        from viscert.invariance.sampled_data import run_sampled
+
+        cert = run_sampled(scenario, options, str(chosen.name))
+        return dataclasses.replace(cert, extra={**cert.extra, "requested_method": str(chosen.name)})
     cert = chosen.run(scenario, options=options)
     return dataclasses.replace(cert, extra={**cert.extra, "requested_method": str(chosen.name)})
 
