@@ -223,20 +223,67 @@ def _margin(backend: Any, parts: Sequence[Any], u_F: Any, w_F: Any, lead: Sequen
     return backend.add(total, backend.mul(w_LM, backend.abs(b_w)))
 
 
+def _clip(a: Interval, lo: float, hi: float) -> Interval:
+    """a intersected with [lo, hi] (an empty result cannot occur: a's centre lies in it)."""
+    return Interval(np.clip(a.lo, lo, hi), np.clip(a.hi, lo, hi))
+
+
+def _k_box(scenario: Scenario) -> tuple[float, float, float, float]:
+    """(rho_lo, rho_hi, phi_lo, phi_hi) of a box containing K, widened by ETA (step 2)."""
+    rho_lo = 2.0 * scenario.formation.r_0 if scenario.include_collision else 0.0
+    alpha, L_s = scenario.sensor.alpha, scenario.sensor.L_s
+    return _down(rho_lo - ETA), _up(L_s + ETA), _down(-alpha - ETA), _up(alpha + ETA)
+
+
+def measured_box(
+    scenario: Scenario, sp_: Spread, rho: Interval, phi: Interval
+) -> tuple[Interval, Interval]:
+    """The measured (rho, phi) behind any command in effect on a box of dK (steps 1-2).
+
+    Refined per box: the path from the sample to the exit lies within the global radii R_g
+    of the box and in K, and the commands along it were measured within 2 R_g (in K), so
+    the *local* speed over that region bounds the reach-back radius, which is then at most
+    R_g. The reach-back set is intersected with (a box around) K, then inflated by the noise.
+    """
+    t = scenario.time
+    r_lo, r_hi, p_lo, p_hi = _k_box(scenario)
+    h = t.horizon
+    near_rho = _clip(_widen(rho, sp_.reach_rho), r_lo, r_hi)
+    near_phi = _clip(_widen(phi, sp_.reach_phi), p_lo, p_hi)
+    far_rho = _widen(_clip(_widen(rho, 2.0 * sp_.reach_rho), r_lo, r_hi), t.range_noise)
+    far_phi = _widen(_clip(_widen(phi, 2.0 * sp_.reach_phi), p_lo, p_hi), t.bearing_noise)
+    u_F, w_F = _command_hull(scenario, far_rho, far_phi)
+    u_box, w_box = _leader(scenario)
+    theta = Interval(np.float64(_THETA[0]), np.float64(_THETA[1]))
+    (rho_dot, phi_dot), _ = run(
+        _rates_program(), NumpyIntervals, [near_rho, theta, near_phi, u_F, w_F, u_box, w_box]
+    )
+    v_rho = np.maximum(np.abs(rho_dot.lo), np.abs(rho_dot.hi))
+    v_phi = np.maximum(np.abs(phi_dot.lo), np.abs(phi_dot.hi))
+    reach_rho = np.minimum(np.nextafter(np.nextafter(v_rho * h, np.inf), np.inf), sp_.reach_rho)
+    reach_phi = np.minimum(np.nextafter(np.nextafter(v_phi * h, np.inf), np.inf), sp_.reach_phi)
+    rho_m = _widen(_clip(_widen(rho, reach_rho + ETA), r_lo, r_hi), t.range_noise)
+    phi_m = _widen(_clip(_widen(phi, reach_phi + ETA), p_lo, p_hi), t.bearing_noise)
+    return rho_m, phi_m
+
+
 def _float_bounds(
     programs: _Programs, scenario: Scenario, sp_: Spread, lo: np.ndarray, hi: np.ndarray
-) -> Interval:
-    """Enclosure of the sampled margin over boxes [lo, hi] (n x d), outward-rounded float."""
+) -> tuple[Interval, Interval, Interval]:
+    """Enclosure of the sampled margin over boxes [lo, hi] (n x d), outward-rounded float,
+    with the measured (rho, phi) boxes it was computed for."""
     consts = [point(v) for v in scenario_vector(scenario)]
     box = [Interval(lo[:, j], hi[:, j]) for j in range(lo.shape[1])]
     parts, _ = run(programs.parts, NumpyIntervals, [*box, *consts])
     (rho, phi), _ = run(programs.state, NumpyIntervals, [*box, *consts])
+    n = lo.shape[0]
+    rho = Interval(np.broadcast_to(rho.lo, (n,)), np.broadcast_to(rho.hi, (n,)))
+    phi = Interval(np.broadcast_to(phi.lo, (n,)), np.broadcast_to(phi.hi, (n,)))
+    rho_m, phi_m = measured_box(scenario, sp_, rho, phi)
     u_box, w_box = _leader(scenario)
     theta = Interval(np.float64(_THETA[0]), np.float64(_THETA[1]))
     (u_F, w_F), _ = run(
-        programs.command,
-        NumpyIntervals,
-        [_widen(rho, sp_.d_rho), _widen(phi, sp_.d_phi), theta, u_box, w_box, *consts],
+        programs.command, NumpyIntervals, [rho_m, phi_m, theta, u_box, w_box, *consts]
     )
     lead = (
         point(scenario.leader.u_LM),
@@ -245,27 +292,28 @@ def _float_bounds(
         scenario.leader.forward_only,
     )
     m = _margin(NumpyIntervals, parts, u_F, w_F, lead)
-    n = lo.shape[0]
-    return Interval(np.broadcast_to(m.lo, (n,)), np.broadcast_to(m.hi, (n,)))
+    return Interval(np.broadcast_to(m.lo, (n,)), np.broadcast_to(m.hi, (n,))), rho_m, phi_m
 
 
 def _arb_bound(
     programs: _Programs,
     scenario: Scenario,
-    d: tuple[float, float],
+    measured: tuple[float, float, float, float],
     lo: Sequence[float],
     hi: Sequence[float],
     e_fixed: tuple[float, float] | None = None,
 ) -> Any:
-    """The arb enclosure of the sampled margin over one box (``e_fixed``: a point error)."""
+    """The arb enclosure of the sampled margin over one box, for the measured box
+    (rho_lo, rho_hi, phi_lo, phi_hi) the float search computed (sound: outward-rounded),
+    or (``e_fixed``) for the measurement of the box's own point with that error."""
     with ctx.workprec(ARB_PRECISION):
         consts = [arb_point(v) for v in scenario_vector(scenario)]
         box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
         parts, _ = run(programs.parts, ArbIntervals, [*box, *consts])
         (rho, phi), _ = run(programs.state, ArbIntervals, [*box, *consts])
         if e_fixed is None:
-            rho_m = ArbIntervals.add(rho, arb_box(-d[0], d[0]))
-            phi_m = ArbIntervals.add(phi, arb_box(-d[1], d[1]))
+            rho_m = arb_box(measured[0], measured[1])
+            phi_m = arb_box(measured[2], measured[3])
         else:
             rho_m = ArbIntervals.add(rho, arb_point(e_fixed[0]))
             phi_m = ArbIntervals.add(phi, arb_point(e_fixed[1]))
@@ -300,21 +348,21 @@ class _FaceSearch:
         bounds = np.array(self.model.bounds(self.scenario), dtype=np.float64)
         scale = np.maximum(bounds[:, 1] - bounds[:, 0], 1e-300)
         todo = [(bounds[:, 0].copy(), bounds[:, 1].copy())]
-        proved: list[tuple[np.ndarray, np.ndarray, float]] = []
+        proved: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float, float]]] = []
         boxes = 0
         while todo:
             batch, todo = todo[:BATCH], todo[BATCH:]
             lo = np.array([b[0] for b in batch])
             hi = np.array([b[1] for b in batch])
             boxes += len(batch)
-            m = _float_bounds(programs, self.scenario, self.spread, lo, hi)
+            m, rho_m, phi_m = _float_bounds(programs, self.scenario, self.spread, lo, hi)
             ok = m.hi < 0.0
-            proved += [(lo[i], hi[i], float(m.hi[i])) for i in np.flatnonzero(ok)]
+            proved += [(lo[i], hi[i], _row(rho_m, phi_m, i)) for i in np.flatnonzero(ok)]
             open_rows = np.flatnonzero(~ok)
             if open_rows.size == 0:
                 continue
             mids = 0.5 * (lo[open_rows] + hi[open_rows])
-            at_mid = _float_bounds(programs, self.scenario, self.spread, mids, mids)
+            at_mid = _float_bounds(programs, self.scenario, self.spread, mids, mids)[0]
             worst = int(np.argmax(at_mid.hi))
             if not at_mid.hi[worst] < 0.0 or boxes + 2 * open_rows.size > self.max_boxes:
                 return self._stuck(programs, mids[worst], float(at_mid.hi[worst]), boxes, start)
@@ -324,13 +372,13 @@ class _FaceSearch:
 
     def _recheck(self, programs: _Programs, proved: list, boxes: int, start: float) -> FaceResult:
         """Prove every float-proved box again in arb (halving a few times if needed)."""
-        d = (self.spread.d_rho, self.spread.d_phi)
         margin = -math.inf
-        for lo, hi, _ in proved:
+        for lo, hi, measured in proved:
             stack = [(lo, hi, 0)]
             while stack:
                 a, b, depth = stack.pop()
-                upper = float_upper(_arb_bound(programs, self.scenario, d, a, b).hi)
+                bound = _arb_bound(programs, self.scenario, measured, a, b)
+                upper = float_upper(bound.hi)
                 if upper < 0.0:
                     margin = max(margin, upper)
                     continue
@@ -366,7 +414,9 @@ class _FaceSearch:
         t = self.scenario.time
         for e_r in (-t.range_noise, 0.0, t.range_noise):
             for e_phi in (-t.bearing_noise, 0.0, t.bearing_noise):
-                m = _arb_bound(programs, self.scenario, (0.0, 0.0), on_face, on_face, (e_r, e_phi))
+                m = _arb_bound(
+                    programs, self.scenario, (0, 0, 0, 0), on_face, on_face, (e_r, e_phi)
+                )
                 if m.lo > 0:
                     return self._counterexample(programs, on_face, (e_r, e_phi), m)
         return None
@@ -418,6 +468,13 @@ class _FaceSearch:
             counterexample=cex,
             note=note,
         )
+
+
+def _row(rho_m: Interval, phi_m: Interval, i: int) -> tuple[float, float, float, float]:
+    def at(a: Any) -> float:
+        return float(np.broadcast_to(a, rho_m.lo.shape)[i])
+
+    return (at(rho_m.lo), at(rho_m.hi), at(phi_m.lo), at(phi_m.hi))
 
 
 def _halves(lo: np.ndarray, hi: np.ndarray, scale: np.ndarray) -> list:

@@ -22,8 +22,10 @@ from viscert.models.parameters import DEG, FIELDS, Scenario, TimeModel
 
 #: The fields that can be searched, with the first trial value (model units).
 SEARCHABLE: dict[str, float] = {"sample_period": 1e-3, "bearing_noise": 0.25 * DEG}
-#: Bisection steps after the bracket is found (the bracket shrinks 2^-STEPS).
+#: Bisection steps at most after the bracket is found (the bracket shrinks 2^-STEPS).
 STEPS = 12
+#: The bisection stops once the bracket is this narrow relative to its upper end.
+REL_TOL = 0.01
 #: Doublings of the first trial value at most while looking for a failing value.
 MAX_DOUBLINGS = 40
 
@@ -99,7 +101,7 @@ def largest_certified(
         return SearchResult(field, lo, None, lo_cert, tuple(log))
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
-        if not lo < mid < hi:
+        if not lo < mid < hi or hi - lo <= REL_TOL * hi:
             break
         cert = proof(mid)
         if cert.verdict is Verdict.CERTIFIED:
