@@ -113,6 +113,11 @@ def main() -> None:
 
     for line in report_lines(sos_benchmark()):
         print("  " + line)
+    print("== sampled control (issue 11): certificate, max_sample_period, simulated loss ==")
+    from bench_sampled import benchmark as sampled_benchmark
+
+    for key, value in sampled_benchmark().items():
+        print(f"  {key}: {value}")
 
 
 if __name__ == "__main__":

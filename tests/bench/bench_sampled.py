@@ -94,13 +94,13 @@ def benchmark() -> dict[str, object]:
     start = time.perf_counter()
     verdict = certify(sampled, method="interval").verdict.value
     out["sampled certificate (los-measured 1, 2; T_S 0.02 s) [s]"] = time.perf_counter() - start
-    out["  its verdict"] = verdict
+    out["  verdict (los-measured 1, 2)"] = verdict
     default = dataclasses.replace(default_scenario(), time=TimeModel(sample_period=0.02))
     certify(default, method="interval")
     start = time.perf_counter()
     verdict = certify(default, method="interval").verdict.value
     out["sampled certificate (default formation, T_S 0.02 s) [s]"] = time.perf_counter() - start
-    out["  its verdict"] = verdict
+    out["  verdict (default formation)"] = verdict
     start = time.perf_counter()
     largest_certified(measured, "sample_period")
     out["max_sample_period search (los-measured 1, 2) [s]"] = time.perf_counter() - start
