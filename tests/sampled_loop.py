@@ -83,7 +83,7 @@ def _nearest_rate(loop: Loop, q: Array, qdot: Array) -> Array:
     return (ahead[k, pick] - behind[k, pick]) / (2.0 * FD_STEP)
 
 
-def _worst(loop: Loop, q: Array, options: list[tuple[Array, ...]]) -> int | Array:
+def _worst(loop: Loop, q: Array, options: list[tuple[Array, ...]]) -> NDArray[np.intp]:
     """Index (per start) of the option (u_F, w_F, u_L, w_L) with the largest nearest rate."""
     scores = np.stack([_nearest_rate(loop, q, rates(q, *o)) for o in options])
     return np.argmax(scores, axis=0)

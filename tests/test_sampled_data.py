@@ -10,6 +10,7 @@ import dataclasses
 import json
 import math
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 import pytest
@@ -94,7 +95,9 @@ def test_command_split_with_the_law_is_the_continuous_time_hdot(face: object) ->
             a = float(sp.sympify(lo).subs(point))
             b = float(sp.sympify(hi).subs(point))
             point[v] = rng.uniform(a, b)
-        assert float(sampled.subs(point)) == pytest.approx(float(ct.subs(point)), abs=1e-9)
+        at = cast(Any, point)  # sympy's stubs do not take a dict of floats
+        got, want = cast(Any, sampled.subs(at)), cast(Any, ct.subs(at))
+        assert float(got) == pytest.approx(float(want), abs=1e-9)
 
 
 # ------------------------------------------------------------------ fields and zero

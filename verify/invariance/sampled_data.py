@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 from flint import ctx
 from viscert.arithmetic.arb import ARB_PRECISION, ArbIntervals, arb_box, arb_point, float_upper
-from viscert.arithmetic.interval import Interval, NumpyIntervals, point
+from viscert.arithmetic.interval import Interval, NumpyIntervals, point, scalar_interval
 from viscert.arithmetic.interval_codegen import Program, compile_program, run
 from viscert.invariance.certificate import Certificate, Counterexample, FaceResult, Verdict
 from viscert.invariance.options import MethodOptions
@@ -83,6 +83,8 @@ ETA = 1e-9
 SPEED_COVER = (128, 8, 8)
 #: Arb re-check: a box arb cannot prove is halved at most this many times.
 ARB_SPLITS = 4
+#: Floor of a box width when choosing the coordinate to split (avoids 0 / 0 on a flat box).
+TINY_WIDTH = 1e-300
 #: Boxes evaluated per vectorised round of the search.
 BATCH = 4096
 _THETA = (-math.pi, math.pi)
@@ -132,7 +134,7 @@ def _widen(a: Interval, r: float) -> Interval:
 def _leader(scenario: Scenario) -> tuple[Interval, Interval]:
     u_lo, u_hi = scenario.leader.u_L_interval
     w = scenario.leader.w_LM
-    return Interval(np.float64(u_lo), np.float64(u_hi)), Interval(np.float64(-w), np.float64(w))
+    return scalar_interval(u_lo, u_hi), scalar_interval(-w, w)
 
 
 @dataclass(frozen=True)
@@ -160,7 +162,7 @@ class Spread:
 def _command_hull(scenario: Scenario, rho: Interval, phi: Interval) -> tuple[Interval, Interval]:
     """Enclosure of (u_F, w_F) over measured (rho, phi) (theta and v_L free)."""
     u_box, w_box = _leader(scenario)
-    theta = Interval(np.float64(_THETA[0]), np.float64(_THETA[1]))
+    theta = scalar_interval(_THETA[0], _THETA[1])
     consts = [point(v) for v in scenario_vector(scenario)]
     (u_F, w_F), _ = run(
         _command_program(scenario.law.kind),
@@ -176,8 +178,8 @@ def spread(scenario: Scenario) -> Spread:
     alpha, L_s = scenario.sensor.alpha, scenario.sensor.L_s
     rho_lo = 2.0 * scenario.formation.r_0 if scenario.include_collision else 0.0
     e_r, e_phi = t.range_noise, t.bearing_noise
-    m_rho = Interval(np.float64(rho_lo - e_r), np.float64(L_s + e_r))
-    m_phi = Interval(np.float64(-alpha - e_phi), np.float64(alpha + e_phi))
+    m_rho = scalar_interval(rho_lo - e_r, L_s + e_r)
+    m_phi = scalar_interval(-alpha - e_phi, alpha + e_phi)
     u_F, w_F = _command_hull(scenario, _widen(m_rho, ETA), _widen(m_phi, ETA))
     n_r, n_p, n_t = SPEED_COVER
     edges = [
@@ -254,7 +256,7 @@ def measured_box(
     far_phi = _widen(_clip(_widen(phi, 2.0 * sp_.reach_phi), p_lo, p_hi), t.bearing_noise)
     u_F, w_F = _command_hull(scenario, far_rho, far_phi)
     u_box, w_box = _leader(scenario)
-    theta = Interval(np.float64(_THETA[0]), np.float64(_THETA[1]))
+    theta = scalar_interval(_THETA[0], _THETA[1])
     (rho_dot, phi_dot), _ = run(
         _rates_program(), NumpyIntervals, [near_rho, theta, near_phi, u_F, w_F, u_box, w_box]
     )
@@ -281,7 +283,7 @@ def _float_bounds(
     phi = Interval(np.broadcast_to(phi.lo, (n,)), np.broadcast_to(phi.hi, (n,)))
     rho_m, phi_m = measured_box(scenario, sp_, rho, phi)
     u_box, w_box = _leader(scenario)
-    theta = Interval(np.float64(_THETA[0]), np.float64(_THETA[1]))
+    theta = scalar_interval(_THETA[0], _THETA[1])
     (u_F, w_F), _ = run(
         programs.command, NumpyIntervals, [rho_m, phi_m, theta, u_box, w_box, *consts]
     )
@@ -346,7 +348,7 @@ class _FaceSearch:
         start = time.perf_counter()
         programs = _programs(self.scenario.law.kind, self.model)
         bounds = np.array(self.model.bounds(self.scenario), dtype=np.float64)
-        scale = np.maximum(bounds[:, 1] - bounds[:, 0], 1e-300)
+        scale = np.maximum(bounds[:, 1] - bounds[:, 0], TINY_WIDTH)
         todo = [(bounds[:, 0].copy(), bounds[:, 1].copy())]
         proved: list[tuple[np.ndarray, np.ndarray, tuple[float, float, float, float]]] = []
         boxes = 0
@@ -357,7 +359,7 @@ class _FaceSearch:
             boxes += len(batch)
             m, rho_m, phi_m = _float_bounds(programs, self.scenario, self.spread, lo, hi)
             ok = m.hi < 0.0
-            proved += [(lo[i], hi[i], _row(rho_m, phi_m, i)) for i in np.flatnonzero(ok)]
+            proved += [(lo[i], hi[i], _row(rho_m, phi_m, int(i))) for i in np.flatnonzero(ok)]
             open_rows = np.flatnonzero(~ok)
             if open_rows.size == 0:
                 continue
@@ -385,7 +387,7 @@ class _FaceSearch:
                 if depth >= ARB_SPLITS:
                     note = f"arb could not re-prove the box {_box_text(a, b)}"
                     return self._result(Verdict.UNKNOWN, math.inf, boxes, start, note)
-                stack += [(x, y, depth + 1) for x, y in _halves(a, b, b - a + 1e-300)]
+                stack += [(x, y, depth + 1) for x, y in _halves(a, b, b - a + TINY_WIDTH)]
         note = f"every box proved (float search, arb re-check); largest bound {margin:.6g}"
         return self._result(Verdict.CERTIFIED, margin, boxes, start, note)
 
@@ -485,7 +487,7 @@ def _halves(lo: np.ndarray, hi: np.ndarray, scale: np.ndarray) -> list:
     return [(lo.copy(), left_hi), (right_lo, hi.copy())]
 
 
-def _coords(values: Sequence[float]) -> str:
+def _coords(values: Sequence[float] | np.ndarray) -> str:
     return "(" + ", ".join(f"{float(v):.9g}" for v in values) + ")"
 
 
