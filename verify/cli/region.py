@@ -50,11 +50,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.set_defaults(run=run)
 
 
-def scenario_from(args: argparse.Namespace) -> Any:
-    """The scenario of the shared options (gains set to placeholders where absent)."""
+def scenario_from(args: argparse.Namespace, *, sampled_ok: bool = False) -> Any:
+    """The scenario of the shared options (gains set to placeholders where absent).
+
+    A non-zero time model is refused (exit 2) unless ``sampled_ok`` (``tune``)."""
     from viscert.cli.certify import build_scenario, continuous_only, settings
 
-    return continuous_only(build_scenario(settings(args)), "this command")
+    scenario = build_scenario(settings(args))
+    return scenario if sampled_ok else continuous_only(scenario, "this command")
 
 
 def box_from(args: argparse.Namespace) -> tuple[float, float]:

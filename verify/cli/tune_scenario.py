@@ -120,15 +120,24 @@ def run_scenario(args: argparse.Namespace) -> int:
     from viscert.gains.tuning import tune
     from viscert.invariance.certificate import finite_json
 
-    scenario = scenario_from(args)
+    scenario = scenario_from(args, sampled_ok=True)
     k1_max, k2_max = box_from(args)
     u_FM = _limit("--u-fm", args.u_fm)
     w_FM = _limit("--w-fm", args.w_fm)
     if args.plot is not None:
+        if not scenario.time.continuous:
+            from viscert.models.errors import ParameterError
+
+            expected = "no --plot with a time model (the region figure is continuous-time)"
+            raise ParameterError("--plot", args.plot, expected)
         check_plot_stem("--plot", args.plot)
+    from viscert.gains.sampled_tuning import tune_sampled
+
+    # sampled control: gains certified for the time model (viscert.gains.sampled_tuning)
+    tuner = tune if scenario.time.continuous else tune_sampled
     progress = None if args.json else StderrProgress(sys.stderr)
     try:
-        result = tune(
+        result = tuner(
             scenario,
             k1_max=k1_max,
             k2_max=k2_max,

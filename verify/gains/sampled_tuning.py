@@ -1,0 +1,119 @@
+"""Gains for a sampled follower: the continuous-time tuning, then a search of sampled proofs.
+
+The safe gain set of the sampled-data certificate is not convex (larger gains mean faster
+motion, so a larger reach-back set), so the CEGIS program of :mod:`viscert.gains.tuning`
+cannot be reused as it is. Instead:
+
+1. tune the continuous-time loop (time model zero): the CT-safe set contains the sampled-safe
+   set (the sampled command set contains the CT command), so its cuts are necessary;
+2. certify with the sampled-data argument the CT optimum, then candidates on a grid of the
+   gains the CT cuts allow (nearest to the CT optimum first) until one is certified;
+3. prove the actuator limits for it. Without measurement noise every command is the law at a
+   state of K, so the CT proof over K covers it; with noise the commands come from measured
+   states outside K and the limits are reported UNKNOWN (not proved here). The ultimate set is
+   a continuous-time notion and is not certified for a sampled loop (None).
+
+Every gain pair reported as certified is so by a sampled-data certificate.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+from viscert.gains.polygon import contains
+from viscert.gains.tuning import TuneResult, prove_actuator_limits, tune
+from viscert.invariance.certificate import FaceResult, Verdict
+from viscert.models.parameters import Gains, Scenario, TimeModel
+
+#: Side of the grid of candidate gains over the CT-allowed polygon.
+CANDIDATE_GRID = 7
+#: Sampled certificates tried at most.
+MAX_CANDIDATES = 24
+
+
+def tune_sampled(
+    scenario: Scenario,
+    *,
+    k1_max: float,
+    k2_max: float,
+    u_FM: float | None = None,
+    w_FM: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> TuneResult:
+    """Gains certified by the sampled-data argument for ``scenario``'s time model (see above).
+
+    Returns the last candidate tried, with its (then not certified) certificate, when none is.
+    """
+    from viscert.invariance.certify import certify
+
+    say = progress or (lambda _msg: None)
+    ct_scenario = dataclasses.replace(scenario, time=TimeModel())
+    ct = tune(ct_scenario, k1_max=k1_max, k2_max=k2_max, u_FM=u_FM, w_FM=w_FM, progress=say)
+    tried = 0
+    cert = None
+    gains = (ct.k1, ct.k2)
+    for gains in _candidates(ct, (k1_max, k2_max)):
+        tried += 1
+        say(f"sampled certificate {tried}: k1 = {gains[0]:.6g}, k2 = {gains[1]:.6g}")
+        candidate = dataclasses.replace(scenario, gains=Gains(*gains))
+        cert = certify(candidate, method="interval")
+        if cert.verdict is Verdict.CERTIFIED or tried >= MAX_CANDIDATES:
+            break
+    if cert is None:  # no candidate at all: the CT optimum was the only one
+        cert = certify(dataclasses.replace(scenario, gains=Gains(*gains)), method="interval")
+    chosen = dataclasses.replace(scenario, gains=Gains(*gains))
+    actuators = _actuators(chosen, u_FM, w_FM, say)
+    return dataclasses.replace(
+        ct,
+        k1=gains[0],
+        k2=gains[1],
+        margin=cert.margin,
+        certificate=cert,
+        ultimate=None,
+        actuators=actuators,
+        rounds=ct.rounds + tried,
+        constraints=(
+            *ct.constraints,
+            "sampled-data certificate (viscert.invariance.sampled_data) of the chosen gains",
+        ),
+    )
+
+
+def _candidates(ct: TuneResult, box: tuple[float, float]) -> list[tuple[float, float]]:
+    """The CT optimum, then grid points inside every CT-allowed polygon, nearest first."""
+    polygons = [np.asarray(p, dtype=np.float64) for _, p in ct.allowed if len(p) >= 3]
+    k1s = np.linspace(box[0] / CANDIDATE_GRID, box[0], CANDIDATE_GRID)
+    k2s = np.linspace(box[1] / CANDIDATE_GRID, box[1], CANDIDATE_GRID)
+    inside = [
+        (float(a), float(b))
+        for a in k1s
+        for b in k2s
+        if all(contains(p, np.array([a, b])) for p in polygons)
+    ]
+    inside.sort(key=lambda g: (math.hypot(g[0] - ct.k1, g[1] - ct.k2), g))
+    return [(ct.k1, ct.k2), *inside]
+
+
+def _actuators(
+    scenario: Scenario,
+    u_FM: float | None,
+    w_FM: float | None,
+    say: Callable[[str], None],
+) -> tuple[FaceResult, ...]:
+    proved = prove_actuator_limits(scenario, u_FM, w_FM, progress=say)
+    t = scenario.time
+    if t.range_noise == 0.0 and t.bearing_noise == 0.0:
+        return proved
+    note = (
+        "with measurement noise the law is evaluated at measured states outside K: "
+        "the limit is not proved for the sampled follower"
+    )
+    return tuple(
+        dataclasses.replace(f, verdict=Verdict.UNKNOWN, note=note)
+        if f.verdict is Verdict.CERTIFIED
+        else f
+        for f in proved
+    )
