@@ -121,6 +121,11 @@ def main() -> None:
 
     for line in kernel_lines(interval_figures(), process_figures()):
         print("  " + line)
+    print("== sampled control (issue 11): certificate, max_sample_period, simulated loss ==")
+    from bench_sampled import benchmark as sampled_benchmark
+
+    for key, value in sampled_benchmark().items():
+        print(f"  {key}: {value}")
 
 
 if __name__ == "__main__":
