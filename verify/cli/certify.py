@@ -257,8 +257,50 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if progress is not None:
             progress.close()
-    sys.stdout.write((cert.dumps() if args.json else report(cert)) + "\n")
+    strengthened = _strengthen(scenario, cert, progress is not None)
+    sys.stdout.write(_output(cert, strengthened, args.json) + "\n")
     return exit_code(cert.verdict)
+
+
+def _strengthen(scenario: Any, cert: Any, show: bool) -> dict[str, Any] | None:
+    """Issue 12: an UNKNOWN certificate whose worst constant input only touches dK gets a
+    replayed leader trajectory from the touch points (viscert.reachability.strengthen);
+    evidence beside the verdict, never a change of it."""
+    from viscert.invariance.certificate import Verdict
+
+    if cert.verdict is not Verdict.UNKNOWN or not any(f.touch for f in cert.faces):
+        return None
+    if show:
+        sys.stderr.write("viscert: hdot = 0 at a touch point: searching a leader trajectory\n")
+    from viscert.reachability.strengthen import trajectory_witness
+
+    return trajectory_witness(scenario, cert)
+
+
+def _output(cert: Any, strengthened: dict[str, Any] | None, as_json: bool) -> str:
+    """The certificate (JSON or text) with ``trajectory_witness`` / ``trajectory_search``
+    beside it: outside the digest, which covers the certificate alone."""
+    if strengthened is None:
+        return cert.dumps() if as_json else report(cert)
+    if as_json:
+        import json
+
+        from viscert.invariance.certificate import finite_json
+
+        out = cert.to_json()
+        out["trajectory_witness"] = finite_json(strengthened["witness"])
+        out["trajectory_search"] = finite_json(strengthened["searched"])
+        return json.dumps(out, sort_keys=True, indent=2, allow_nan=False)
+    witness = strengthened["witness"]
+    if witness is None:
+        tail = "no leader trajectory found that leaves K from the touch points"
+    else:
+        r = witness["replay"]
+        tail = (
+            f"leader trajectory from {witness['face']} ({witness['source']}) leaves K at t = "
+            f"{r['t_exit']:.4g} s, max h = {r['max_h']:.3g}: {witness['proves']}"
+        )
+    return report(cert) + f"\ntrajectory witness: {tail}"
 
 
 def _certify_sos_to_file(scenario: Any, path: str, as_json: bool, method: str) -> int:
