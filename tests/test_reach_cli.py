@@ -122,3 +122,41 @@ def test_reach_plot_is_deterministic(capsys, tmp_path, suffix) -> None:
         code, _, err = _run(capsys, ["reach", "--samples", "5", "--plot", str(path)])
         assert code == 0, err
     assert files[0].read_bytes() == files[1].read_bytes() and files[0].stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("content", "field"),
+    [
+        ("not json", "from"),
+        ("[1, 2]", "from"),
+        ('{"size": 1}', "from"),
+        ('{"lower": [0, 0], "upper": [1, 1, 1]}', "from.lower"),
+        ('{"lower": [-1.6, 0, 0], "upper": [-1.7, 0.1, 0.1]}', "from.upper"),
+        ('{"lower": [-1.6, 0, NaN], "upper": [-1.5, 0.1, 0.1]}', "from"),
+        ('{"boxes": []}', "from.boxes"),
+        ('{"boxes": [{"rho": [1, 2], "phi": [0, 0.1]}]}', "from.boxes[0].theta"),
+        ('{"boxes": [{"rho": [0, 2], "phi": [0, 0.1], "theta": [0, 1]}]}', "from.boxes[0].rho"),
+        ('{"rho": [1, 2], "phi": [0.2, 0.1], "theta": [0, 1]}', "from.phi"),
+        ('{"rho": [1, 2], "phi": [0, 4], "theta": [0, 1]}', "from.phi"),
+        ('{"rho": [1, true], "phi": [0, 0.1], "theta": [0, 1]}', "from.rho"),
+    ],
+)
+def test_tube_box_file_bad_input_names_the_field(capsys, tmp_path, content, field) -> None:
+    path = tmp_path / "start.json"
+    path.write_text(content)
+    code, out, err = _run(capsys, ["reach", "--law", "los", "--horizon", "1", "--from", str(path)])
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith(f"viscert: error: {field}: got "), err
+
+
+def test_tube_box_file_json_and_radius_conflict(capsys, tmp_path) -> None:
+    path = tmp_path / "start.json"
+    path.write_text('{"lower": [-1.55, -0.05, -0.05], "upper": [-1.45, 0.05, 0.05]}')
+    argv = ["reach", "--law", "los", "--horizon", "1", "--from", str(path)]
+    code, _, err = _run(capsys, [*argv, "--from-radius", "0.1"])
+    assert code == 2 and err.startswith("viscert: error: from_radius: got ")
+    code, out, err = _run(capsys, [*argv, "--json"])
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["verdict"] == "kept" and result["proved_until"] == 1.0
+    assert result["start_boxes"] == [{"index": 0, "verdict": "kept", "proved_until": 1.0}]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -85,3 +86,66 @@ def test_fixed_law_box_is_lost_with_a_replayed_witness() -> None:
 def test_certified_formation_box_is_kept() -> None:
     result = tube(default_scenario(), (-1.5, 0.0, 0.0), 0.05, 2.0, search=False)
     assert result.verdict == "kept" and result.steps > 0
+
+
+def test_cartesian_box_file_gives_the_same_tube_as_centre_and_radius(tmp_path) -> None:
+    """--from FILE with {"lower", "upper"} is the same start set as --from X,Y,BETA with
+    --from-radius d, so the same proof."""
+    from viscert.cli.reach_start import read_start_boxes
+    from viscert.reachability.tube import boxes_tube
+
+    scenario = dataclasses.replace(formation_k15(), law=FollowerLaw(LawKind.LOS))
+    x, y, beta = polar_to_cartesian(3.8, 2.9, 0.3)
+    centre, radius = (float(x), float(y), float(beta)), 0.03
+    path = tmp_path / "box.json"
+    lower = [c - radius for c in centre]
+    upper = [c + radius for c in centre]
+    path.write_text(json.dumps({"lower": lower, "upper": upper}))
+    from_file = boxes_tube(scenario, read_start_boxes(str(path)), 0.5, search=False)
+    direct = tube(scenario, centre, radius, 0.5, search=False)
+    assert from_file.verdict == direct.verdict == "kept"
+    assert from_file.proved_until == direct.proved_until and from_file.steps == direct.steps
+
+
+def test_polar_boxes_file_kept_is_never_left_by_bang_bang_leaders(tmp_path) -> None:
+    """Two boxes in the --boxes format (theta over a full turn): kept for T, so states drawn
+    from them never leave K under the screen's bang-bang leaders."""
+    from viscert.cli.reach_start import read_start_boxes
+    from viscert.reachability.tube import boxes_tube
+
+    scenario = dataclasses.replace(formation_k15(), law=FollowerLaw(LawKind.LOS))
+    boxes = [
+        {"rho": [1.4, 1.6], "phi": [-0.1, 0.1], "theta": [-math.pi, math.pi]},
+        {"rho": [3.0, 3.1], "phi": [0.2, 0.25], "theta": [2.0, 2.5]},
+    ]
+    path = tmp_path / "boxes.json"
+    path.write_text(json.dumps({"coordinates": "polar", "boxes": boxes}))
+    horizon = 0.5
+    result = boxes_tube(scenario, read_start_boxes(str(path)), horizon, search=False)
+    assert result.verdict == "kept" and [b["verdict"] for b in result.start_boxes] == [
+        "kept",
+        "kept",
+    ]
+    rng = np.random.default_rng(11)
+    rows = []
+    for box in boxes:
+        for _ in range(BOX_STATES // 2):
+            rho, phi, theta = (rng.uniform(*box[k]) for k in ("rho", "phi", "theta"))
+            rows.append(polar_to_cartesian(rho, theta, phi))
+    states = np.array(rows, dtype=float)
+    for signal in candidate_signals(scenario, horizon):
+        assert np.all(np.isinf(screen(scenario, states, signal)))
+
+
+def test_a_box_file_with_one_box_lost_is_not_kept(tmp_path) -> None:
+    """The fixed law from a box next to the side face: lost (replayed) or unknown, never kept,
+    and proved_until is the least over the boxes."""
+    from viscert.cli.reach_start import read_start_boxes
+    from viscert.reachability.tube import boxes_tube
+
+    scenario = dataclasses.replace(default_scenario(), law=FollowerLaw(LawKind.FIXED))
+    path = tmp_path / "box.json"
+    path.write_text(json.dumps({"lower": [-1.02, 0.08, -0.02], "upper": [-0.98, 0.12, 0.02]}))
+    result = boxes_tube(scenario, read_start_boxes(str(path)), 5.0)
+    assert result.verdict == "lost" and result.witness is not None
+    assert result.proved_until == min(b["proved_until"] for b in result.start_boxes) < 5.0

@@ -6,8 +6,9 @@ Same scenario flags as ``certify``. JSON keys: ``inner_fraction`` (sound lower b
 ``members``, ``outer``, ``query`` (with --query) and ``timing``. Exit 0 on success, 2 on bad
 input; a --query answer ``outside`` exits 1, ``unknown`` 3.
 
-Tube mode (``--horizon T --from X,Y,BETA [--from-radius d]``): JSON ``verdict`` (kept / lost /
-unknown), ``proved_until``, ``witness``; exit 0 kept, 1 lost, 3 unknown.
+Tube mode (``--horizon T --from X,Y,BETA [--from-radius d]``, or ``--from FILE`` with a JSON
+box file, see :mod:`viscert.cli.reach_start`): JSON ``verdict`` (kept / lost / unknown),
+``proved_until``, ``witness`` (and ``start_boxes`` for a file); exit 0 kept, 1 lost, 3 unknown.
 """
 
 from __future__ import annotations
@@ -37,7 +38,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
     p.add_argument("--seed", type=int, help="seed of the Monte Carlo sample (default 0)")
     p.add_argument("--plot", metavar="FILE", help="draw x-y slices at several beta (.svg/.png)")
     p.add_argument("--horizon", type=float, help="tube mode: prove K kept on [0, T] from --from")
-    p.add_argument("--from", dest="start", metavar="X,Y,BETA", help="tube mode: start state")
+    p.add_argument(
+        "--from",
+        dest="start",
+        metavar="X,Y,BETA|FILE",
+        help="tube mode: start state, or a JSON box file (a --boxes output, a polar box, or "
+        '{"lower": [x, y, beta], "upper": [...]})',
+    )
     p.add_argument("--from-radius", type=float, help="tube mode: half width d of the start box")
     p.set_defaults(run=run)
 
@@ -84,11 +91,16 @@ def _tube_options(args: argparse.Namespace) -> tuple[tuple[float, float, float],
 def run_tube(args: argparse.Namespace, scenario: Any) -> int:
     """``--horizon T --from X,Y,BETA [--from-radius d]``: the finite-horizon tube."""
     from viscert.cli.reach_options import require_in_k
+    from viscert.cli.reach_start import is_box_file
     from viscert.reachability.tube import tube
 
-    centre, radius, horizon = _tube_options(args)
-    require_in_k("from", centre, scenario)
-    result = tube(scenario, centre, radius, horizon)
+    if args.start is not None and is_box_file(args.start):
+        result = _file_tube(args, scenario)
+        horizon = result.horizon
+    else:
+        centre, radius, horizon = _tube_options(args)
+        require_in_k("from", centre, scenario)
+        result = tube(scenario, centre, radius, horizon)
     out = result.to_json()
     if args.json:
         sys.stdout.write(json.dumps(out, sort_keys=True, allow_nan=False) + "\n")
@@ -98,6 +110,19 @@ def run_tube(args: argparse.Namespace, scenario: Any) -> int:
             f"{horizon:g} s\nreason:       {result.reason}\n"
         )
     return {"kept": 0, "lost": 1, "unknown": 3}[result.verdict]
+
+
+def _file_tube(args: argparse.Namespace, scenario: Any) -> Any:
+    """``--from FILE``: the tube from every box of a JSON box file (viscert.cli.reach_start)."""
+    from viscert.cli.reach_options import MAX_HORIZON, positive
+    from viscert.cli.reach_start import read_start_boxes
+    from viscert.models.errors import ParameterError
+    from viscert.reachability.tube import boxes_tube
+
+    horizon = float(positive("horizon", args.horizon, at_most=MAX_HORIZON))
+    if args.from_radius is not None:
+        raise ParameterError("from_radius", args.from_radius, "no --from-radius with a box file")
+    return boxes_tube(scenario, read_start_boxes(args.start), horizon)
 
 
 def query(scenario: Any, inner: Any, state: tuple[float, float, float]) -> dict[str, Any]:

@@ -26,7 +26,7 @@ from viscert.arithmetic.interval import FloatArray, Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import Program, compile_program
 from viscert.models import symbols as s
 from viscert.models.closed_loop import polar_closed_loop
-from viscert.models.numeric import scenario_vector
+from viscert.models.numeric import polar_to_cartesian, scenario_vector
 from viscert.models.parameters import LawKind, Scenario
 
 #: Step h [s] of the box tube.
@@ -38,6 +38,8 @@ MAX_TUBE_SECONDS = 30.0
 KEEP_SLACK = 1e-9
 #: Outward widening of the polar start box [m, rad].
 START_WIDENING = 1e-12
+#: Wall time [s] for all the tubes of a box file; boxes not reached stay unknown.
+MAX_BOXES_SECONDS = 120.0
 
 
 @cache
@@ -56,19 +58,26 @@ def _scalar(value: float) -> FloatArray:
 def polar_box(
     centre: tuple[float, float, float], radius: float
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """An enclosure (lo, hi) of (rho, theta, phi) over the Cartesian box; None if it
-    contains L (rho = 0) or its bearing interval is not inside (-pi, pi).
+    """:func:`cartesian_box` of |x - X|, |y - Y|, |beta - BETA| <= radius."""
+    lower = tuple(c - radius for c in centre)
+    upper = tuple(c + radius for c in centre)
+    return cartesian_box(lower, upper)  # type: ignore[arg-type]
+
+
+def cartesian_box(
+    lower: tuple[float, float, float], upper: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """An enclosure (lo, hi) of (rho, theta, phi) over the Cartesian box lower <= (x, y,
+    beta) <= upper; None if it contains L (rho = 0) or its bearing interval is not inside
+    (-pi, pi).
 
     theta is represented as psi + pi with psi = atan2(-y, -x) (no branch cut behind L,
     where followers are); the closed loop is 2 pi-periodic in theta, so any representative
     is valid. phi = psi - beta, shifted by a multiple of 2 pi into (-pi, pi), where wrap() is
     the identity.
     """
-    X, Y, B = centre
     iv = NumpyIntervals
-    x = Interval(_scalar(X - radius), _scalar(X + radius))
-    y = Interval(_scalar(Y - radius), _scalar(Y + radius))
-    beta = Interval(_scalar(B - radius), _scalar(B + radius))
+    x, y, beta = (Interval(_scalar(a), _scalar(b)) for a, b in zip(lower, upper, strict=True))
     x, y, beta = (_widen(v) for v in (x, y, beta))
     if x.lo <= 0.0 <= x.hi and y.lo <= 0.0 <= y.hi:
         return None
@@ -122,9 +131,13 @@ class TubeResult:
     witness: dict[str, Any] | None
     steps: int
     seconds: float
+    #: Per start box of a box file (index, verdict, proved_until); empty for one box.
+    start_boxes: tuple[dict[str, Any], ...] = ()
 
     def to_json(self) -> dict[str, Any]:
+        extra = {"start_boxes": list(self.start_boxes)} if self.start_boxes else {}
         return {
+            **extra,
             "verdict": self.verdict,
             "proved_until": self.proved_until,
             "horizon": self.horizon,
@@ -146,32 +159,49 @@ def tube(
     search: bool = True,
 ) -> TubeResult:
     """Prove K kept on [0, horizon] from the box, or say until when, and look for a loss."""
-    start = time.perf_counter()
+    points = [centre] + [
+        tuple(c + d * radius for c, d in zip(centre, signs, strict=True))
+        for signs in itertools.product((-1.0, 1.0), repeat=3)
+    ]
     box = polar_box(centre, radius)
+    return box_tube(scenario, box, points, horizon, step=step, search=search)  # type: ignore[arg-type]
+
+
+def polar_start(
+    lower: tuple[float, float, float], upper: tuple[float, float, float]
+) -> tuple[tuple[np.ndarray, np.ndarray], list[tuple[float, float, float]]]:
+    """A polar start box (rho, theta, phi) widened outward, and the Cartesian states of its
+    centre and corners (the starts of the loss search)."""
+    lo = np.array(lower, dtype=float) - START_WIDENING
+    hi = np.array(upper, dtype=float) + START_WIDENING
+    mid = 0.5 * (np.array(lower) + np.array(upper))
+    polar = [tuple(mid), *itertools.product(*zip(lower, upper, strict=True))]
+    points = []
+    for rho, theta, phi in polar:
+        x, y, beta = polar_to_cartesian(float(rho), float(theta), float(phi))
+        points.append((float(x), float(y), float(beta)))
+    return (lo, hi), points
+
+
+def box_tube(
+    scenario: Scenario,
+    box: tuple[np.ndarray, np.ndarray] | None,
+    points: list[tuple[float, float, float]],
+    horizon: float,
+    *,
+    step: float = TUBE_STEP,
+    search: bool = True,
+) -> TubeResult:
+    """The tube from a polar start box (None: no enclosure); ``points`` (the box's centre
+    first, then corners, Cartesian) are where a loss is searched if the tube stops short."""
+    start = time.perf_counter()
     if box is None:
-        return _finish(
-            scenario,
-            centre,
-            radius,
-            horizon,
-            0.0,
-            0,
-            start,
-            search,
-            "the start box contains L or straddles phi = +-pi",
-        )
+        reason = "the start box contains L or straddles phi = +-pi"
+        return _finish(scenario, points, horizon, 0.0, 0, start, search, reason)
     lo, hi = box
     if not box_in_k(scenario, lo, hi):
         return _finish(
-            scenario,
-            centre,
-            radius,
-            horizon,
-            0.0,
-            0,
-            start,
-            search,
-            "the start box is not inside K",
+            scenario, points, horizon, 0.0, 0, start, search, "the start box is not inside K"
         )
     program = polar_program(scenario.law.kind)
     u_lo, u_hi = scenario.leader.u_L_interval
@@ -195,13 +225,12 @@ def tube(
         lo, hi, t, n = new_lo, new_hi, t + h, n + 1
     if t >= horizon:
         return TubeResult("kept", horizon, horizon, reason, None, n, time.perf_counter() - start)
-    return _finish(scenario, centre, radius, horizon, t, n, start, search, reason)
+    return _finish(scenario, points, horizon, t, n, start, search, reason)
 
 
 def _finish(
     scenario: Scenario,
-    centre: tuple[float, float, float],
-    radius: float,
+    points: list[tuple[float, float, float]],
     horizon: float,
     proved: float,
     steps: int,
@@ -211,7 +240,7 @@ def _finish(
 ) -> TubeResult:
     """Search the centre and the corners of the start box for a replayed loss before T."""
     if search:
-        witness = _loss(scenario, centre, radius, horizon)
+        witness = _loss(scenario, points, horizon)
         if witness is not None:
             return TubeResult(
                 "lost", proved, horizon, reason, witness, steps, time.perf_counter() - start
@@ -220,15 +249,12 @@ def _finish(
 
 
 def _loss(
-    scenario: Scenario, centre: tuple[float, float, float], radius: float, horizon: float
+    scenario: Scenario, points: list[tuple[float, float, float]], horizon: float
 ) -> dict[str, Any] | None:
     from viscert.reachability.falsify import falsify
     from viscert.reachability.kernel import find_witness
 
-    points = [centre] + [
-        tuple(c + d * radius for c, d in zip(centre, signs, strict=True))
-        for signs in itertools.product((-1.0, 1.0), repeat=3)
-    ]
+    centre = points[0]
     found = find_witness(scenario, np.array(points, dtype=float), horizon=horizon)
     for witness in found:
         exit_time = None if witness is None else witness.replay.t_exit
@@ -238,3 +264,48 @@ def _loss(
     if worst.replay.leaves_K and worst.replay.t_exit is not None:
         return worst.to_json()
     return None
+
+
+def boxes_tube(
+    scenario: Scenario,
+    starts: list[tuple[tuple[np.ndarray, np.ndarray] | None, list[tuple[float, float, float]]]],
+    horizon: float,
+    *,
+    step: float = TUBE_STEP,
+    search: bool = True,
+) -> TubeResult:
+    """The tube from every start box (box, search points): ``kept`` only if every box is
+    kept; ``proved_until`` is the least over the boxes; a loss is searched from the box that
+    stops first (one search, it is the costly part)."""
+    start = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    results: list[TubeResult] = []
+    for index, (box, points) in enumerate(starts):
+        if time.perf_counter() - start > MAX_BOXES_SECONDS:
+            rows.append({"index": index, "verdict": "unknown", "proved_until": 0.0})
+            continue
+        result = box_tube(scenario, box, points, horizon, step=step, search=False)
+        results.append(result)
+        rows.append(
+            {"index": index, "verdict": result.verdict, "proved_until": result.proved_until}
+        )
+    steps = sum(r.steps for r in results)
+    proved = min(row["proved_until"] for row in rows)
+    if all(row["verdict"] == "kept" for row in rows):
+        reason = f"every one of the {len(rows)} start boxes is kept on the whole horizon"
+        return TubeResult(
+            "kept", horizon, horizon, reason, None, steps, time.perf_counter() - start, tuple(rows)
+        )
+    first = min(
+        (row for row in rows if row["verdict"] != "kept"), key=lambda row: row["proved_until"]
+    )
+    index = first["index"]
+    done = index < len(results)  # the boxes after the budget ran out were not run
+    reason = f"start box {index}: " + (
+        results[index].reason if done else f"not reached within {MAX_BOXES_SECONDS:g} s"
+    )
+    witness = _loss(scenario, starts[index][1], horizon) if search else None
+    verdict = "lost" if witness is not None else "unknown"
+    return TubeResult(
+        verdict, proved, horizon, reason, witness, steps, time.perf_counter() - start, tuple(rows)
+    )
