@@ -186,3 +186,44 @@ def test_member_faces_cover_the_member_boundary_at_the_junctions() -> None:
     assert cap_phi[1] >= member.alpha
     side_rho = faces["side+"][[str(v) for v in names["side+"].free].index("rho")]
     assert side_rho[1] >= corner and side_rho[0] <= member.rho_lo
+
+
+def test_chamfer_member_geometry_and_boxes() -> None:
+    """The polyline passes through its vertices, is continuous and convex, lies inside K;
+    every inner box of a chamfered member lies in it (dense points, no tolerance)."""
+    from viscert.reachability.family import chamfer_member
+
+    scenario = formation_k15()
+    D, alpha = scenario.sensor.front_distance, scenario.sensor.alpha
+    angles = np.linspace(0.47, alpha, 7)
+    depths = 0.02 * ((angles - 0.47) / (alpha - 0.47)) ** 2
+    member = chamfer_member(scenario, alpha, angles, depths, 0.5)
+    for a, g in zip(angles, depths, strict=True):
+        assert math.isclose(member.rho_max(a) * math.cos(a), D - g, rel_tol=0, abs_tol=1e-12)
+    tilts = [c for c, _, _, _ in member.chamfer]
+    assert tilts == sorted(tilts)  # convex: the normal turns outward toward the side
+    rng = np.random.default_rng(5)
+    for box in inner_boxes([member], alpha):
+        for _ in range(20):
+            rho = rng.uniform(box.rho_lo, box.rho_hi)
+            phi = rng.uniform(box.phi_lo, box.phi_hi)
+            assert in_member(member, rho, phi, tol=0.0), (box, rho, phi)
+            assert rho * math.cos(phi) <= D
+
+
+def test_chamfered_member_faces_are_certified_and_cover_its_boundary() -> None:
+    """A chamfer 12 mm deep at the k1 = 1.5 corner is certified invariant, while the same
+    family member without a chamfer (full front) is not."""
+    from viscert.reachability.family import chamfer_member
+
+    scenario = formation_k15()
+    alpha = scenario.sensor.alpha
+    angles = np.linspace(0.475, alpha, 5)
+    member = chamfer_member(
+        scenario, alpha, angles, 0.012 * ((angles - 0.475) / (alpha - 0.475)) ** 2, 0.5
+    )
+    names = [m.face.name for m, _ in member_faces(scenario, member)]
+    assert names.count("chamfer+") == names.count("chamfer-") == len(member.chamfer) == 4
+    assert certify_member(scenario, member).verdict is Verdict.CERTIFIED
+    flat = full_member(scenario)
+    assert certify_member(scenario, flat).verdict is not Verdict.CERTIFIED

@@ -153,14 +153,52 @@ def test_fixed_law_outer_estimate_covers_k() -> None:
         assert _independent_max_h(scenario, witness.q0, witness.signal) > EXIT_MARGIN
 
 
+#: The k1 = 1.5 sliver at the front corners, as depths [m] normal to the front face at
+#: |phi| = alpha - CORNER_OFFSET: a witness at WITNESS_DEPTH, a proof at PROVED_DEPTH.
+#: The issue's "about 0.01 m" is the sliver's size: the worst constant leader (shown optimal
+#: there in the note of issue 12) drives out states up to ~8.4 mm deep, none at 8.5 mm, and
+#: the chamfered member proves 9.9 mm; the truth lies between the two bounds.
+CORNER_OFFSET = 1e-4
+WITNESS_DEPTH = 8e-3
+PROVED_DEPTH = 1.05e-2
+#: F's bearing from L at which the corner states are tried (the worst one: cos theta = -1).
+WORST_THETA = math.pi - 0.017
+
+
+def _corner_state(scenario, depth: float, theta: float = WORST_THETA) -> np.ndarray:
+    D, alpha = scenario.sensor.front_distance, scenario.sensor.alpha
+    phi = alpha - CORNER_OFFSET
+    return np.array(polar_to_cartesian((D - depth) / math.cos(phi), theta, phi), dtype=float)
+
+
 def test_k15_front_corner_sliver_is_outside_and_deep_states_inside(k15_inner) -> None:
     scenario, inner = k15_inner
-    D, alpha = scenario.sensor.front_distance, scenario.sensor.alpha
-    phi = alpha - 1e-3
-    corner = polar_to_cartesian(D / math.cos(phi) - 5e-3, 0.3, phi)
-    witness = find_witness(scenario, np.array([corner], dtype=float))[0]
+    corner = _corner_state(scenario, WITNESS_DEPTH)
+    witness = find_witness(scenario, np.array([corner]))[0]
     assert witness is not None and witness.replay.leaves_K
     assert _independent_max_h(scenario, witness.q0, witness.signal) > EXIT_MARGIN
+    D, alpha = scenario.sensor.front_distance, scenario.sensor.alpha
+    phi = alpha - CORNER_OFFSET
+    assert not inner.contains((D - WITNESS_DEPTH) / math.cos(phi), phi)
+    assert inner.contains((D - PROVED_DEPTH) / math.cos(phi), phi)
     assert inner.contains(scenario.formation.r_d, 0.0)
     assert inner.contains(0.9 * D, 0.5 * alpha)
     assert SCREEN_EXIT > EXIT_MARGIN
+
+
+def test_k15_proved_corner_states_are_never_driven_out(k15_inner) -> None:
+    """Tries to break the chamfer: states PROVED_DEPTH inside the corner, over a dense set
+    of bearings theta and both corners, under every screened leader signal."""
+    scenario, inner = k15_inner
+    D, alpha = scenario.sensor.front_distance, scenario.sensor.alpha
+    rows = []
+    for sign in (+1.0, -1.0):
+        for theta in np.linspace(-math.pi, math.pi, 121):
+            for offset in (CORNER_OFFSET, 5e-3, 2e-2):
+                phi = sign * (alpha - offset)
+                rho = (D - PROVED_DEPTH) / math.cos(phi)
+                assert inner.contains(rho, phi)
+                rows.append(polar_to_cartesian(rho, float(theta), phi))
+    states = np.array(rows, dtype=float)
+    for signal in candidate_signals(scenario, 1.0):
+        assert np.all(np.isinf(screen(scenario, states, signal))), signal

@@ -130,7 +130,7 @@ def test_polar_boxes_file_kept_is_never_left_by_bang_bang_leaders(tmp_path) -> N
     rows = []
     for box in boxes:
         for _ in range(BOX_STATES // 2):
-            rho, phi, theta = (rng.uniform(*box[k]) for k in ("rho", "phi", "theta"))
+            rho, phi, theta = (rng.uniform(box[k][0], box[k][1]) for k in ("rho", "phi", "theta"))
             rows.append(polar_to_cartesian(rho, theta, phi))
     states = np.array(rows, dtype=float)
     for signal in candidate_signals(scenario, horizon):

@@ -21,10 +21,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 
+import numpy as np
 import sympy as sp
+from numpy.typing import NDArray
 from viscert.invariance.branch_and_bound import bound_face
 from viscert.invariance.certificate import FaceResult, Verdict
 from viscert.models import symbols as s
@@ -56,14 +59,49 @@ CAP_TEMPLATE = Face(
 )
 
 
+#: The chamfer rho cos(phi -+ c) = E as a face (phi, theta): c and E ride on the scenario's
+#: alpha and L_s, which the closed loop does not see (the family's reuse argument), so one
+#: split per law serves every chamfer; the face is evaluated with alpha := c, L_s := E.
+CHAMFER_TEMPLATES = {
+    sign: Face(
+        name="chamfer+" if sign > 0 else "chamfer-",
+        constraint=Constraint.H2,
+        h=s.rho * sp.cos(s.phi - sign * s.alpha) - s.L_s,
+        fixed=((s.rho, s.L_s / sp.cos(s.phi - sign * s.alpha)),),
+        free=((s.phi, _phi_lo, _phi_hi), (s.theta, -sp.pi, sp.pi)),
+    )
+    for sign in (+1, -1)
+}
+
+
+#: One chamfer segment: rho cos(|phi| - c) <= E on from_phi <= |phi| <= to_phi.
+Segment = tuple[float, float, float, float]
+
+
 @dataclass(frozen=True)
 class Member:
-    """M = {|phi| <= alpha, rho_lo <= rho <= min(R, D / cos(phi))} (polar, theta free)."""
+    """M = {|phi| <= alpha, rho_lo <= rho <= min(R, D / cos(phi))} (polar, theta free),
+    cut near the corners by a convex polyline of chamfer segments (c, E, from, to):
+    rho cos(|phi| - c) <= E for |phi| in [from, to] (the front's corners are where the
+    under-tuned formations leave K: issue 12)."""
 
     alpha: float
     front: float
     cap: float
     rho_lo: float
+    chamfer: tuple[Segment, ...] = ()
+
+    def chamfer_angle(self) -> float:
+        """|phi| beyond which the chamfer is the outer face (alpha if there is none)."""
+        return self.chamfer[0][2] if self.chamfer else self.alpha
+
+    def rho_max(self, phi_abs: float) -> float:
+        """The outer range at |phi| = phi_abs."""
+        top = min(self.cap, self.front / math.cos(phi_abs))
+        for c, E, lo, hi in self.chamfer:
+            if lo <= phi_abs <= hi:
+                top = min(top, E / math.cos(phi_abs - c))
+        return top
 
     @property
     def cap_angle(self) -> float:
@@ -133,9 +171,62 @@ def _cap_face(member: Member, sign: int) -> Face:
     )
 
 
+def chamfer_member(
+    scenario: Scenario,
+    alpha: float,
+    angles: Sequence[float] | NDArray[np.float64],
+    depths: Sequence[float] | NDArray[np.float64],
+    rho_lo: float,
+) -> Member:
+    """The full-front member of half angle ``alpha`` cut by the polyline through the points
+    at |phi| = angles[j], depths[j] [m] inside the front line (angles increasing to alpha,
+    depths[0] = 0 on the front)."""
+    D = scenario.sensor.front_distance
+    points = [(D - g, (D - g) * math.tan(a)) for a, g in zip(angles, depths, strict=True)]
+    segments = []
+    for j in range(len(points) - 1):
+        (u0, v0), (u1, v1) = points[j], points[j + 1]
+        c = math.atan2(u0 - u1, v1 - v0)  # the outward normal (dv, -du) at angle c
+        E = u0 * math.cos(c) + v0 * math.sin(c)
+        segments.append((c, E, float(angles[j]), float(angles[j + 1])))
+    return Member(alpha, D, D / math.cos(alpha), rho_lo, tuple(segments))
+
+
+def _chamfer_faces(scenario: Scenario, member: Member) -> list[tuple[FaceModel, Scenario]]:
+    """The front piece |phi| <= chamfer_angle, then every chamfer segment on both sides,
+    evaluated with alpha := c, L_s := E (see CHAMFER_TEMPLATES)."""
+    kind = scenario.law.kind
+    angle = member.chamfer_angle()
+    reach = min(angle + JUNCTION_OVERLAP, member.alpha)
+    front = _modified(scenario, reach, member.front / math.cos(reach), member.rho_lo)
+    out = [(m, front) for m in face_models(kind, True) if m.face.name == "front"]
+    for c, E, lo, hi in member.chamfer:
+        tilt = _modified(scenario, c, E, member.rho_lo)
+        inner = sp.Float(max(lo - JUNCTION_OVERLAP, 0.0), 17)
+        outer = sp.Float(min(hi + JUNCTION_OVERLAP, member.alpha), 17)
+        for sign, template in CHAMFER_TEMPLATES.items():
+            phi = (s.phi, inner, outer) if sign > 0 else (s.phi, -outer, -inner)
+            face = dataclasses.replace(template, free=(phi, (s.theta, -sp.pi, sp.pi)))
+            out.append((split_model(face, chamfer_split(kind, sign)), tilt))
+    return out
+
+
+@cache
+def chamfer_split(kind: LawKind, sign: int) -> AffineSplit:
+    """hdot of the chamfer rho cos(phi -+ alpha) - L_s: generated once per law and side."""
+    return face_split(kind, CHAMFER_TEMPLATES[sign])
+
+
 def member_faces(scenario: Scenario, member: Member) -> list[tuple[FaceModel, Scenario]]:
     """(face model, scenario to evaluate it with) for every face of ``member``."""
     check_member(scenario, member)
+    if member.chamfer:
+        side_top = member.rho_max(member.alpha)
+        sides = _modified(scenario, member.alpha, side_top, member.rho_lo)
+        out = [
+            (m, sides) for m in face_models(scenario.law.kind, True) if m.face.name in SIDE_FACES
+        ]
+        return out + _chamfer_faces(scenario, member)
     kind = scenario.law.kind
     angle = member.cap_angle
     side_top = min(member.cap, member.front / math.cos(member.alpha))

@@ -24,7 +24,13 @@ import numpy as np
 from viscert.invariance.certificate import Verdict
 from viscert.models.numeric import cartesian_to_polar, polar_to_cartesian
 from viscert.models.parameters import Scenario
-from viscert.reachability.family import Member, MemberResult, certify_member, full_member
+from viscert.reachability.family import (
+    Member,
+    MemberResult,
+    certify_member,
+    chamfer_member,
+    full_member,
+)
 from viscert.reachability.replay import LeaderSignal, Replay, replay
 from viscert.reachability.screen import candidate_signals, screen
 from viscert.reachability.volume import InnerBox, in_member, inner_boxes, k_volume
@@ -33,6 +39,12 @@ from viscert.reachability.volume import InnerBox, in_member, inner_boxes, k_volu
 ALPHA_FRACTIONS = (1.0, 0.975, 0.95, 0.925, 0.9, 0.85, 0.8, 0.7, 0.6, 0.5)
 #: Bisection steps on the range cap R' of one half angle.
 CAP_STEPS = 10
+#: The corner chamfer (:func:`_chamfered`): segments, depth profile, junction angles tried
+#: (relative shrink of the capped member's front angle) and bisection steps on its depth.
+CHAMFER_SEGMENTS = 12
+CHAMFER_POWER = 2.0
+CHAMFER_JUNCTIONS = (0.0, 0.01)
+CHAMFER_STEPS = 8
 #: Monte Carlo samples of the outer estimate, and its seed.
 OUTER_SAMPLES = 200
 OUTER_SEED = 0
@@ -109,9 +121,46 @@ def inner_estimate(scenario: Scenario) -> InnerEstimate:
             found.append(best)
         if best is not None and best.member.cap >= top:
             break  # a full-front member: smaller half angles give subsets of it
+    chamfered = _chamfered(scenario, found)
+    if chamfered is not None:
+        found.append(chamfered)
     boxes = tuple(inner_boxes([m.member for m in found], whole.alpha))
     covered = sum(b.volume() for b in boxes) / volume
     return InnerEstimate(False, tuple(found), boxes, min(covered, 1.0), time.perf_counter() - start)
+
+
+def _chamfered(scenario: Scenario, found: list[MemberResult]) -> MemberResult | None:
+    """Refinement at the front's corners: the full-angle member whose corners are cut by a
+    convex polyline (CHAMFER_SEGMENTS segments, depth growing like the CHAMFER_POWER of the
+    angle past the junction, the shape of the worst leader's barrier there), with the
+    least corner depth found by bisection. None without a capped full-angle member."""
+    alpha = full_member(scenario).alpha
+    capped = [m.member for m in found if m.member.alpha == alpha]
+    if not capped or capped[0].cap_angle >= alpha:
+        return None
+    base = capped[0]
+    start = base.cap_angle  # the front is certified up to here under the cap
+    hi = base.front - base.cap * math.cos(alpha)  # the cap's own depth at the corner
+    best: MemberResult | None = None
+    for shrink in CHAMFER_JUNCTIONS:
+        a0 = start * (1.0 - shrink)
+        angles = np.linspace(a0, alpha, CHAMFER_SEGMENTS + 1)
+        shape = ((angles - a0) / (alpha - a0)) ** CHAMFER_POWER
+        lo, top = (
+            0.0,
+            hi
+            if best is None
+            else best.member.front - best.member.rho_max(alpha) * math.cos(alpha),
+        )
+        for _ in range(CHAMFER_STEPS):
+            mid = 0.5 * (lo + top)
+            member = chamfer_member(scenario, alpha, angles, mid * shape, base.rho_lo)
+            result = _try(scenario, member)
+            if result is None:
+                lo = mid
+            else:
+                top, best = mid, result
+    return best
 
 
 def _try(scenario: Scenario, member: Member) -> MemberResult | None:

@@ -20,7 +20,7 @@ from viscert.reachability.replay import LeaderSignal
 #: Fixed RK4 step [s] of the screen.
 SCREEN_STEP = 5e-3
 #: A screened state counts as a candidate once max_k h_k exceeds this [m or rad].
-SCREEN_EXIT = 1e-3
+SCREEN_EXIT = 1e-5
 
 
 def vertex_inputs(scenario: Scenario) -> list[tuple[float, float]]:

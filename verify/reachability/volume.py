@@ -81,11 +81,24 @@ def inner_boxes(
     boxes: list[InnerBox] = []
     for i in range(cells):
         p0, p1 = alpha * i / cells, alpha * (i + 1) / cells
-        spans = [(m.rho_lo, min(m.cap, m.front / math.cos(p0))) for m in members if m.alpha >= p1]
+        spans = [(m.rho_lo, cell_top(m, p0, p1)) for m in members if m.alpha >= p1]
         for lo, hi in _merge([sp for sp in spans if sp[1] > sp[0]]):
             boxes.append(InnerBox(lo, hi, p0, p1))
             boxes.append(InnerBox(lo, hi, -p1, -p0))
     return boxes
+
+
+def cell_top(member: Member, p0: float, p1: float) -> float:
+    """The least outer range of ``member`` over 0 <= p0 <= |phi| <= p1 (D / cos(phi) is
+    least at p0, a chamfer segment's E / cos(|phi| - c) at the |phi| nearest c), chamfer
+    values shrunk by BOX_SHRINK against the rounding of the cosines."""
+    top = min(member.cap, member.front / math.cos(p0))
+    for c, E, lo, hi in member.chamfer:
+        a, b = max(p0, lo), min(p1, hi)
+        if a <= b:
+            nearest = min(max(c, a), b)
+            top = min(top, E / math.cos(nearest - c) * (1.0 - BOX_SHRINK))
+    return top
 
 
 def in_member(member: Member, rho: float, phi: float, *, tol: float) -> bool:
@@ -95,4 +108,9 @@ def in_member(member: Member, rho: float, phi: float, *, tol: float) -> bool:
         and member.rho_lo + tol <= rho
         and rho <= member.cap - tol
         and rho * math.cos(phi) <= member.front - tol
+        and all(
+            rho * math.cos(abs(phi) - c) <= E - tol
+            for c, E, lo, hi in member.chamfer
+            if lo <= abs(phi) <= hi
+        )
     )
