@@ -16,14 +16,19 @@ Frame and model (leader frame at the instant t* when L reaches the exit face of 
   turn. F turns on the circle of centre C = F + R_F (sin beta, -cos beta), R_F =
   sqrt(R_L^2 - r_d^2), and L (re-oriented tangent to CL, the paper's lambda_1) drives the
   circle of centre C and radius R_L until its heading is -y (the exit point E); then L runs
-  straight down cell i+1. Writing gamma = asin(r_d / R_L), C = R_L e(phi - gamma - pi/2): the
-  whole formation is the phi = 0 one rotated by phi about L.
+  straight down cell i+1 and F, still a trailer, follows the tractrix of that line
+  (:mod:`viscert.models.tractrix`). Writing gamma = asin(r_d / R_L), C = R_L e(phi - gamma -
+  pi/2): the whole formation is the phi = 0 one rotated by phi about L.
 
 * Hand-over distance d (``handover``): L starts its arc at x = -d, not at the exit face --
   :mod:`viscert.models.leader_plan` hands over EXIT_CAPTURE before the physical face, which is r0
   before the face x = 0 of the inflated next cell. In L's frame at t* every wall then sits d
-  further ahead: the corner Q = {x <= d - r0, y <= -w/2 - r0}, the hand-off x_F(E) >= d, the
+  further ahead: the corner Q = {x <= d - r0, y <= -w/2 - r0}, L's lane x_E >= d, the
   outer wall x <= d + w_next (the top wall y = w/2 is unchanged). d = 0 is the paper's model.
+* The lower end of R_L (issue 14): the paper (and this module before) asked for the hand-off
+  x_F(E) >= d, F out of cell i when L leaves its circle. Safety needs less: the exact
+  clearance of F's whole swept path -- its arc, then its tractrix after E -- from the inflated
+  corner (``corner``), with L's own arc and straight lane clear too (``lane``: x_E >= d).
 
 A left turn is the mirror image y -> -y; the set |y_F| <= Y is symmetric, so its interval is the
 same and only the sides named in the result change.
@@ -40,11 +45,15 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 from viscert.models.errors import ParameterError
+from viscert.models.tractrix import lane_margin, tractrix_clearance
 
 FloatArray = NDArray[np.float64]
 
 #: Cells of the first R_L grid and of each refinement of an end of the safe run.
 GRID_CELLS = 400
+#: Passes of the refinement of each end of the safe run, and the cells each one re-grids.
+REFINE_LEVELS = 2
+REFINE_WINDOW = 8
 #: Bisection steps for the monotone bounds (interval shrinks by 2**-80: below float spacing).
 BISECT_STEPS = 80
 #: Absolute tolerance (times w) of the bisection on the follower offset bound.
@@ -222,21 +231,13 @@ def arc_ray_distance(
     return best
 
 
-def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
-    """Exact min over all |phi| <= phi_max and the whole turn of dist(F, ray) - r0.
-
-    The ray {x = d - r0, y <= -w/2 - r0} is the edge of Q facing cell i+1. Given the hand-off
-    (x_F >= d at E) this test is exact for collisions with the inflated inner obstacle: F's
-    arc rises from y_F >= -w/2 (can't enter it) and then moves right and down monotonically,
-    so an entry into the inflated wall of cell i is followed by a crossing of x = d - r0 below
-    y = -w/2, within r0 of the ray. Unlike dist(F, Q), this is not 0 at a follower that starts
-    on the wall of cell i, so a grid in R_L can certify it.
+def _arc_clearance(geom: TurnGeometry, R: FloatArray) -> FloatArray:
+    """Exact min over F's circular arcs (all |phi| <= phi_max) of dist(F, ray) - r0.
 
     The swept set of F's arcs is bounded by the arcs at phi = +-phi_max, the start and end
     curves and the fold where F passes closest to L's start, |F| = R_L - R_F; the distance to
     a convex set has no critical point off it, so its minimum lies on these five arcs.
     """
-    R = np.asarray(R_L, dtype=float)
     rd, pm = geom.rd, geom.phi_max
     rf, gam = np.sqrt(R**2 - rd**2), np.arcsin(rd / R)
     a, b = geom.handover - geom.r0, -geom.width / 2 - geom.r0
@@ -255,43 +256,125 @@ def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
     return np.minimum.reduce([*dist[:4], fold]) - geom.r0
 
 
+def follower_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
+    """Lower bound of min over |phi| <= phi_max of dist(F, ray) - r0 along F's whole path:
+    its arc (exact) and its tractrix after E (second-order bound, :mod:`viscert.models.tractrix`).
+
+    The ray {x = d - r0, y <= -w/2 - r0} is the edge of Q facing cell i+1. With L's lane clear
+    (x_E >= d, so F's tractrix tends to a line right of the ray) this test is exact for
+    collisions with the inflated inner obstacle: F's path rises from y_F >= -w/2 (can't enter
+    it) and then moves right and down monotonically (arc, then tractrix), so an entry into the
+    inflated wall of cell i is followed by a crossing of x = d - r0 below y = -w/2, within r0
+    of the ray. Unlike dist(F, Q), this is not 0 at a follower that starts on the wall of cell
+    i, so a grid in R_L can certify it. F need not have left cell i when L reaches E.
+    """
+    R = np.asarray(R_L, dtype=float)
+    a, b = geom.handover - geom.r0, -geom.width / 2 - geom.r0
+    arcs = _arc_clearance(geom, R)
+    # every tractrix point has x >= x_F(E), so its margin is >= the hand-off margin: where
+    # that already exceeds the arcs' clearance the tractrix cannot be the minimum
+    gam = np.arcsin(geom.rd / R)
+    handoff = lane_margin(R, gam, geom.phi_max, geom.handover) - geom.rd * np.sin(gam)
+    need = (handoff < arcs) | (handoff < 0)
+    after = np.full_like(R, np.inf)
+    after[need] = tractrix_clearance(R[need], geom.rd, geom.phi_max, a, b, geom.r0, geom.handover)
+    return np.minimum(arcs, after)
+
+
+def leader_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
+    """Exact min over |phi| <= phi_max of dist(L, ray) - r0 along L's arc (the same argument
+    as :func:`follower_clearance`; L's lane is :func:`viscert.models.tractrix.lane_margin`).
+
+    L's arcs all start at L (the origin), so their swept set is bounded by the arcs at
+    phi = +-phi_max and the curve of exit points E(phi), a circle of radius R_L about (R_L, 0).
+    """
+    R = np.asarray(R_L, dtype=float)
+    pm, gam = geom.phi_max, np.arcsin(geom.rd / R)
+    a, b = geom.handover - geom.r0, -geom.width / 2 - geom.r0
+    zero = np.zeros_like(R)
+    dist = []
+    for phi in (pm, -pm):  # L's arcs, theta from 0 (at E) to phi - gamma + pi/2 (at t*)
+        c, s = _e(phi - gam - np.pi / 2)
+        dist.append(
+            arc_ray_distance(R * c, R * s, R, zero, np.maximum(zero, phi - gam + np.pi / 2), a, b)
+        )
+    dist.append(arc_ray_distance(R, zero, R, -pm - gam - np.pi / 2, pm - gam - np.pi / 2, a, b))
+    return np.minimum.reduce(dist) - geom.r0
+
+
+def motion_bound(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
+    """Bound of |d(point)/dR_L| over both robots' paths at fixed path parameters, at R_L.
+
+    Each path point is parametrised by (phi, a fraction of its arc, or s on the tractrix), a
+    set that does not depend on R_L; |dC/dR| = R/R_F and |dgamma/dR| = r_d / (R R_F). F's
+    arc C + R_F e(theta), theta between gamma and a fixed end: R/R_F + R/R_F + r_d/R. L's arc
+    C + R_L e(theta), theta in [0, phi - gamma + pi/2]: R/R_F + 1 + r_d/R_F. The tractrix
+    E + T(gamma, s), E = C + (R_L, 0), |dpsi/dgamma| <= 1: R/R_F + 1 + r_d^2/(R R_F), below
+    L's. Every term decreases in R_L: the value at a cell's left end bounds the whole cell,
+    and the minimum over the paths moves no faster than this.
+    """
+    R = np.asarray(R_L, dtype=float)
+    rd = geom.rd
+    rf = np.sqrt(R**2 - rd**2)
+    return np.maximum(2 * R / rf + rd / R, (R + rd) / rf + 1.0)
+
+
+def path_clearance(geom: TurnGeometry, R_L: FloatArray) -> FloatArray:
+    """min(follower_clearance, leader_clearance): both robots clear of the inflated corner."""
+    return np.minimum(follower_clearance(geom, R_L), leader_clearance(geom, R_L))
+
+
 @dataclass(frozen=True)
 class TurnMargins:
     """Worst case over |phi| <= phi_max of each constraint at one R_L; each is safe iff >= 0."""
 
-    corner: float  # dist(F, ray) - r0 over the whole turn (exact, follower_clearance)
-    handoff: float  # x_F at E - d: F has crossed the exit face when L leaves the circle
+    corner: float  # dist(robot, ray) - r0 over both whole paths (path_clearance)
+    handoff: float  # x_F at E - d: F has left cell i when L leaves its circle (not required)
     outer_wall: float  # d + next_width - max x of L (phi = +max); F's arc lies inside L's
     top_wall: float  # w/2 - max y of L (phi = +max); F's arc lies inside L's
     next_exit: float = math.inf  # next_exit - max |y| of E: L meets its next field in time
+    lane: float = math.inf  # min x_E - d: L's straight run down cell i+1 clears the corner
 
     @property
     def worst(self) -> float:
-        return min(self.corner, self.handoff, self.outer_wall, self.top_wall, self.next_exit)
+        """The smallest margin of the constraints (the hand-off is informative only)."""
+        return min(self.corner, self.lane, self.outer_wall, self.top_wall, self.next_exit)
 
 
 def _wall_margins(geom: TurnGeometry, R: float) -> tuple[float, float, float, float]:
-    """Closed-form (handoff, outer_wall, top_wall, next_exit) margins at R_L, worst over phi."""
+    """Closed-form (lane, outer_wall, top_wall, next_exit) margins at R_L, worst over phi."""
     rd, pm = geom.rd, geom.phi_max
-    rf, gam = math.sqrt(R**2 - rd**2), math.asin(rd / R)
-    d = geom.handover
-    handoff = R * math.sin(-pm - gam) + rf * math.cos(gam) - d  # x_C + R_F cos(gamma) - d
+    gam = math.asin(rd / R)
+    lane = float(lane_margin(np.array(R), np.array(gam), pm, geom.handover))
     # L passes over the top of its circle iff phi >= gamma; otherwise it never rises
     top = R * (1 - math.cos(pm - gam)) if pm >= gam else 0.0
     # E = C + (R_L, 0), C = R_L e(phi - gamma - pi/2): |y_E| = R_L cos(phi - gamma)
     reach = R if gam <= pm else R * math.cos(gam - pm)
-    outer = d + geom.next_width - R * (1 + math.sin(pm - gam))
-    return handoff, outer, geom.width / 2 - top, geom.next_exit - reach
+    outer = geom.handover + geom.next_width - R * (1 + math.sin(pm - gam))
+    return lane, outer, geom.width / 2 - top, geom.next_exit - reach
+
+
+def handoff_margin(geom: TurnGeometry, R: float) -> float:
+    """min over phi of x_F(E) - d = x_E - r_d sin(gamma) - d (the paper's old lower end)."""
+    gam = math.asin(geom.rd / R)
+    return float(lane_margin(np.array(R), np.array(gam), geom.phi_max, geom.handover)) - (
+        geom.rd * math.sin(gam)
+    )
 
 
 def turn_margins(geom: TurnGeometry, R_L: float) -> TurnMargins:
-    """Exact worst-case margins of the turn at R_L (each monotone in phi except the corner)."""
+    """Worst-case margins of the turn at R_L (each monotone in R_L except the corner)."""
     if not (math.isfinite(R_L) and geom.rd < R_L):
         raise ParameterError("R_L", R_L, f"a finite number > rd = {geom.rd}")
-    handoff, outer, top, ahead = _wall_margins(geom, float(R_L))
-    corner = float(follower_clearance(geom, np.array([float(R_L)]))[0])
+    lane, outer, top, ahead = _wall_margins(geom, float(R_L))
+    corner = float(path_clearance(geom, np.array([float(R_L)]))[0])
     return TurnMargins(
-        corner=corner, handoff=handoff, outer_wall=outer, top_wall=top, next_exit=ahead
+        corner=corner,
+        handoff=handoff_margin(geom, float(R_L)),
+        outer_wall=outer,
+        top_wall=top,
+        next_exit=ahead,
+        lane=lane,
     )
 
 
@@ -313,7 +396,7 @@ class TurnInterval:
     R_Fw_paper: float | None
     R_L_min_paper: float | None
     R_L_max_paper: float | None
-    min_bound_by: str  # the constraint that sets R_L_min ("handoff" or "corner")
+    min_bound_by: str  # the constraint that sets R_L_min ("lane" or "corner")
     max_bound_by: str  # "outer_wall", "top_wall", "next_exit" or "corner"
     feasible_offset: float | None  # when infeasible: largest Y that is feasible, None if none
     resolution: float  # width of the last grid cell used at each end
@@ -328,19 +411,17 @@ def _bisect(f: Callable[[float], bool], lo: float, hi: float) -> float:
 
 
 def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
-    """Exact [lo, hi] from the hand-off (increasing in R_L) and the walls (decreasing)."""
+    """Exact [lo, hi] from L's lane (increasing in R_L) and the walls (decreasing)."""
     rd, pm = geom.rd, geom.phi_max
-    # hand-off: x_F(E) = R_L g(gamma) >= d, g = cos^2 gamma - sin(phi_max + gamma) decreasing
-    # in gamma = asin(rd / R_L); where g >= 0, R_L g is increasing in R_L.
+    # lane: x_E - d = R_L (1 + sin(-phi_max - gamma)) - d, gamma = asin(rd / R_L) falling: the
+    # margin increases in R_L; it is -d while phi_max + gamma >= pi/2, i.e. R_L <= rd / cos.
     if pm >= np.pi / 2:
         return math.inf, -math.inf, "top_wall"
-    gam_h = _bisect(lambda g: math.cos(g) ** 2 < math.sin(pm + g), 0.0, np.pi / 2 - pm)
-    lo = rd / math.sin(gam_h) if gam_h > 0 else math.inf
-    if geom.handover > 0 and math.isfinite(lo):
-        top = 2 * lo
-        while _wall_margins(geom, top)[0] < 0:  # R_L g -> inf: 1 - sin(phi_max) > 0
-            top *= 2
-        lo = _bisect(lambda R: _wall_margins(geom, R)[0] >= 0, lo, top)
+    lo = rd / math.cos(pm)
+    top = 2 * lo
+    while _wall_margins(geom, top)[0] <= 0:  # -> inf: 1 - sin(phi_max) > 0
+        top *= 2
+    lo = _bisect(lambda R: _wall_margins(geom, R)[0] > 0, lo, top)
     big = geom.handover + geom.next_width + rd  # R_L (1 - sin gamma) <= outer reach
     hi_outer = _bisect(lambda R: _wall_margins(geom, R)[1] < 0, rd * (1 + SINGULAR_SLACK), big)
     hi_top = math.inf
@@ -357,35 +438,56 @@ def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
 def _certified_cells(geom: TurnGeometry, grid: FloatArray) -> NDArray[np.bool_]:
     """Cell j certified iff c_j + c_{j+1} >= D_j: clearance >= 0 on all of [R_j, R_{j+1}].
 
-    D_j bounds the Hausdorff distance the swept set moves across the cell (same phi, theta
-    clamped to the shorter arc): |dC/dR| = R/R_F (largest at R_j) times h, plus the exact
-    growth of R_F, plus R_F(R_{j+1}) times the exact drop of gamma. dist is 1-Lipschitz, so
-    the clearance inside the cell is >= (c_j + c_{j+1} - D_j) / 2.
+    c is :func:`path_clearance` (a lower bound at each grid point), D_j = motion_bound(R_j) h:
+    the clearance is D_j / h-Lipschitz in R_L over the cell, so inside it it is
+    >= (c_j + c_{j+1} - D_j) / 2.
     """
-    c = follower_clearance(geom, grid)
-    rf, gam = np.sqrt(grid**2 - geom.rd**2), np.arcsin(geom.rd / grid)
-    moved = grid[:-1] / rf[:-1] * np.diff(grid) + np.diff(rf) - rf[1:] * np.diff(gam)
+    c = path_clearance(geom, grid)
+    moved = motion_bound(geom, grid[:-1]) * np.diff(grid)
     return c[:-1] + c[1:] >= moved
 
 
+def _refine(geom: TurnGeometry, edge: float, limit: float, h: float) -> tuple[float, float]:
+    """Move a run's end ``edge`` towards ``limit`` over certified cells, finer each pass.
+
+    Each of REFINE_LEVELS passes grids the REFINE_WINDOW cells (width h) beyond the edge into
+    GRID_CELLS cells and keeps the certified ones that touch the run; returns (edge, width).
+    """
+    sign = 1.0 if limit > edge else -1.0
+    for _ in range(REFINE_LEVELS):
+        far = edge + sign * min(REFINE_WINDOW * h, abs(limit - edge))
+        if far == edge:
+            break
+        sub = np.linspace(min(edge, far), max(edge, far), GRID_CELLS + 1)
+        bad = np.flatnonzero(~_certified_cells(geom, sub))
+        if sign < 0:
+            edge = sub[bad[-1] + 1] if bad.size else sub[0]
+        else:
+            edge = sub[bad[0]] if bad.size else sub[-1]
+        h = sub[1] - sub[0]
+    return float(edge), float(h)
+
+
 def _safe_run(geom: TurnGeometry, lo: float, hi: float) -> tuple[float, float, float] | None:
-    """First run of certified cells in [lo, hi], both ends refined once; None if no cell."""
+    """First run of certified cells in [lo, hi], both ends refined; None if no cell."""
     grid = np.linspace(lo, hi, GRID_CELLS + 1)
     ok = _certified_cells(geom, grid)
     if not ok.any():
         return None
     j0 = int(np.argmax(ok))
     j1 = j0 + int(np.argmin(np.append(ok[j0:], False)))  # one past the run's last cell
-    r_min, r_max, res = grid[j0], grid[j1], grid[1] - grid[0]
+    r_min, r_max, res = float(grid[j0]), float(grid[j1]), float(grid[1] - grid[0])
     if j0 > 0:
-        sub = np.linspace(grid[j0 - 1], grid[j0], GRID_CELLS + 1)
-        bad = np.flatnonzero(~_certified_cells(geom, sub))
-        r_min, res = (sub[bad[-1] + 1] if bad.size else sub[0]), sub[1] - sub[0]
+        r_min, res = _refine(geom, r_min, lo, res)
     if j1 < GRID_CELLS:
-        sub = np.linspace(grid[j1], grid[j1 + 1], GRID_CELLS + 1)
-        bad = np.flatnonzero(~_certified_cells(geom, sub))
-        r_max, res = (sub[bad[0]] if bad.size else sub[-1]), sub[1] - sub[0]
-    return float(r_min), float(r_max), float(res)
+        r_max, res = _refine(geom, r_max, hi, float(grid[1] - grid[0]))
+    return r_min, r_max, res
+
+
+def _feasible(geom: TurnGeometry) -> bool:
+    """Whether some cell of the first R_L grid is certified (what :func:`_interval` decides)."""
+    lo, hi, _ = _monotone_bounds(geom)
+    return lo < hi and bool(_certified_cells(geom, np.linspace(lo, hi, GRID_CELLS + 1)).any())
 
 
 def _interval(geom: TurnGeometry) -> tuple[float, float, str, str, float] | None:
@@ -396,7 +498,8 @@ def _interval(geom: TurnGeometry) -> tuple[float, float, str, str, float] | None
     if run is None:
         return None
     r_min, r_max, res = run
-    min_by = "handoff" if r_min == lo else "corner"
+    at_min = turn_margins(geom, r_min)
+    min_by = "lane" if at_min.lane <= at_min.corner else "corner"
     return r_min, r_max, min_by, (max_by if r_max == hi else "corner"), res
 
 
@@ -415,11 +518,11 @@ def turn_interval(geom: TurnGeometry) -> TurnInterval:
         def at(y: float) -> TurnGeometry:
             return dataclasses.replace(geom, follower_offset=y)
 
-        if _interval(at(0.0)) is not None:
+        if _feasible(at(0.0)):
             y_lo, y_hi = 0.0, geom.offset
             while y_hi - y_lo > OFFSET_TOL * geom.width:
                 mid = 0.5 * (y_lo + y_hi)
-                y_lo, y_hi = (mid, y_hi) if _interval(at(mid)) is not None else (y_lo, mid)
+                y_lo, y_hi = (mid, y_hi) if _feasible(at(mid)) else (y_lo, mid)
             feasible_offset = y_lo
         return TurnInterval(
             geom, False, None, None, None, r_fw_paper, lo_p, hi_p, "", "", feasible_offset, 0.0

@@ -95,8 +95,46 @@ def test_arc_ray_distance_matches_dense_sampling(
     assert brute - exact <= rho * span / 20000 + 1e-9
 
 
+def _trailer_after_exit(
+    lx: NDArray[np.float64],
+    ly: NDArray[np.float64],
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    length: float,
+    steps: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """RK4 of the trailer F (link |L - F| kept) while L runs ``length`` straight down -y.
+
+    Independent of the closed-form tractrix: F' = (v_L . e) e with e = (L - F)/|L - F|.
+    Returns F's positions, one column per step.
+    """
+    h = length / steps
+
+    def rhs(
+        fx: NDArray[np.float64], fy: NDArray[np.float64], t: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        ex, ey = lx - fx, ly - t - fy
+        n = np.hypot(ex, ey)
+        ex, ey = ex / n, ey / n
+        return -ey * ex, -ey * ey  # v_L = (0, -1)
+
+    xs, ys = [x], [y]
+    for k in range(steps):
+        t = k * h
+        k1 = rhs(x, y, t)
+        k2 = rhs(x + h / 2 * k1[0], y + h / 2 * k1[1], t + h / 2)
+        k3 = rhs(x + h / 2 * k2[0], y + h / 2 * k2[1], t + h / 2)
+        k4 = rhs(x + h * k3[0], y + h * k3[1], t + h)
+        x = x + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        y = y + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        xs.append(x)
+        ys.append(y)
+    return np.stack(xs, axis=-1), np.stack(ys, axis=-1)
+
+
 def _swept_brute(geom: TurnGeometry, R: float, n: int = 401) -> float:
-    """dist(F, ray) - r0 over a dense grid of follower bearings and times."""
+    """dist(F, ray) - r0 over a dense grid of follower bearings and times: on F's circle
+    about C, then (issue 14) behind L running straight down cell i+1, integrated."""
     rd, pm = geom.rd, geom.phi_max
     rf, gam = math.sqrt(R**2 - rd**2), math.asin(rd / R)
     phi = np.linspace(-pm, pm, n)[:, None]
@@ -105,16 +143,32 @@ def _swept_brute(geom: TurnGeometry, R: float, n: int = 401) -> float:
     cx, cy = R * np.cos(phi - gam - math.pi / 2), R * np.sin(phi - gam - math.pi / 2)
     x, y = cx + rf * np.cos(theta), cy + rf * np.sin(theta)
     a, b = -geom.r0, -geom.width / 2 - geom.r0
-    return float(np.where(y <= b, np.abs(x - a), np.hypot(x - a, y - b)).min() - geom.r0)
+    arc = np.where(y <= b, np.abs(x - a), np.hypot(x - a, y - b)).min()
+    # L at E: C + (R, 0); F where its arc ends
+    tx, ty = _trailer_after_exit(cx[:, 0] + R, cy[:, 0], x[:, -1], y[:, -1], 4 * rd + 2, 2000)
+    lane = np.where(ty <= b, np.abs(tx - a), np.hypot(tx - a, ty - b)).min()
+    return float(min(arc, lane) - geom.r0)
 
 
 @pytest.mark.parametrize("R", [1.3, 1.9, 2.6, 4.0])
 def test_follower_clearance_is_the_swept_minimum(R: float) -> None:
+    """The whole path (arc and tractrix) against an independent dense construction."""
     geom = TurnGeometry(0.2, 1.0, 1.0, 2.0, follower_offset=0.4)
     exact = float(follower_clearance(geom, np.array([R]))[0])
     brute = _swept_brute(geom, R)
     assert exact <= brute + 1e-12
     assert brute - exact <= BRUTE_ATOL
+
+
+@pytest.mark.parametrize("Y", [0.0, 0.25])
+def test_clearance_after_exit_is_the_swept_minimum(Y: float) -> None:
+    """Issue 14: near the new lower end F is still in cell i at E; its tractrix sets the bound."""
+    geom = TurnGeometry(0.2, 1.0, 1.0, 1.0, follower_offset=Y)
+    for R in (1.42, 1.469, 1.5, 1.56):
+        exact = float(follower_clearance(geom, np.array([R]))[0])
+        brute = _swept_brute(geom, R)
+        assert exact <= brute + 1e-12
+        assert brute - exact <= BRUTE_ATOL
 
 
 # ------------------------------------------------------------------ simulation oracle
@@ -184,8 +238,7 @@ def test_inside_the_interval_stays_clear(case: Case, left: bool) -> None:
     )
     out = simulate(geom, R.ravel(), y.ravel(), left=left)
     assert out["circle_err"].max() < SIM_ATOL  # the trailer does run on its circle
-    assert out["worst"].min() >= -SIM_ATOL
-    assert out["x_f_at_E"].min() >= -SIM_ATOL  # hand-off: F in cell i+1 when L reaches E
+    assert out["worst"].min() >= -SIM_ATOL  # both robots, on the arc and down the lane
 
 
 @pytest.mark.parametrize("case", FEASIBLE)
@@ -251,7 +304,9 @@ def test_infeasible_reports_the_offset_that_makes_it_feasible() -> None:
 
 
 def test_infeasible_without_any_offset() -> None:
-    res = turn_interval(TurnGeometry(0.2, 1.0, 1.0, 0.5))  # cell i+1 too narrow for any R_L
+    # cell i+1 too narrow for any R_L: even straight behind, the outer wall needs
+    # R_L - r_d <= 0.4 while the corner needs R_L >= 1.469 (0.5 became feasible, issue 14)
+    res = turn_interval(TurnGeometry(0.2, 1.0, 1.0, 0.4))
     assert not res.feasible and res.feasible_offset is None
 
 
@@ -265,7 +320,14 @@ def test_a_tighter_offset_bound_widens_the_interval(y1: float, y2: float) -> Non
         assert a.feasible
         assert a.R_L_min is not None and a.R_L_max is not None
         assert b.R_L_min is not None and b.R_L_max is not None
-        assert a.R_L_min <= b.R_L_min + 1e-9 and a.R_L_max >= b.R_L_max - 1e-9
+        # the lower end is set by the corner on an R_L grid anchored at the lane bound
+        # (which moves with Y): the ends agree up to the grids' resolution, and the looser
+        # interval's ends are safe for the tighter offset (exact margins)
+        res = a.resolution + b.resolution
+        assert a.R_L_min <= b.R_L_min + res and a.R_L_max >= b.R_L_max - res
+        tight = TurnGeometry(0.2, 1.0, 1.0, 2.0, follower_offset=small)
+        assert turn_margins(tight, b.R_L_min).worst >= 0
+        assert turn_margins(tight, b.R_L_max).worst >= 0
 
 
 class _GeometryArgs(TypedDict, total=False):
