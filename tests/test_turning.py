@@ -326,8 +326,10 @@ def test_a_tighter_offset_bound_widens_the_interval(y1: float, y2: float) -> Non
         res = a.resolution + b.resolution
         assert a.R_L_min <= b.R_L_min + res and a.R_L_max >= b.R_L_max - res
         tight = TurnGeometry(0.2, 1.0, 1.0, 2.0, follower_offset=small)
+        # (R_L_max is the bisection's end of the outer wall: its margin is -1 ulp-ish, as in
+        # test_handover_shifts_every_wall_ahead_by_d)
         assert turn_margins(tight, b.R_L_min).worst >= 0
-        assert turn_margins(tight, b.R_L_max).worst >= 0
+        assert turn_margins(tight, b.R_L_max).worst >= -1e-12
 
 
 class _GeometryArgs(TypedDict, total=False):
