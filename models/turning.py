@@ -421,7 +421,7 @@ def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
     top = 2 * lo
     while _wall_margins(geom, top)[0] <= 0:  # -> inf: 1 - sin(phi_max) > 0
         top *= 2
-    lo = _bisect(lambda R: _wall_margins(geom, R)[0] > 0, lo, top)
+    lo = max(_bisect(lambda R: _wall_margins(geom, R)[0] > 0, lo, top), rd * (1 + SINGULAR_SLACK))
     big = geom.handover + geom.next_width + rd  # R_L (1 - sin gamma) <= outer reach
     hi_outer = _bisect(lambda R: _wall_margins(geom, R)[1] < 0, rd * (1 + SINGULAR_SLACK), big)
     hi_top = math.inf

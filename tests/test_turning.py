@@ -241,6 +241,32 @@ def test_inside_the_interval_stays_clear(case: Case, left: bool) -> None:
     assert out["worst"].min() >= -SIM_ATOL  # both robots, on the arc and down the lane
 
 
+#: Grid of R_L on which the simulated zero crossing of the issue-14 example is located.
+TIGHT_GRID = np.linspace(1.45, 1.49, 401)
+
+
+def test_tight_radius_is_the_exact_path_clearance() -> None:
+    """Issue 14: straight behind, (0.2, 1, 1, 1) was [1.618, 2.0] by the hand-off x_F(E) >= 0.
+
+    The RK4 trailer (arc, then straight) locates the true smallest safe R_L on a fine grid:
+    the new R_L_min lies just above it, F is still in cell i at E there, and below it F hits.
+    """
+    geom = TurnGeometry(0.2, 1.0, 1.0, 1.0, follower_offset=0.0)
+    res = turn_interval(geom)
+    assert res.feasible and res.R_L_min is not None and res.R_L_max is not None
+    assert res.min_bound_by == "corner"
+    worst = simulate(geom, TIGHT_GRID, np.zeros_like(TIGHT_GRID))["worst"]
+    safe = TIGHT_GRID[worst >= 0.0]
+    assert safe.size and (worst[TIGHT_GRID >= safe[0]] >= 0.0).all()  # one crossing
+    step = TIGHT_GRID[1] - TIGHT_GRID[0]
+    assert safe[0] - step <= res.R_L_min <= safe[0] + step  # tight to the grid
+    inside = simulate(geom, np.linspace(res.R_L_min, res.R_L_max, 9), np.zeros(9))
+    assert inside["worst"].min() >= -SIM_ATOL
+    assert inside["x_f_at_E"][0] < -0.1  # the old hand-off fails at the new lower end
+    below = simulate(geom, np.array([res.R_L_min - 0.03]), np.zeros(1), steps=HIT_STEPS)
+    assert below["worst"].min() < HIT
+
+
 @pytest.mark.parametrize("case", FEASIBLE)
 def test_well_outside_the_interval_hits(case: Case) -> None:
     geom = TurnGeometry(*case[:4], follower_offset=case[4])
