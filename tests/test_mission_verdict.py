@@ -178,10 +178,22 @@ def test_a_failed_tube_proof_makes_the_plan_unknown(
     assert "## Proofs" in report and "| tubes | unknown |" in report
 
 
-def test_z_corridor_is_not_certified_when_the_tubes_fail(
+def test_z_corridor_is_certified_with_the_tight_turns(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The issue's Z corridor, as a new user runs it: ``tune --map z.toml``."""
+    """The issue's Z corridor, as a new user runs it: ``tune --map z.toml``.
+
+    With the hand-off lower end of R_L (x_F(E) >= d) the tuner's midpoint radii left the tubes
+    unable to prove the follower's wall clearance: the plan was unknown. Issue 14 replaced the
+    hand-off by the exact clearance of the swept path: both lower ends drop below the old
+    hand-off bound (checked here with the margin itself), the midpoints move inward, and the
+    whole-mission tubes now prove the plan. (The unknown path of a failed tube proof is
+    test_a_failed_tube_proof_makes_the_plan_unknown.)
+    """
+    from viscert.mission.turns import corner_geometry
+    from viscert.models.map_format import load_map
+    from viscert.models.turning import handoff_margin
+
     path = tmp_path / "z.toml"
     path.write_text(Z_MAP, encoding="utf-8")
     code = main(["tune", "--map", str(path), "--json", "--out", str(tmp_path / "out")])
@@ -189,15 +201,15 @@ def test_z_corridor_is_not_certified_when_the_tubes_fail(
     consistent(data)
     assert len(data["turns"]) == 2 and [t["side"] for t in data["turns"]] == ["right", "left"]
     assert data["limit_margin"] == LIMIT_MARGIN
-    # What the issue saw: cells and turns hold, the tubes cannot prove the follower's wall
-    # clearance. (If the tubes get tight enough to prove it, this test must be revisited.)
-    assert data["proofs"]["cells"]["status"] == "certified"
-    assert data["proofs"]["turns"]["status"] == "certified"
-    assert data["proofs"]["tubes"]["status"] == "unknown"
-    assert data["clearance_proof"]["follower_clearance"] < 0.0
-    assert code == 3 and data["verdict"] == "unknown"
-    assert data["reason"].startswith("whole-mission tube proof failed")
-    assert "follower wall clearance" in data["reason"] and "R_L" in data["reason"]
+    cellmap = load_map(str(path))
+    for turn in data["turns"]:
+        assert turn["min_bound_by"] == "corner"
+        geom = corner_geometry(cellmap, turn["index"], turn["follower_offset"])
+        assert handoff_margin(geom, turn["R_L_min"]) < 0.0  # F still in cell i at E
+        assert turn["R_L_min"] < turn["R_L"] < turn["R_L_max"]
+    assert all(p["status"] == "certified" for p in data["proofs"].values())
+    assert data["clearance_proof"]["follower_clearance"] > 0.0
+    assert code == 0 and data["verdict"] == "certified"
 
 
 #: A left-turn radius of the Z corridor inside its safe interval ([2.84, 3.81] m) with

@@ -257,7 +257,7 @@ def test_tight_radius_is_the_exact_path_clearance() -> None:
     assert res.min_bound_by == "corner"
     worst = simulate(geom, TIGHT_GRID, np.zeros_like(TIGHT_GRID))["worst"]
     safe = TIGHT_GRID[worst >= 0.0]
-    assert safe.size and (worst[TIGHT_GRID >= safe[0]] >= 0.0).all()  # one crossing
+    assert safe.size and (worst[safe[0] <= TIGHT_GRID] >= 0.0).all()  # one crossing
     step = TIGHT_GRID[1] - TIGHT_GRID[0]
     assert safe[0] - step <= res.R_L_min <= safe[0] + step  # tight to the grid
     inside = simulate(geom, np.linspace(res.R_L_min, res.R_L_max, 9), np.zeros(9))
