@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Source folder -> the package name it is installed as (pyproject's package-dir).
 SOURCE_ROOTS = {"verify": "viscert", "models": "viscert.models"}
 #: Rooms that prove things: they never import the report or the CLI.
-PROOF_ROOMS = ("arithmetic", "invariance", "gains", "mission", "reachability")
+PROOF_ROOMS = ("arithmetic", "invariance", "gains", "mission", "reachability", "convoy")
 
 
 @dataclass(frozen=True)

@@ -254,8 +254,12 @@ def test_replay_beyond_the_stated_offset_refutes(plan: MissionPlan) -> None:
 def test_turn_model_is_the_geometry_the_leader_flies(plan: MissionPlan) -> None:
     """The mission's interval is for L starting its arc where it does: at the exit event,
     handover d before the model's face x = 0 (the near wall of the inflated next cell); at both
-    ends of the interval the simulated mission clears the walls and F has crossed that face at
-    E. (The old model put the arc start at the face: d = 0, off by r_0 + EXIT_CAPTURE.)"""
+    ends of the interval the simulated mission clears the walls. (The old model put the arc
+    start at the face: d = 0, off by r_0 + EXIT_CAPTURE.) Since issue 14, F need not have
+    crossed that face at E: the lower end is the clearance of F's whole path, tractrix
+    included, and the simulated mission (which runs the real law, not the trailer) is clear."""
+    from viscert.models.turning import turn_margins
+
     m = default_map()
     geom = plan.turns[0].interval.geometry
     assert geom == corner_geometry(m, 0, plan.turns[0].proved_offset)
@@ -273,9 +277,8 @@ def test_turn_model_is_the_geometry_the_leader_flies(plan: MissionPlan) -> None:
         assert tr.min_wall_clearance >= 0.0 and tr.reached_goal
         start = next(i for i, u in enumerate(tr.leader_inputs[:, 0]) if u == 0.0)
         assert along(tr.leader[start]) == pytest.approx(-geom.handover, abs=1e-6)
-        t_E = float(next(e for e in tr.events if "at E" in e).split(":")[0])
-        i_E = int(abs(tr.t - t_E).argmin())
-        assert along(tr.follower[i_E]) >= 0.0  # hand-off: F past the face at E
+        assert any("at E" in e for e in tr.events)  # L did fly the arc to E
+        assert turn_margins(geom, R).worst >= -1e-12  # R_L_max: the outer wall's bisection end
 
 
 def test_replay_respects_the_actuator_limits(plan: MissionPlan) -> None:
