@@ -32,6 +32,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "viscert.cli.check_mission",
     "viscert.cli.reach",
     "viscert.cli.falsify",
+    "viscert.cli.sweep",
 )
 
 
