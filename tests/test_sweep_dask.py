@@ -16,6 +16,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import cast
 
 import pytest
 from viscert.cli.main import main
@@ -155,7 +156,9 @@ def test_a_worker_killed_mid_sweep_loses_no_point(
             out = tmp_path / "killed.csv"
             running = sweep(spec_file, out, "--scheduler", scheduler)
             deadline = time.monotonic() + SWEEP_TIMEOUT_S
-            while not client.processing().get(address):  # a point is running on the victim
+            while not cast(dict, client.processing()).get(
+                address
+            ):  # a point is running on the victim
                 assert running.poll() is None and time.monotonic() < deadline
                 time.sleep(0.02)
             stop(victim)  # SIGKILL while it holds a point
@@ -163,3 +166,50 @@ def test_a_worker_killed_mid_sweep_loses_no_point(
         assert out.read_bytes() == embedded
     finally:
         stop(victim)
+
+
+ENVELOPE = """
+question = "envelope"
+[fixed]
+law = "los"
+k1 = 3.0
+[axes]
+alpha_deg = [25.0, 35.0]
+k2 = [1.0, 1.5]
+[envelope]
+of = ["w_lm"]
+steps = 4
+method = "interval"
+"""
+
+
+def test_an_envelope_atlas_and_json_through_the_cluster(
+    scheduler: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import math
+    import tomllib
+
+    from viscert.sweep.atlas import grid_of, plot_atlas
+    from viscert.sweep.spec import parse_spec
+
+    spec_path = tmp_path / "envelope.toml"
+    spec_path.write_text(ENVELOPE, encoding="utf-8")
+    out, plot = tmp_path / "envelope.csv", tmp_path / "atlas"
+    argv = ["sweep", str(spec_path), "--scheduler", scheduler, "--out", str(out)]
+    code = main([*argv, "--plot", str(plot), "--json"])
+    answer = json.loads(capsys.readouterr().out)
+    assert code == 0 and answer["computed"] == 4 and answer["failed"] == 0
+    rows = list(csv.DictReader(io.StringIO(out.read_text(encoding="utf-8"))))
+    assert answer["rows"] == rows and answer["columns"] == list(rows[0])
+    for row in rows:  # the side faces' closed form k2 alpha lies in the bracket
+        closed_form = float(row["k2"]) * math.radians(float(row["alpha_deg"]))
+        assert float(row["w_lm_max"]) <= closed_form <= float(row["w_lm_bound"])
+    spec = parse_spec(tomllib.loads(ENVELOPE))
+    grid, first, second = grid_of(spec, rows)
+    assert (first, second) == (["25.0", "35.0"], ["1.0", "1.5"])
+    assert grid[1, 0] == float(rows[1]["w_lm_max"])  # alpha 25, k2 1.5
+    assert (plot.with_suffix(".png")).stat().st_size > 0
+    again = plot_atlas(spec, rows, tmp_path / "again" / "atlas")
+    assert again[1].read_bytes() == plot.with_suffix(".svg").read_bytes()
+    code = main(argv)  # resumed: nothing to compute, the same table
+    assert code == 0 and "4 already in" in capsys.readouterr().out

@@ -30,7 +30,10 @@ def client() -> Iterator[Any]:
 
     with (
         LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+            n_workers=2,
+            threads_per_worker=1,
+            processes=False,
+            dashboard_address=None,  # type: ignore[arg-type]
         ) as cluster,
         Client(cluster) as c,
     ):

@@ -218,3 +218,13 @@ def test_an_out_table_of_another_spec_is_refused_before_any_work(
     code, _, err = run_cli(capsys, "sweep", str(spec), "--out", str(out))
     assert code == 2 and err.startswith("viscert: error: --out: got ")
     assert out.read_text(encoding="utf-8") == "a,b\n1,2\n"
+
+
+def test_the_shipped_example_spec_is_valid() -> None:
+    from importlib import resources
+
+    from viscert.sweep.spec import read_spec
+
+    example = resources.files("viscert.models").joinpath("data/sweep_example.toml")
+    spec = read_spec(str(example))
+    assert spec.question.name == "envelope" and spec.size == 20

@@ -113,6 +113,11 @@ def main() -> None:
 
     for line in report_lines(sos_benchmark()):
         print("  " + line)
+    print("== viscert sweep: points/s on 1 and 2 local Dask workers, vs certify processes ==")
+    from bench_sweep import benchmark as sweep_benchmark
+
+    for key, value in sweep_benchmark().items():
+        print(f"  {key:32s} {value:.4g}")
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ def check_workers(workers: int) -> int:
 def sweep_client(scheduler: str | None, workers: int) -> Iterator[Any]:
     """A connected ``distributed.Client``: to ``scheduler``, or to a new local cluster of
     ``workers`` single-threaded processes (closed on exit)."""
-    import dask
+    import dask.config
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -65,7 +65,7 @@ def sweep_client(scheduler: str | None, workers: int) -> Iterator[Any]:
             n_workers=check_workers(workers),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=None,  # type: ignore[arg-type]  # None: no dashboard
             silence_logs=logging.ERROR,
             scheduler_port=0,
             host="127.0.0.1",

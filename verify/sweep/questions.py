@@ -46,7 +46,10 @@ def digest_of(body: object) -> str:
 class Question(Protocol):
     """What a sweep computes at one point."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """The SPEC's ``question``."""
+        ...
 
     @property
     def columns(self) -> tuple[str, ...]:

@@ -226,7 +226,8 @@ def parse_spec(table: Mapping[str, Any]) -> SweepSpec:
             question.check(point.scenario())
         except ParameterError as err:
             at = ", ".join(f"{k}={v!r}" for k, v in point.values if k in axes)
-            raise ParameterError(err.field, err.got, f"{err.expected} (at the point {at})") from err
+            where = f" (at the point {at})" if at else ""
+            raise ParameterError(err.field, err.got, err.expected + where) from err
     return spec
 
 

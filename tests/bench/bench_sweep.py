@@ -1,0 +1,107 @@
+"""Benchmark of ``viscert sweep`` (issue 13): points per second on 1 and 2 local workers, and
+the cost per point against one ``viscert certify`` process per point, in the same run.
+
+The sweep is a grid of line-of-sight certificates (k1 x w_LM, certified and refuted points).
+Each embedded cluster is started and every worker warmed up (its first certificate derives
+the model) before the clock starts: points/s is the steady state; start-up is printed apart.
+Goal: >= 1.8x with 2 workers (on a machine with 2 idle cores: the figure is only as good as
+the machine is quiet; the load average is printed with it).
+
+    python tests/bench/bench_sweep.py [POINTS_PER_AXIS]
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from viscert.sweep import parse_spec, run_sweep
+from viscert.sweep.cluster import sweep_client
+
+#: Points per axis of the benchmark grid (k1 x w_LM) and single-process certify runs timed.
+DEFAULT_PER_AXIS = 7
+PROCESS_RUNS = 3
+
+
+def spec_text(per_axis: int) -> str:
+    return f"""
+question = "certify"
+[fixed]
+law = "los"
+[axes]
+k1 = {{ start = 1.0, stop = 4.0, num = {per_axis} }}
+w_lm = {{ start = 0.1, stop = 0.9, num = {per_axis} }}
+"""
+
+
+def warm_up() -> str:
+    """One certificate in the worker: imports and derives the model before the clock."""
+    from viscert.invariance.certify import certify
+    from viscert.models.parameters import default_scenario
+
+    return certify(default_scenario()).verdict.value
+
+
+def sweep_rate(spec: Any, workers: int) -> dict[str, float]:
+    """Start-up seconds, sweep seconds and points/s on ``workers`` embedded workers."""
+    start = time.perf_counter()
+    with sweep_client(None, workers) as client:
+        client.run(warm_up)
+        ready = time.perf_counter()
+        result = run_sweep(spec, client)
+        done = time.perf_counter()
+    assert result.failed == 0 and len(result.rows) == spec.size
+    return {
+        "startup_s": ready - start,
+        "sweep_s": done - ready,
+        "points_per_s": spec.size / (done - ready),
+    }
+
+
+def certify_process_s(spec: Any) -> float:
+    """Mean wall seconds of one ``viscert certify`` process for the first points."""
+    viscert = str(Path(sys.executable).parent / "viscert")
+    points = list(spec.points())[:PROCESS_RUNS]
+    start = time.perf_counter()
+    for point in points:
+        v = dict(point.values)
+        subprocess.run(
+            [viscert, "certify", "--law", "los", "--k1", repr(v["k1"]), "--w-lm", repr(v["w_lm"])],
+            capture_output=True,
+            check=False,
+        )
+    return (time.perf_counter() - start) / len(points)
+
+
+def benchmark(per_axis: int = DEFAULT_PER_AXIS) -> dict[str, float]:
+    spec = parse_spec(tomllib.loads(spec_text(per_axis)))
+    one = sweep_rate(spec, 1)
+    two = sweep_rate(spec, 2)
+    process = certify_process_s(spec)
+    return {
+        "points": spec.size,
+        "load_average_1min": os.getloadavg()[0],
+        "startup_1_worker_s": one["startup_s"],
+        "startup_2_workers_s": two["startup_s"],
+        "points_per_s_1_worker": one["points_per_s"],
+        "points_per_s_2_workers": two["points_per_s"],
+        "speedup_2_over_1": two["points_per_s"] / one["points_per_s"],
+        "certify_process_s_per_point": process,
+        "sweep_2_workers_s_per_point": 1.0 / two["points_per_s"],
+        "ratio_process_over_sweep_point": process * two["points_per_s"],
+    }
+
+
+def main() -> None:
+    per_axis = int(sys.argv[1]) if len(sys.argv) > 1 else DEFAULT_PER_AXIS
+    for key, value in benchmark(per_axis).items():
+        print(f"  {key:32s} {value:.4g}")
+
+
+if __name__ == "__main__":
+    main()
