@@ -86,3 +86,15 @@ def test_certify_cells_are_the_certificate_of_certify() -> None:
             "method": cert.method,
             "digest": cert.digest(),
         }
+
+
+def test_region_cells_bracket_the_side_face_closed_form() -> None:
+    spec = spec_of('question = "region"\n[fixed]\nlaw = "los"\n[region]\nk2 = 2.0\n')
+    point = next(spec.points())
+    cells = answer_point(spec.question, point.values)
+    values = dict(point.values)
+    closed_form = values["w_lm"] / math.radians(values["alpha_deg"])  # k2 > w_LM / alpha
+    assert cells["verdict"] == "certified"
+    assert float(cells["k2_min_lower"]) <= closed_form < float(cells["k2_min"])
+    assert float(cells["k1_min_lower"]) <= float(cells["k1_min"])
+    assert int(cells["vertices"]) >= 3 and cells["digest"].startswith("sha256:")

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 import time
 import tomllib
 from collections.abc import Callable, Iterator, Mapping
@@ -103,3 +104,32 @@ def test_a_resumed_run_computes_only_what_is_missing_or_failed(client: Any, tmp_
     assert out.read_text(encoding="utf-8") == full
     again = run_sweep(spec, client, out=out, compute=fake(tmp_path / "third.txt"))
     assert (again.computed, again.skipped) == (0, 6) and not calls(tmp_path / "third.txt")
+
+
+def die_at_k1_2(question: Any, values: tuple[tuple[str, object], ...]) -> dict[str, str]:
+    """A stand-in question that kills its worker process at k1 = 2."""
+    v = dict(values)
+    if v["k1"] == 2.0:
+        os._exit(1)
+    return {"verdict": "certified", "margin": repr(-float(v["k1"])), "method": "f", "digest": "d"}  # type: ignore[arg-type]
+
+
+def test_a_point_that_keeps_killing_its_worker_is_unknown_with_the_error(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The embedded cluster (worker processes under a nanny that restarts them): with no
+    worker death allowed per task, the point fails at once with KilledWorker; the others
+    are computed by the restarted worker."""
+    import viscert.sweep.cluster as cluster
+
+    monkeypatch.setattr(cluster, "ALLOWED_FAILURES", 0)
+    spec = parse_spec(tomllib.loads("[axes]\nk1 = [1.0, 2.0, 3.0]\n"))
+    with cluster.sweep_client(None, 1) as client:
+        result = run_sweep(spec, client, compute=die_at_k1_2)
+    verdicts = [(r["k1"], r["verdict"], r["error"].split(":")[0]) for r in result.rows]
+    assert verdicts == [
+        ("1.0", "certified", ""),
+        ("2.0", "unknown", "KilledWorker"),
+        ("3.0", "certified", ""),
+    ]
+    assert result.failed == 1

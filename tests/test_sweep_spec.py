@@ -124,13 +124,13 @@ def test_bad_specs_name_the_field(text: str, field: str) -> None:
     assert info.value.field == field
 
 
-def test_the_point_limit_is_the_product_of_the_axes() -> None:
-    n = math.isqrt(MAX_POINTS)
-    spec = spec_of(
-        f"[axes]\nk1 = {{ start = 1.0, stop = 2.0, num = {n} }}\n"
-        f"k2 = {{ start = 1.0, stop = 2.0, num = {n} }}"
-    )
-    assert spec.size == n * n <= MAX_POINTS
+def test_the_point_limit_is_the_product_of_the_axes(monkeypatch: pytest.MonkeyPatch) -> None:
+    import viscert.sweep.spec as spec_module
+
+    monkeypatch.setattr(spec_module, "MAX_POINTS", 12)
+    assert spec_of("[axes]\nk1 = [1.0, 2.0, 3.0]\nk2 = [1.0, 2.0, 3.0, 4.0]").size == 12
+    with pytest.raises(ParameterError, match="at most 12 points"):
+        spec_of("[axes]\nk1 = [1.0, 2.0, 3.0]\nk2 = [1.0, 2.0, 3.0, 4.0]\nrange = [4.0, 5.0]")
 
 
 TOML_VALUES = st.recursive(
@@ -228,3 +228,11 @@ def test_the_shipped_example_spec_is_valid() -> None:
     example = resources.files("viscert.models").joinpath("data/sweep_example.toml")
     spec = read_spec(str(example))
     assert spec.question.name == "envelope" and spec.size == 20
+
+
+def test_the_cli_parser_loads_no_dask() -> None:
+    """``viscert --help`` lists ``sweep`` without importing Dask (it comes with the run)."""
+    from test_public_api import _fresh_modules
+
+    loaded = _fresh_modules("import viscert.cli.main as m\nm.build_parser()")
+    assert not loaded & {"dask", "distributed"}, loaded & {"dask", "distributed"}

@@ -58,6 +58,9 @@ def sweep_client(scheduler: str | None, workers: int) -> Iterator[Any]:
     with dask.config.set(
         {
             "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+            # one task at a time per worker thread (the rest wait at the scheduler): a worker
+            # that dies takes only the point it was running with it
+            "distributed.scheduler.worker-saturation": 1.0,
             "distributed.worker.daemon": False,
         }
     ):
