@@ -118,18 +118,22 @@ def test_a_point_that_keeps_killing_its_worker_is_unknown_with_the_error(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """The embedded cluster (worker processes under a nanny that restarts them): with no
-    worker death allowed per task, the point fails at once with KilledWorker; the others
-    are computed by the restarted worker."""
+    worker death allowed per task, the point fails with KilledWorker, and is recorded."""
     import viscert.sweep.cluster as cluster
 
     monkeypatch.setattr(cluster, "ALLOWED_FAILURES", 0)
     spec = parse_spec(tomllib.loads("[axes]\nk1 = [1.0, 2.0, 3.0]\n"))
     with cluster.sweep_client(None, 1) as client:
         result = run_sweep(spec, client, compute=die_at_k1_2)
-    verdicts = [(r["k1"], r["verdict"], r["error"].split(":")[0]) for r in result.rows]
-    assert verdicts == [
-        ("1.0", "certified", ""),
-        ("2.0", "unknown", "KilledWorker"),
-        ("3.0", "certified", ""),
-    ]
-    assert result.failed == 1
+    rows = {r["k1"]: r for r in result.rows}
+    assert list(rows) == ["1.0", "2.0", "3.0"]  # no point dropped, in point order
+    assert rows["2.0"]["verdict"] == "unknown"
+    assert rows["2.0"]["error"].startswith("KilledWorker: ")
+    # a point that was on the worker when it died may share the fate (no death is allowed
+    # here); it is then unknown with the same error, never missing, never a wrong answer
+    for row in result.rows:
+        assert (row["verdict"], row["error"][:13]) in {
+            ("certified", ""),
+            ("unknown", "KilledWorker:"),
+        }
+    assert result.failed == sum(r["verdict"] == "unknown" for r in result.rows)

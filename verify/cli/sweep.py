@@ -84,19 +84,23 @@ def run(args: argparse.Namespace) -> int:
     from viscert.cli.output_paths import check_output_file, check_plot_stem
     from viscert.sweep import read_spec, run_sweep
     from viscert.sweep.cluster import sweep_client
+    from viscert.sweep.runner import split
     from viscert.sweep.table import columns, csv_text, read_rows
 
     spec = read_spec(args.spec)
     workers = _workers(args)
     out = None if args.out is None else check_output_file("--out", args.out)
-    if out is not None:
-        read_rows(out, spec)  # a table of another SPEC is refused before any work
+    # a table of another SPEC is refused before any work
+    _, todo = split(spec, read_rows(out, spec) if out is not None else {})
     if args.plot is not None:
         check_plot_stem("--plot", args.plot)
     progress = BarProgress()
     try:
-        with sweep_client(args.scheduler, workers) as client:
-            result = run_sweep(spec, client, out=out, progress=progress)
+        if not todo:  # every point is in --out already: no cluster to start
+            result = run_sweep(spec, None, out=out, progress=progress)
+        else:
+            with sweep_client(args.scheduler, workers) as client:
+                result = run_sweep(spec, client, out=out, progress=progress)
     finally:
         progress.close()
     if args.plot is not None:

@@ -18,7 +18,15 @@ from pathlib import Path
 from typing import Any
 
 from viscert.sweep.spec import Point, SweepSpec
-from viscert.sweep.table import Row, failed_row, make_row, point_key, read_rows, write_table
+from viscert.sweep.table import (
+    PointKey,
+    Row,
+    failed_row,
+    make_row,
+    point_key,
+    read_rows,
+    write_table,
+)
 
 #: Re-runs of a task that raised, before its point is recorded as unknown.
 RETRIES = 2
@@ -65,23 +73,17 @@ def run_sweep(
     """Answer every point of ``spec`` not yet in ``out`` on ``client``; write ``out``."""
     from distributed import as_completed
 
-    points = list(spec.points())
-    known = read_rows(out, spec) if out is not None else {}
-    done: dict[int, Row] = {}
-    todo: list[Point] = []
-    for point in points:
-        row = known.get(point_key(point))
-        if row is not None and not row["error"]:
-            done[point.index] = row
-        else:
-            todo.append(point)
+    done, todo = split(spec, read_rows(out, spec) if out is not None else {})
     skipped = len(done)
-    total = len(points)
+    total = spec.size
 
     def write() -> None:
         if out is not None:
             write_table(out, spec, [done[i] for i in sorted(done)])
 
+    if not todo:  # nothing to compute: no client needed (it may be None)
+        write()
+        return SweepResult(tuple(done[i] for i in sorted(done)), 0, skipped, 0)
     run = uuid.uuid4().hex[:12]  # task keys only: never in the table
     futures = {
         client.submit(
@@ -116,6 +118,20 @@ def run_sweep(
         client.cancel(list(futures))
         write()
     return SweepResult(tuple(done[i] for i in sorted(done)), len(todo), skipped, failed)
+
+
+def split(spec: SweepSpec, known: Mapping[PointKey, Row]) -> tuple[dict[int, Row], list[Point]]:
+    """The rows of ``known`` that answer a point (by index), and the points still to compute
+    (missing from ``known``, or there with an error)."""
+    done: dict[int, Row] = {}
+    todo: list[Point] = []
+    for point in spec.points():
+        row = known.get(point_key(point))
+        if row is not None and not row["error"]:
+            done[point.index] = row
+        else:
+            todo.append(point)
+    return done, todo
 
 
 def _row(spec: SweepSpec, point: Point, cells: Any) -> Row:
