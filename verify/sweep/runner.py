@@ -71,8 +71,6 @@ def run_sweep(
     write_every: float = WRITE_EVERY_S,
 ) -> SweepResult:
     """Answer every point of ``spec`` not yet in ``out`` on ``client``; write ``out``."""
-    from distributed import as_completed
-
     done, todo = split(spec, read_rows(out, spec) if out is not None else {})
     skipped = len(done)
     total = spec.size
@@ -84,6 +82,8 @@ def run_sweep(
     if not todo:  # nothing to compute: no client needed (it may be None)
         write()
         return SweepResult(tuple(done[i] for i in sorted(done)), 0, skipped, 0)
+    from distributed import as_completed
+
     run = uuid.uuid4().hex[:12]  # task keys only: never in the table
     futures = {
         client.submit(
