@@ -111,9 +111,9 @@ def spec_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def embedded(spec_file: Path) -> bytes:
-    """The table of the embedded local cluster (two worker processes)."""
+    """The table of the embedded local cluster, one worker process (the cluster has two)."""
     out = spec_file.parent / "embedded.csv"
-    finished(sweep(spec_file, out, "--workers", "2"))
+    finished(sweep(spec_file, out, "--workers", "1"))
     return out.read_bytes()
 
 

@@ -98,3 +98,18 @@ def test_region_cells_bracket_the_side_face_closed_form() -> None:
     assert float(cells["k2_min_lower"]) <= closed_form < float(cells["k2_min"])
     assert float(cells["k1_min_lower"]) <= float(cells["k1_min"])
     assert int(cells["vertices"]) >= 3 and cells["digest"].startswith("sha256:")
+
+
+def test_the_u_lm_envelope_reports_a_certified_value_and_an_uncertified_bound() -> None:
+    spec = spec_of(
+        'question = "envelope"\n[fixed]\nlaw = "los"\nk1 = 1.5\n'
+        '[envelope]\nof = ["u_lm"]\nu_lm_min = 0.05\nu_lm_max = 40.0\nsteps = 4\n'
+    )
+    point = next(spec.points())
+    cells = answer_point(spec.question, point.values)
+    scenario = point.scenario()
+    best, bound = float(cells["u_lm_max"]), float(cells["u_lm_bound"])
+    assert 0.05 <= best < bound <= 40.0 and cells["verdict"] == "certified"
+    at = {v: type(scenario).from_dict({**scenario.to_dict(), "u_LM": v}) for v in (best, bound)}
+    assert certify(at[best]).verdict is Verdict.CERTIFIED
+    assert certify(at[bound]).verdict is not Verdict.CERTIFIED
