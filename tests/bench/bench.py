@@ -126,6 +126,11 @@ def main() -> None:
 
     for key, value in sampled_benchmark().items():
         print(f"  {key}: {value}")
+    print("== viscert sweep: points/s on 1 and 2 local Dask workers, vs certify processes ==")
+    from bench_sweep import benchmark as sweep_benchmark
+
+    for key, value in sweep_benchmark().items():
+        print(f"  {key:32s} {value:.4g}")
 
 
 if __name__ == "__main__":

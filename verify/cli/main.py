@@ -33,6 +33,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "viscert.cli.reach",
     "viscert.cli.falsify",
     "viscert.cli.chain",
+    "viscert.cli.sweep",
 )
 
 
