@@ -127,8 +127,10 @@ def _code_cells(notebook: NotebookNode) -> list[NotebookNode]:
 def _first_difference(stored: Any, fresh: Any) -> str:
     """A short description of where two normalised output lists part."""
     a, b = repr(stored), repr(fresh)
-    at = next((i for i, (x, y) in enumerate(zip(a, b, strict=False)) if x != y), min(len(a), len(b)))
-    return f"stored ...{a[max(0, at - 60) : at + 60]!s}... | fresh ...{b[max(0, at - 60) : at + 60]!s}..."
+    same = (i for i, (x, y) in enumerate(zip(a, b, strict=False)) if x != y)
+    at = next(same, min(len(a), len(b)))
+    window = slice(max(0, at - 60), at + 60)
+    return f"stored ...{a[window]}... | fresh ...{b[window]}..."
 
 
 def differences(stored: NotebookNode, fresh: NotebookNode) -> list[str]:

@@ -47,7 +47,9 @@ def test_notebook_reproduces_its_stored_outputs(path: Path) -> None:
 # The comparison itself, on a hand-made notebook: each normalisation forgives exactly its case.
 
 
-def _notebook(text: str, *, tags: tuple[str, ...] = (), png: str = "iVBORw0KGgo=") -> nbformat.NotebookNode:
+def _notebook(
+    text: str, *, tags: tuple[str, ...] = (), png: str = "iVBORw0KGgo="
+) -> nbformat.NotebookNode:
     cell = nbformat.v4.new_code_cell("print(x)", metadata={"tags": list(tags)})
     cell.outputs = [
         nbformat.v4.new_output("stream", name="stdout", text=text[: len(text) // 2]),
