@@ -5,12 +5,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench lint typecheck clean
+.PHONY: run test bench lint typecheck clean docs notebooks
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
 	touch $(STAMP)
 
 run: $(STAMP)
@@ -19,6 +19,16 @@ run: $(STAMP)
 # The whole check: lint, types (pyright, basic), then the test suite.
 test: lint typecheck
 	$(BIN)/pytest -q
+
+# The HTML docs (API reference + the notebooks with their stored outputs), warnings as errors,
+# into build/docs: open build/docs/index.html. (`make test` builds them too: tests/test_docs.py.)
+docs: $(STAMP)
+	$(BIN)/python reports/docs/build.py build/docs
+
+# Re-execute every notebook and store its outputs and figures (tests/test_notebooks.py checks
+# that a fresh run reproduces them). One notebook: make notebooks NB=notebooks/02_ultimate_bound.ipynb
+notebooks: $(STAMP)
+	$(BIN)/python tests/notebook_runner.py $(NB)
 
 bench: $(STAMP)
 	cd tests/bench && ../../$(BIN)/python bench.py
