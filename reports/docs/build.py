@@ -54,7 +54,19 @@ def _directive(name: str) -> str:
         return f".. autoclass:: {name}\n"
     if inspect.isfunction(value):
         return f".. autofunction:: {name}\n"
-    return f".. autodata:: {name}\n   :no-value:\n"
+    return _data_directive(name)
+
+
+def _data_directive(name: str) -> str:
+    """A constant is documented by the ``#:`` comment above it in its home module (autodata
+    would look in ``viscert``'s own source and show the docstring of its type)."""
+    import viscert
+    from sphinx.pycode import ModuleAnalyzer
+
+    docs = ModuleAnalyzer.for_module(viscert._HOME[name]).find_attr_docs()
+    lines = docs.get(("", name), [f"See ``{viscert._HOME[name]}.{name}``."])
+    body = "".join(f"   {line}\n" if line else "\n" for line in lines)
+    return f".. data:: {name}\n\n{body}"
 
 
 def api_page() -> str:

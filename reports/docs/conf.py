@@ -52,5 +52,33 @@ def _literal_bars(app, what, name, obj, options, lines: list[str]) -> None:
     lines[:] = [_BAR.sub(r"\\|", line) for line in lines]
 
 
+# numpydoc reads ``name : TYPE``; the docstrings here write ``name : what it is`` (a sentence).
+# Such an entry of a Parameters section becomes ``name`` with the sentence as its description,
+# so napoleon renders "name - what it is" instead of a sentence in the type's place.
+_ENTRY = re.compile(r"^(?P<indent>\s*)(?P<name>\*{0,2}\w+(?:, \*{0,2}\w+)*) : (?P<text>.+)$")
+_SENTENCE_WORDS = 3
+
+
+def _is_heading(lines: list[str], i: int) -> bool:
+    below = lines[i + 1].strip() if i + 1 < len(lines) else ""
+    return bool(lines[i].strip()) and len(below) >= 3 and set(below) == {"-"}
+
+
+def _described_parameters(app, what, name, obj, options, lines: list[str]) -> None:
+    out: list[str] = []
+    in_parameters = False
+    for i, line in enumerate(lines):
+        if _is_heading(lines, i):
+            in_parameters = line.strip() in ("Parameters", "Other Parameters")
+        entry = _ENTRY.match(line) if in_parameters else None
+        if entry and len(entry["text"].split()) >= _SENTENCE_WORDS:
+            out += [entry["indent"] + entry["name"], entry["indent"] + "    " + entry["text"]]
+        else:
+            out.append(line)
+    lines[:] = out
+
+
 def setup(app) -> None:
     app.connect("autodoc-process-docstring", _literal_bars)
+    # before napoleon (priority 500) reads the sections
+    app.connect("autodoc-process-docstring", _described_parameters, priority=400)
