@@ -34,6 +34,7 @@ from typing import Any
 
 import nbformat
 from nbclient import NotebookClient
+from nbclient.exceptions import CellExecutionError
 from nbformat import NotebookNode
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -180,7 +181,10 @@ def store(notebook: NotebookNode, path: Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Refresh (default) or check the stored outputs of the given notebooks (default: all)."""
+    """Refresh (default) or check the stored outputs of the given notebooks (default: all).
+
+    A notebook that fails to execute is reported and left as stored; the others still run.
+    Exit 1 when any notebook failed (or, with --check, differs)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
     parser.add_argument("paths", nargs="*", type=Path, help="notebooks (default: all)")
     parser.add_argument("--check", action="store_true", help="compare only; exit 1 on a diff")
@@ -190,7 +194,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     for path in paths:
         start = time.perf_counter()
         print(f"executing {path.name} ...", file=sys.stderr, flush=True)
-        fresh = execute(path)
+        try:
+            fresh = execute(path)
+        except CellExecutionError as error:  # keep the stored file; go on with the others
+            failed += 1
+            print(f"  {path.name}: FAILED, not stored: {str(error)[-2000:]}", file=sys.stderr)
+            continue
         seconds = time.perf_counter() - start
         if args.check:
             found = differences(nbformat.read(path, as_version=4), fresh)
