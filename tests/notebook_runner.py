@@ -185,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     A notebook that fails to execute is reported and left as stored; the others still run.
     Exit 1 when any notebook failed (or, with --check, differs)."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n", 1)[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n", 1)[0])
     parser.add_argument("paths", nargs="*", type=Path, help="notebooks (default: all)")
     parser.add_argument("--check", action="store_true", help="compare only; exit 1 on a diff")
     args = parser.parse_args(argv)
