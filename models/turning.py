@@ -461,10 +461,10 @@ def _refine(geom: TurnGeometry, edge: float, limit: float, h: float) -> tuple[fl
         sub = np.linspace(min(edge, far), max(edge, far), GRID_CELLS + 1)
         bad = np.flatnonzero(~_certified_cells(geom, sub))
         if sign < 0:
-            edge = sub[bad[-1] + 1] if bad.size else sub[0]
+            edge = float(sub[bad[-1] + 1] if bad.size else sub[0])
         else:
-            edge = sub[bad[0]] if bad.size else sub[-1]
-        h = sub[1] - sub[0]
+            edge = float(sub[bad[0]] if bad.size else sub[-1])
+        h = float(sub[1] - sub[0])
     return float(edge), float(h)
 
 
