@@ -119,9 +119,16 @@ def checked_value(where: str, key: str, value: object) -> object:
         if not isinstance(value, bool):
             raise ParameterError(where, value, "true or false")
         return value
-    if value not in f.choices:
-        raise ParameterError(where, value, "one of " + ", ".join(f.choices))
-    return value
+    if f.kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParameterError(where, value, "an integer: " + f.expected())
+        f.check(value, user_unit=True, where=where)
+        return value
+    if f.kind is str:
+        if value not in f.choices:
+            raise ParameterError(where, value, "one of " + ", ".join(f.choices))
+        return value
+    raise ParameterError(where, value, f"a value of a field kind the sweep knows, not {f.kind}")
 
 
 def field_key(where: str, name: object) -> str:
