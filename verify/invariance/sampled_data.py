@@ -50,289 +50,36 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import Any
 
 import numpy as np
-from flint import ctx
-from viscert.arithmetic.arb import ARB_PRECISION, ArbIntervals, arb_box, arb_point, float_upper
-from viscert.arithmetic.interval import Interval, NumpyIntervals, point, scalar_interval
-from viscert.arithmetic.interval_codegen import Program, compile_program, run
+from viscert.arithmetic.arb import float_upper
+from viscert.arithmetic.interval import Interval, NumpyIntervals, point
+from viscert.arithmetic.interval_codegen import run
 from viscert.invariance.certificate import Certificate, Counterexample, FaceResult, Verdict
 from viscert.invariance.options import MethodOptions
 from viscert.invariance.refutation import clip_to_face
-from viscert.models import symbols as s
+from viscert.invariance.sampled_enclosure import (
+    SampledPrograms,
+    Spread,
+    arb_bound,
+    float_bounds,
+    sampled_programs,
+    spread,
+)
 from viscert.models.numeric import FaceModel, face_models, polar_to_cartesian, scenario_vector
 from viscert.models.parameters import LawKind, Scenario
-from viscert.models.sampled import (
-    MEASURED,
-    command_split,
-    face_state,
-    measured_command,
-    state_rates,
-)
 
 ARITHMETIC = (
     "sampled-data argument (viscert.invariance.sampled_data): float64 intervals with outward "
     "rounding (speed bound, search) + arb ball re-check of every proved box (python-flint)"
 )
-#: Slack added to both reach-back radii (m, rad): covers the sample taken after the exit
-#: instant when TAU = 0 (step 2 of the argument).
-ETA = 1e-9
-#: Pieces per coordinate of the box cover of K behind the speed bound (rho, phi, theta).
-SPEED_COVER = (128, 8, 8)
 #: Arb re-check: a box arb cannot prove is halved at most this many times.
 ARB_SPLITS = 4
 #: Floor of a box width when choosing the coordinate to split (avoids 0 / 0 on a flat box).
 TINY_WIDTH = 1e-300
 #: Boxes evaluated per vectorised round of the search.
 BATCH = 4096
-_THETA = (-math.pi, math.pi)
-
-
-@dataclass(frozen=True)
-class _Programs:
-    parts: Program  # (c, a_u, a_w, b_u, b_w) of free + SCENARIO
-    state: Program  # (rho, phi) of free + SCENARIO
-    command: Program  # (u_F, w_F) of MEASURED + SCENARIO
-
-
-@cache
-def _programs(kind: LawKind, model: FaceModel) -> _Programs:
-    args = model.free + s.SCENARIO
-    return _Programs(
-        parts=compile_program(command_split(model.face).parts(), args),
-        state=compile_program(face_state(model.face), args),
-        command=_command_program(kind),
-    )
-
-
-@cache
-def _command_program(kind: LawKind) -> Program:
-    return compile_program(measured_command(kind), MEASURED + s.SCENARIO)
-
-
-@cache
-def _rates_program() -> Program:
-    args = (s.rho, s.theta, s.phi, s.u_F, s.w_F, s.u_L, s.w_L)
-    return compile_program(state_rates(), args)
-
-
-def _up(value: float, steps: int = 2) -> float:
-    for _ in range(steps):
-        value = math.nextafter(value, math.inf)
-    return value
-
-
-def _widen(a: Interval, r: float) -> Interval:
-    """[lo - r, hi + r] rounded outward."""
-    return Interval(
-        np.nextafter(np.asarray(a.lo) - r, -np.inf), np.nextafter(np.asarray(a.hi) + r, np.inf)
-    )
-
-
-def _leader(scenario: Scenario) -> tuple[Interval, Interval]:
-    u_lo, u_hi = scenario.leader.u_L_interval
-    w = scenario.leader.w_LM
-    return scalar_interval(u_lo, u_hi), scalar_interval(-w, w)
-
-
-@dataclass(frozen=True)
-class Spread:
-    """What the argument feeds the proof: speed bounds, reach-back radii, measured spread."""
-
-    v_rho: float
-    v_phi: float
-    reach_rho: float
-    reach_phi: float
-    d_rho: float  # reach_rho + E_R + ETA (rounded up)
-    d_phi: float
-
-    def to_json(self) -> dict[str, float]:
-        return {
-            "speed_bound_rho_mps": self.v_rho,
-            "speed_bound_phi_radps": self.v_phi,
-            "reach_back_rho_m": self.reach_rho,
-            "reach_back_phi_rad": self.reach_phi,
-            "measured_spread_rho_m": self.d_rho,
-            "measured_spread_phi_rad": self.d_phi,
-        }
-
-
-def _command_hull(scenario: Scenario, rho: Interval, phi: Interval) -> tuple[Interval, Interval]:
-    """Enclosure of (u_F, w_F) over measured (rho, phi) (theta and v_L free)."""
-    u_box, w_box = _leader(scenario)
-    theta = scalar_interval(_THETA[0], _THETA[1])
-    consts = [point(v) for v in scenario_vector(scenario)]
-    (u_F, w_F), _ = run(
-        _command_program(scenario.law.kind),
-        NumpyIntervals,
-        [rho, phi, theta, u_box, w_box, *consts],
-    )
-    return u_F, w_F
-
-
-def spread(scenario: Scenario) -> Spread:
-    """Steps 1-2 of the argument: speed bounds over K and the measured spread (sound, float)."""
-    t = scenario.time
-    alpha, L_s = scenario.sensor.alpha, scenario.sensor.L_s
-    rho_lo = 2.0 * scenario.formation.r_0 if scenario.include_collision else 0.0
-    e_r, e_phi = t.range_noise, t.bearing_noise
-    m_rho = scalar_interval(rho_lo - e_r, L_s + e_r)
-    m_phi = scalar_interval(-alpha - e_phi, alpha + e_phi)
-    u_F, w_F = _command_hull(scenario, _widen(m_rho, ETA), _widen(m_phi, ETA))
-    n_r, n_p, n_t = SPEED_COVER
-    edges = [
-        np.linspace(a, b, n + 1)
-        for (a, b), n in zip(((rho_lo, L_s), (-alpha, alpha), _THETA), SPEED_COVER, strict=True)
-    ]
-    # Outward by a few ulps: the cover must contain K whatever the rounding of the edges.
-    edges = [np.concatenate(([_down(e[0])], e[1:-1], [_up(e[-1])])) for e in edges]
-    r, p, th = np.meshgrid(*[np.arange(n) for n in (n_r, n_p, n_t)], indexing="ij")
-    box = [Interval(e[i.ravel()], e[i.ravel() + 1]) for e, i in zip(edges, (r, p, th), strict=True)]
-    u_box, w_box = _leader(scenario)
-    (rho_dot, phi_dot), _ = run(
-        _rates_program(), NumpyIntervals, [box[0], box[1], box[2], u_F, w_F, u_box, w_box]
-    )
-    v_rho = float(np.max(np.maximum(np.abs(rho_dot.lo), np.abs(rho_dot.hi))))
-    v_phi = float(np.max(np.maximum(np.abs(phi_dot.lo), np.abs(phi_dot.hi))))
-    h = t.horizon
-    reach_rho, reach_phi = _up(v_rho * h), _up(v_phi * h)
-    return Spread(
-        v_rho=v_rho,
-        v_phi=v_phi,
-        reach_rho=reach_rho,
-        reach_phi=reach_phi,
-        d_rho=_up(_up(reach_rho + e_r) + ETA),
-        d_phi=_up(_up(reach_phi + e_phi) + ETA),
-    )
-
-
-def _down(value: float, steps: int = 2) -> float:
-    for _ in range(steps):
-        value = math.nextafter(value, -math.inf)
-    return value
-
-
-def _margin(backend: Any, parts: Sequence[Any], u_F: Any, w_F: Any, lead: Sequence[Any]) -> Any:
-    """c + a_u U + a_w W + worst leader vertex: sup of hdot over the command and leader sets."""
-    c, a_u, a_w, b_u, b_w = parts
-    u_LM, w_LM, zero, forward = lead
-    u_term = backend.max(b_u, zero) if forward else backend.abs(b_u)
-    total = backend.add(c, backend.mul(a_u, u_F))
-    total = backend.add(total, backend.mul(a_w, w_F))
-    total = backend.add(total, backend.mul(u_LM, u_term))
-    return backend.add(total, backend.mul(w_LM, backend.abs(b_w)))
-
-
-def _clip(a: Interval, lo: float, hi: float) -> Interval:
-    """a intersected with [lo, hi] (an empty result cannot occur: a's centre lies in it)."""
-    return Interval(np.clip(a.lo, lo, hi), np.clip(a.hi, lo, hi))
-
-
-def _k_box(scenario: Scenario) -> tuple[float, float, float, float]:
-    """(rho_lo, rho_hi, phi_lo, phi_hi) of a box containing K, widened by ETA (step 2)."""
-    rho_lo = 2.0 * scenario.formation.r_0 if scenario.include_collision else 0.0
-    alpha, L_s = scenario.sensor.alpha, scenario.sensor.L_s
-    return _down(rho_lo - ETA), _up(L_s + ETA), _down(-alpha - ETA), _up(alpha + ETA)
-
-
-def measured_box(
-    scenario: Scenario, sp_: Spread, rho: Interval, phi: Interval
-) -> tuple[Interval, Interval]:
-    """The measured (rho, phi) behind any command in effect on a box of dK (steps 1-2).
-
-    Refined per box: the path from the sample to the exit lies within the global radii R_g
-    of the box and in K, and the commands along it were measured within 2 R_g (in K), so
-    the *local* speed over that region bounds the reach-back radius, which is then at most
-    R_g. The reach-back set is intersected with (a box around) K, then inflated by the noise.
-    """
-    t = scenario.time
-    r_lo, r_hi, p_lo, p_hi = _k_box(scenario)
-    h = t.horizon
-    near_rho = _clip(_widen(rho, sp_.reach_rho), r_lo, r_hi)
-    near_phi = _clip(_widen(phi, sp_.reach_phi), p_lo, p_hi)
-    far_rho = _widen(_clip(_widen(rho, 2.0 * sp_.reach_rho), r_lo, r_hi), t.range_noise)
-    far_phi = _widen(_clip(_widen(phi, 2.0 * sp_.reach_phi), p_lo, p_hi), t.bearing_noise)
-    u_F, w_F = _command_hull(scenario, far_rho, far_phi)
-    u_box, w_box = _leader(scenario)
-    theta = scalar_interval(_THETA[0], _THETA[1])
-    (rho_dot, phi_dot), _ = run(
-        _rates_program(), NumpyIntervals, [near_rho, theta, near_phi, u_F, w_F, u_box, w_box]
-    )
-    v_rho = np.maximum(np.abs(rho_dot.lo), np.abs(rho_dot.hi))
-    v_phi = np.maximum(np.abs(phi_dot.lo), np.abs(phi_dot.hi))
-    reach_rho = np.minimum(np.nextafter(np.nextafter(v_rho * h, np.inf), np.inf), sp_.reach_rho)
-    reach_phi = np.minimum(np.nextafter(np.nextafter(v_phi * h, np.inf), np.inf), sp_.reach_phi)
-    rho_m = _widen(_clip(_widen(rho, reach_rho + ETA), r_lo, r_hi), t.range_noise)
-    phi_m = _widen(_clip(_widen(phi, reach_phi + ETA), p_lo, p_hi), t.bearing_noise)
-    return rho_m, phi_m
-
-
-def _float_bounds(
-    programs: _Programs, scenario: Scenario, sp_: Spread, lo: np.ndarray, hi: np.ndarray
-) -> tuple[Interval, Interval, Interval]:
-    """Enclosure of the sampled margin over boxes [lo, hi] (n x d), outward-rounded float,
-    with the measured (rho, phi) boxes it was computed for."""
-    consts = [point(v) for v in scenario_vector(scenario)]
-    box = [Interval(lo[:, j], hi[:, j]) for j in range(lo.shape[1])]
-    parts, _ = run(programs.parts, NumpyIntervals, [*box, *consts])
-    (rho, phi), _ = run(programs.state, NumpyIntervals, [*box, *consts])
-    n = lo.shape[0]
-    rho = Interval(np.broadcast_to(rho.lo, (n,)), np.broadcast_to(rho.hi, (n,)))
-    phi = Interval(np.broadcast_to(phi.lo, (n,)), np.broadcast_to(phi.hi, (n,)))
-    rho_m, phi_m = measured_box(scenario, sp_, rho, phi)
-    u_box, w_box = _leader(scenario)
-    theta = scalar_interval(_THETA[0], _THETA[1])
-    (u_F, w_F), _ = run(
-        programs.command, NumpyIntervals, [rho_m, phi_m, theta, u_box, w_box, *consts]
-    )
-    lead = (
-        point(scenario.leader.u_LM),
-        point(scenario.leader.w_LM),
-        point(0.0),
-        scenario.leader.forward_only,
-    )
-    m = _margin(NumpyIntervals, parts, u_F, w_F, lead)
-    return Interval(np.broadcast_to(m.lo, (n,)), np.broadcast_to(m.hi, (n,))), rho_m, phi_m
-
-
-def _arb_bound(
-    programs: _Programs,
-    scenario: Scenario,
-    measured: tuple[float, float, float, float],
-    lo: Sequence[float],
-    hi: Sequence[float],
-    e_fixed: tuple[float, float] | None = None,
-) -> Any:
-    """The arb enclosure of the sampled margin over one box, for the measured box
-    (rho_lo, rho_hi, phi_lo, phi_hi) the float search computed (sound: outward-rounded),
-    or (``e_fixed``) for the measurement of the box's own point with that error."""
-    with ctx.workprec(ARB_PRECISION):
-        consts = [arb_point(v) for v in scenario_vector(scenario)]
-        box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
-        parts, _ = run(programs.parts, ArbIntervals, [*box, *consts])
-        (rho, phi), _ = run(programs.state, ArbIntervals, [*box, *consts])
-        if e_fixed is None:
-            rho_m = arb_box(measured[0], measured[1])
-            phi_m = arb_box(measured[2], measured[3])
-        else:
-            rho_m = ArbIntervals.add(rho, arb_point(e_fixed[0]))
-            phi_m = ArbIntervals.add(phi, arb_point(e_fixed[1]))
-        u_lo, u_hi = scenario.leader.u_L_interval
-        w = scenario.leader.w_LM
-        (u_F, w_F), _ = run(
-            programs.command,
-            ArbIntervals,
-            [rho_m, phi_m, arb_box(*_THETA), arb_box(u_lo, u_hi), arb_box(-w, w), *consts],
-        )
-        lead = (
-            arb_point(scenario.leader.u_LM),
-            arb_point(w),
-            arb_point(0.0),
-            scenario.leader.forward_only,
-        )
-        return _margin(ArbIntervals, parts, u_F, w_F, lead)
 
 
 @dataclass
@@ -346,7 +93,7 @@ class _FaceSearch:
 
     def run(self) -> FaceResult:
         start = time.perf_counter()
-        programs = _programs(self.scenario.law.kind, self.model)
+        programs = sampled_programs(self.scenario.law.kind, self.model)
         bounds = np.array(self.model.bounds(self.scenario), dtype=np.float64)
         scale = np.maximum(bounds[:, 1] - bounds[:, 0], TINY_WIDTH)
         todo = [(bounds[:, 0].copy(), bounds[:, 1].copy())]
@@ -357,14 +104,14 @@ class _FaceSearch:
             lo = np.array([b[0] for b in batch])
             hi = np.array([b[1] for b in batch])
             boxes += len(batch)
-            m, rho_m, phi_m = _float_bounds(programs, self.scenario, self.spread, lo, hi)
+            m, rho_m, phi_m = float_bounds(programs, self.scenario, self.spread, lo, hi)
             ok = m.hi < 0.0
             proved += [(lo[i], hi[i], _row(rho_m, phi_m, int(i))) for i in np.flatnonzero(ok)]
             open_rows = np.flatnonzero(~ok)
             if open_rows.size == 0:
                 continue
             mids = 0.5 * (lo[open_rows] + hi[open_rows])
-            at_mid = _float_bounds(programs, self.scenario, self.spread, mids, mids)[0]
+            at_mid = float_bounds(programs, self.scenario, self.spread, mids, mids)[0]
             worst = int(np.argmax(at_mid.hi))
             if not at_mid.hi[worst] < 0.0 or boxes + 2 * open_rows.size > self.max_boxes:
                 return self._stuck(programs, mids[worst], float(at_mid.hi[worst]), boxes, start)
@@ -372,14 +119,16 @@ class _FaceSearch:
                 todo += _halves(lo[i], hi[i], scale)
         return self._recheck(programs, proved, boxes, start)
 
-    def _recheck(self, programs: _Programs, proved: list, boxes: int, start: float) -> FaceResult:
+    def _recheck(
+        self, programs: SampledPrograms, proved: list, boxes: int, start: float
+    ) -> FaceResult:
         """Prove every float-proved box again in arb (halving a few times if needed)."""
         margin = -math.inf
         for lo, hi, measured in proved:
             stack = [(lo, hi, 0)]
             while stack:
                 a, b, depth = stack.pop()
-                bound = _arb_bound(programs, self.scenario, measured, a, b)
+                bound = arb_bound(programs, self.scenario, measured, a, b)
                 upper = float_upper(bound.hi)
                 if upper < 0.0:
                     margin = max(margin, upper)
@@ -392,7 +141,7 @@ class _FaceSearch:
         return self._result(Verdict.CERTIFIED, margin, boxes, start, note)
 
     def _stuck(
-        self, programs: _Programs, mid: np.ndarray, upper: float, boxes: int, start: float
+        self, programs: SampledPrograms, mid: np.ndarray, upper: float, boxes: int, start: float
     ) -> FaceResult:
         """Refute at ``mid`` (TAU = 0, a point error) if arb proves hdot > 0, else UNKNOWN."""
         cex = self._refute(programs, mid) if self.scenario.time.latency == 0.0 else None
@@ -406,7 +155,7 @@ class _FaceSearch:
         )
         return self._result(Verdict.UNKNOWN, math.inf, boxes, start, note)
 
-    def _refute(self, programs: _Programs, mid: np.ndarray) -> Counterexample | None:
+    def _refute(self, programs: SampledPrograms, mid: np.ndarray) -> Counterexample | None:
         if self.scenario.law.kind is not LawKind.LOS_MEASURED:
             return None  # the los feed-forward's sampled v_L differs from the current one
         vector = scenario_vector(self.scenario)
@@ -416,15 +165,13 @@ class _FaceSearch:
         t = self.scenario.time
         for e_r in (-t.range_noise, 0.0, t.range_noise):
             for e_phi in (-t.bearing_noise, 0.0, t.bearing_noise):
-                m = _arb_bound(
-                    programs, self.scenario, (0, 0, 0, 0), on_face, on_face, (e_r, e_phi)
-                )
+                m = arb_bound(programs, self.scenario, (0, 0, 0, 0), on_face, on_face, (e_r, e_phi))
                 if m.lo > 0:
                     return self._counterexample(programs, on_face, (e_r, e_phi), m)
         return None
 
     def _counterexample(
-        self, programs: _Programs, free: Sequence[float], e: tuple[float, float], m: Any
+        self, programs: SampledPrograms, free: Sequence[float], e: tuple[float, float], m: Any
     ) -> Counterexample:
         consts = [point(v) for v in scenario_vector(self.scenario)]
         parts, _ = run(programs.parts, NumpyIntervals, [*map(point, free), *consts])
