@@ -272,7 +272,7 @@ def _decide_signs(
     values = {**consts, **balls}
     forced = forced or {}
     for atom in sorted(expr.atoms(sp.sign), key=str):
-        value = forced.get(atom)
+        value = forced.get(cast(sp.Expr, atom))
         if value is None:
             value = _sign_value(arb_eval(_to_variables(cast(sp.Expr, atom.args[0])), values))
         if value is None:
@@ -323,7 +323,7 @@ def range_pieces(
             return (RangePiece(face.name, whole, {}),)
         if len(undecided) > 1:
             raise ParameterError("sign", undecided, "at most one sign changing on the face")
-        atom = undecided[0]
+        atom = cast(sp.Expr, undecided[0])
         arg = sp.expand(cast(sp.Expr, atom.args[0]))
         slope, offset = sp.diff(arg, s.rho), arg.subs(s.rho, 0)
         state = {s.rho, s.phi, s.theta}
