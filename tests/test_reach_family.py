@@ -42,7 +42,10 @@ def formation_k15(k1: float = 1.5) -> Scenario:
     """The issue's under-tuned formation (alpha 30 deg, L_s 5, r_d 2, r_0 0.25)."""
     sensor = Sensor(math.radians(30.0), 5.0)
     return Scenario(
-        Formation(0.25, 2.0, sensor), LeaderBounds(1.0, 0.5), Gains(k1, 2.0), FollowerLaw()
+        Formation(0.25, 2.0, sensor),
+        LeaderBounds(1.0, 0.5),
+        Gains(k1, 2.0),
+        FollowerLaw(LawKind.LOS),  # the issue's law (then the default)
     )
 
 
