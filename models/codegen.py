@@ -25,15 +25,20 @@ FloatArray = NDArray[np.float64]
 
 
 def numpy_wrap(a: FloatArray) -> FloatArray:
-    """wrap(a) into (-pi, pi]."""
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    """wrap(a) into (-pi, pi]; exact (a itself) where a already lies there.
+
+    The shift formula alone rounds: wrap(1e-47) came out 0, and sign(wrap(.)) then jumped."""
+    inside = (a > -np.pi) & (a <= np.pi)
+    return np.where(inside, a, np.pi - np.mod(np.pi - a, 2.0 * np.pi))[()]  # a scalar stays one
 
 
 NUMPY_MODULES: list[object] = [{"wrap": numpy_wrap, "sign": np.sign}, "numpy"]
 
 
 def mpmath_wrap(a: Any) -> Any:  # mpmath.mpf in, mpmath.mpf out (mpmath is untyped)
-    """wrap(a) into (-pi, pi] for mpmath numbers."""
+    """wrap(a) into (-pi, pi] for mpmath numbers; exact (a itself) where a already lies there."""
+    if -mpmath.pi < a <= mpmath.pi:
+        return a
     two_pi = 2 * mpmath.pi
     return mpmath.pi - mpmath.fmod(mpmath.fmod(mpmath.pi - a, two_pi) + two_pi, two_pi)
 
