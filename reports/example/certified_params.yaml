@@ -2,20 +2,24 @@ viscert_follower:
   ros__parameters:
     L_s: 4.0
     alpha: 0.5235987755982988
+    bearing_noise: 0.0
     cell_names: ["hall", "shaft"]
     cell_verdict: ["certified", "certified"]
-    cell_w_LM: [0.3, 0.08775964834309495]
+    cell_w_LM: [0.3, 0.09359552512949769]
     certified: true
-    eps_r: 0.020233984709562974
+    eps_r: 0.015381790628658049
     gamma: 0.0
-    k1: 0.9987999999999754
-    k2: 1.1459155902701625
-    law: "los"
-    map_digest: "sha256:01750358af72374c9cbc490772812e89289b2be0d63aa0501fa6c5efc9d9eb4d"
+    k1: 0.9987999999999582
+    k2: 1.9524651472509442
+    latency: 0.0
+    law: "los-measured"
+    map_digest: "sha256:2b85ee07afc1048d4ce2c61f958c6b0cfa0ab52f1a14b6a864e69f2e516d76df"
     map_name: "L-corridor"
     r_0: 0.2
     r_d: 1.5
-    turn_R_L: [3.41842755371073]
+    range_noise: 0.0
+    sample_period: 0.0
+    turn_R_L: [3.205281444651584]
     turn_index: [0]
     u_LM: 0.5
     verdict: "certified"
