@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 import sympy as sp
 from flint import arb, ctx
-from hypothesis import given, settings
+from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 from viscert.arithmetic.arb import ArbInterval, ArbIntervals, arb_box, arb_point
 from viscert.arithmetic.interval import Interval, NumpyIntervals, point
@@ -120,6 +120,16 @@ def _expressions() -> st.SearchStrategy[sp.Expr]:
     return st.recursive(_leaf(), extend, max_leaves=8)
 
 
+def compile_or_reject(exprs: list[sp.Expr]) -> Any:
+    """The program of a random tree; a tree the compiler refuses (nested square roots make
+    sympy write |a|**(1/4), an exponent the interval code rejects rather than guesses) is
+    not an example."""
+    try:
+        return compile_program(exprs, (A, B))
+    except NotImplementedError:
+        reject()
+
+
 def _box(draw_lo: float, width: float) -> tuple[float, float]:
     return draw_lo, draw_lo + width
 
@@ -129,7 +139,7 @@ def test_random_trees_enclose_dense_float_evaluations(
     expr: sp.Expr, a0: float, b0: float, wa: float, wb: float
 ) -> None:
     """numpy intervals and arb intervals of a random tree contain its float values."""
-    program = compile_program([expr], (A, B))
+    program = compile_or_reject([expr])
     (a_lo, a_hi), (b_lo, b_hi) = _box(a0, wa), _box(b0, wb)
     (enc,), _ = run(
         program,

@@ -19,7 +19,7 @@ import pytest
 import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_interval import EVAL_ATOL, EVAL_RTOL, _expressions
+from test_interval import EVAL_ATOL, EVAL_RTOL, _expressions, compile_or_reject
 from viscert.arithmetic import interval_codegen as ic
 from viscert.arithmetic.arb import ArbIntervals, arb_box
 from viscert.arithmetic.face_lifting import FilippovIntervals
@@ -73,7 +73,7 @@ def _same(x: Any, y: Any) -> bool:
 def test_kernel_equals_the_interpreter_on_numpy_backends(
     e1: sp.Expr, e2: sp.Expr, boxes: Any
 ) -> None:
-    program = ic.compile_program([e1, e2, e1 * e2], (A, B))
+    program = compile_or_reject([e1, e2, e1 * e2])
     (a_lo, a_hi), (b_lo, b_hi) = boxes
     inputs = [Interval(a_lo, a_hi), Interval(b_lo, b_hi)]
     for backend in (NumpyIntervals, FilippovIntervals):
@@ -89,7 +89,7 @@ def test_kernel_equals_the_interpreter_on_numpy_backends(
 @settings(max_examples=15)
 @given(_expressions(), _boxes())
 def test_kernel_equals_the_interpreter_in_arb(expr: sp.Expr, boxes: Any) -> None:
-    program = ic.compile_program([expr, sp.cos(expr) + A], (A, B))
+    program = compile_or_reject([expr, sp.cos(expr) + A])
     (a_lo, a_hi), (b_lo, b_hi) = boxes
     for i in range(0, BATCH, 3):
         inputs = [arb_box(a_lo[i], a_hi[i]), arb_box(b_lo[i], b_hi[i])]
@@ -110,7 +110,7 @@ def test_kernel_contains_dense_float_and_mpmath_points(
     expr: sp.Expr, a0: float, b0: float, wa: float, wb: float
 ) -> None:
     """All points of a batch of sub-boxes in one vectorised kernel call, against two oracles."""
-    program = ic.compile_program([expr], (A, B))
+    program = compile_or_reject([expr])
     cuts = np.linspace(0.0, 1.0, BATCH + 1)
     a_lo, a_hi = a0 + wa * cuts[:-1], a0 + wa * cuts[1:]
     b_lo, b_hi = np.full(BATCH, b0), np.full(BATCH, b0 + wb)
