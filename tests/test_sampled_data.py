@@ -111,7 +111,8 @@ def test_all_zero_is_the_continuous_time_certificate() -> None:
 
 
 def test_zero_flags_give_identical_json(capsys: pytest.CaptureFixture[str]) -> None:
-    base = ["certify", "--law", "los", "--k1", "1", "--k2", "2", "--json"]  # refuted (front corners)
+    # the paper's law at these gains is refuted (front corners)
+    base = ["certify", "--law", "los", "--k1", "1", "--k2", "2", "--json"]
     code, out, _ = run_cli(capsys, *base)
     zero = ["--sample-period", "0", "--latency", "0", "--range-noise", "0"]
     code0, out0, _ = run_cli(capsys, *base, *zero, "--bearing-noise-deg", "0")
