@@ -404,10 +404,24 @@ class TurnInterval:
 
 def _bisect(f: Callable[[float], bool], lo: float, hi: float) -> float:
     """Smallest x in [lo, hi] (to float spacing) with f(x) True, f monotone False -> True."""
+    return _bracket(f, lo, hi)[1]
+
+
+def _last_false(f: Callable[[float], bool], lo: float, hi: float) -> float:
+    """Largest x in [lo, hi] (to float spacing) with f(x) False, f monotone False -> True.
+
+    The upper ends of R_L come from here: the first R at which a wall margin is negative is
+    not safe, the last one before it is (the bisection's ``hi`` would be one step outside).
+    """
+    return _bracket(f, lo, hi)[0]
+
+
+def _bracket(f: Callable[[float], bool], lo: float, hi: float) -> tuple[float, float]:
+    """(lo, hi) after bisection: f(lo) False and f(hi) True when f(hi) was True at the start."""
     for _ in range(BISECT_STEPS):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if f(mid) else (mid, hi)
-    return hi
+    return lo, hi
 
 
 def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
@@ -423,13 +437,14 @@ def _monotone_bounds(geom: TurnGeometry) -> tuple[float, float, str]:
         top *= 2
     lo = max(_bisect(lambda R: _wall_margins(geom, R)[0] > 0, lo, top), rd * (1 + SINGULAR_SLACK))
     big = geom.handover + geom.next_width + rd  # R_L (1 - sin gamma) <= outer reach
-    hi_outer = _bisect(lambda R: _wall_margins(geom, R)[1] < 0, rd * (1 + SINGULAR_SLACK), big)
+    least = rd * (1 + SINGULAR_SLACK)
+    hi_outer = _last_false(lambda R: _wall_margins(geom, R)[1] < 0, least, big)
     hi_top = math.inf
     if pm > 0 and _wall_margins(geom, big)[2] < 0:
-        hi_top = _bisect(lambda R: _wall_margins(geom, R)[2] < 0, rd * (1 + SINGULAR_SLACK), big)
+        hi_top = _last_false(lambda R: _wall_margins(geom, R)[2] < 0, least, big)
     hi_exit = math.inf  # |y_E| grows with R_L: R cos(gamma - pm), gamma = asin(rd / R) falling
     if _wall_margins(geom, big)[3] < 0:
-        hi_exit = _bisect(lambda R: _wall_margins(geom, R)[3] < 0, rd * (1 + SINGULAR_SLACK), big)
+        hi_exit = _last_false(lambda R: _wall_margins(geom, R)[3] < 0, least, big)
     bounds = {"outer_wall": hi_outer, "top_wall": hi_top, "next_exit": hi_exit}
     by = min(bounds, key=lambda k: bounds[k])
     return lo, bounds[by], by

@@ -462,3 +462,24 @@ def test_handover_shifts_every_wall_ahead_by_d() -> None:
     assert iv.R_L_min is not None and iv.R_L_max is not None
     assert turn_margins(moved, iv.R_L_min).worst >= -1e-9
     assert turn_margins(moved, iv.R_L_max).worst >= -1e-9
+
+
+@pytest.mark.parametrize("case", FEASIBLE)
+@pytest.mark.parametrize("bound_by_exit", [False, True])
+def test_the_ends_of_the_interval_are_safe_themselves(case: Case, bound_by_exit: bool) -> None:
+    """The interval is closed: at R_L_max (and R_L_min) every wall margin is >= 0 in the
+    closed form, not 1 ulp negative (the first unsafe radius of a bisection is not safe).
+    With ``bound_by_exit`` the next exit is put where the arc of the middle radius ends."""
+    geom = TurnGeometry(*case[:4], follower_offset=case[4])
+    if bound_by_exit:
+        base = turn_interval(geom)
+        assert base.R_L_min is not None and base.R_L_max is not None
+        far = TurnGeometry(*case[:4], follower_offset=case[4], next_exit=100.0)
+        reach = 100.0 - turn_margins(far, 0.5 * (base.R_L_min + base.R_L_max)).next_exit
+        geom = TurnGeometry(*case[:4], follower_offset=case[4], next_exit=reach)
+    res = turn_interval(geom)
+    assert res.R_L_min is not None and res.R_L_max is not None
+    assert not bound_by_exit or res.max_bound_by == "next_exit"
+    for R in (res.R_L_min, res.R_L_max):
+        m = turn_margins(geom, R)
+        assert min(m.lane, m.outer_wall, m.top_wall, m.next_exit) >= 0.0, (R, m)
