@@ -6,8 +6,8 @@ imports resolved to ``viscert.*`` module names (relative imports included), and 
 (a) no circle among module-level imports (those that run when the module is imported;
     ``if TYPE_CHECKING:`` blocks excluded);
 (b) rooms, over every import (module level, function level, TYPE_CHECKING):
-    arithmetic, invariance, gains, mission never import viscert.report or viscert.cli; report
-    never imports viscert.cli; viscert.models imports nothing of viscert outside itself;
+    arithmetic, invariance, gains, mission, reachability, convoy never import viscert.report or
+    viscert.cli; report and sweep never import viscert.cli; viscert.models imports nothing of viscert outside itself;
     argparse is imported only under verify/cli;
 (c) no source, test, benchmark or notebook imports the top-level names ``models``/``verify``;
 (d) pyproject's package list is the set of folders with __init__.py (as viscert names).
@@ -189,8 +189,8 @@ def _room_violations() -> list[str]:
                 _inside(i.target, "viscert.report") or _inside(i.target, "viscert.cli")
             ):
                 bad.append(f"proof room {room}: {where}")
-            if room == "report" and _inside(i.target, "viscert.cli"):
-                bad.append(f"report: {where}")
+            if room in ("report", "sweep") and _inside(i.target, "viscert.cli"):
+                bad.append(f"{room}: {where}")
             if (
                 room == "models"
                 and _inside(i.target, "viscert")

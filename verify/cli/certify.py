@@ -17,6 +17,7 @@ from typing import Any, TextIO
 
 from viscert.cli.scenario_options import add_scenario_options
 from viscert.invariance.methods import method_names
+from viscert.invariance.options import MAX_GRID, MAX_MAX_BOXES
 from viscert.models.parameters import FIELDS, SCENARIO_FIELDS
 
 #: Long option names (with underscores) and the kind of value each takes: the scenario's from
@@ -31,10 +32,6 @@ CHOICE_KEYS = {
 KEYS = (*FLOAT_KEYS, *BOOL_KEYS, *INT_KEYS, *CHOICE_KEYS)
 #: A field of the model's ParameterError -> the option it came from.
 FIELD_TO_KEY = {f.name: f.key for f in SCENARIO_FIELDS}
-#: Largest ``grid`` (sampling points per face coordinate: grid^2 points per face in memory).
-MAX_GRID = 4096
-#: Largest ``max_boxes`` (interval boxes per face): a budget, not a memory bound.
-MAX_MAX_BOXES = 10_000_000
 #: The allowed range of each integer key.
 INT_RANGES = {"grid": (2, MAX_GRID), "max_boxes": (1, MAX_MAX_BOXES)}
 #: Largest --config file [bytes].

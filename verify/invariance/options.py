@@ -14,6 +14,12 @@ from dataclasses import dataclass
 Progress = Callable[[str, int], None]
 
 
+#: Largest ``grid`` (sampling points per face coordinate: grid^2 points per face in memory).
+MAX_GRID = 4096
+#: Largest ``max_boxes`` (interval boxes per face): a budget, not a memory bound.
+MAX_MAX_BOXES = 10_000_000
+
+
 @dataclass(frozen=True, kw_only=True)
 class MethodOptions:
     """What a run may use; each method reads the fields it needs and ignores the rest."""

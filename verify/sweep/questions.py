@@ -280,8 +280,8 @@ def _bound(where: str, key: str, value: object) -> float:
 
 def _budget(name: str, table: Mapping[str, Any]) -> tuple[str, int, int]:
     # the defaults and limits of `viscert certify --grid / --max-boxes`
-    from viscert.cli.certify import MAX_GRID, MAX_MAX_BOXES
     from viscert.invariance.certify import DEFAULT_GRID, DEFAULT_MAX_BOXES
+    from viscert.invariance.options import MAX_GRID, MAX_MAX_BOXES
 
     method = _method(f"{name}.method", table.get("method", "auto"))
     grid = _int(f"{name}.grid", table.get("grid", DEFAULT_GRID), 2, MAX_GRID)
