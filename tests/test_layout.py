@@ -7,8 +7,8 @@ imports resolved to ``viscert.*`` module names (relative imports included), and 
     ``if TYPE_CHECKING:`` blocks excluded);
 (b) rooms, over every import (module level, function level, TYPE_CHECKING):
     arithmetic, invariance, gains, mission, reachability, convoy never import viscert.report or
-    viscert.cli; report and sweep never import viscert.cli; viscert.models imports nothing of viscert outside itself;
-    argparse is imported only under verify/cli;
+    viscert.cli; report and sweep never import viscert.cli; viscert.models imports nothing
+    of viscert outside itself; argparse is imported only under verify/cli;
 (c) no source, test, benchmark or notebook imports the top-level names ``models``/``verify``;
 (d) pyproject's package list is the set of folders with __init__.py (as viscert names).
 """
