@@ -60,3 +60,49 @@ def limit_split(kind: LawKind, which: str, sign: int, limit: float) -> AffineSpl
     value = sp.Float(limit, 17)
     c0, c1, c2, b_u, b_w = (sign * part for part in base.parts())
     return AffineSplit(c0 - value, c1, c2, b_u, b_w)
+
+
+def measured_region(range_noise: float, bearing_noise: float) -> Face:
+    """A box of *measured* states (rho_m, theta, phi_m) holding K inflated by the noise box.
+
+    A noisy follower evaluates the law at rho_m = rho + e_rho, phi_m = phi + e_phi with
+    (rho, phi) in K, |e_rho| <= E_R, |e_phi| <= E_PHI. Over K, 2 r_0 <= rho <= L_s (the range
+    bound L_s cos(alpha) / cos(phi) is largest at |phi| = alpha) and |phi| <= alpha, so the
+    box rho_m in [2 r_0 - E_R, L_s + E_R], |phi_m| <= alpha + E_PHI (theta free) holds every
+    measured state. The noise bounds enter as exact rationals of the given floats.
+    """
+    e_r, e_phi = sp.Rational(range_noise), sp.Rational(bearing_noise)
+    return Face(
+        name="K + noise",
+        constraint=Constraint.H1,
+        h=sp.Integer(0),
+        fixed=(),
+        free=(
+            (s.rho, 2 * s.r_0 - e_r, s.L_s + e_r),
+            (s.theta, -sp.pi, sp.pi),
+            (s.phi, -s.alpha - e_phi, s.alpha + e_phi),
+        ),
+    )
+
+
+@cache
+def measured_input_split(kind: LawKind, which: str) -> AffineSplit:
+    """Affine split of u_F or w_F of the law at a measured state, in (rho, theta, phi).
+
+    The law (12) in polar form with the measured values in place of rho and phi (what
+    :func:`viscert.models.sampled.measured_command` substitutes), not re-parametrised.
+    """
+    loop = polar_closed_loop(kind)
+    if which == "u_F":
+        return affine_split(loop.u_F)
+    if which == "w_F":
+        return affine_split(loop.w_F)
+    raise ValueError(f"which: got {which!r}, expected 'u_F' or 'w_F'")
+
+
+def measured_limit_split(kind: LawKind, which: str, sign: int, limit: float) -> AffineSplit:
+    """Split of sign * input - limit at a measured state (see :func:`measured_region`)."""
+    base = measured_input_split(kind, which)
+    value = sp.Float(limit, 17)
+    c0, c1, c2, b_u, b_w = (sign * part for part in base.parts())
+    return AffineSplit(c0 - value, c1, c2, b_u, b_w)

@@ -6,12 +6,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-from sampled_loop import Loop, boundary_starts, simulate
+from sampled_loop import Loop, boundary_starts, law, simulate
 from test_sampled_data import INSET, LEAVE_TOL, MEASURED, loop_of, run_cli
-from viscert.gains.sampled_tuning import tune_sampled
+from viscert.gains.sampled_tuning import prove_sampled_actuator_limits, tune_sampled
 from viscert.invariance.certificate import Verdict
 from viscert.invariance.certify import certify
-from viscert.models.parameters import DEG, Gains, TimeModel
+from viscert.models.parameters import DEG, Gains, Scenario, TimeModel
 
 
 def test_tuned_gains_are_certified_for_the_time_model_and_survive_the_simulation() -> None:
@@ -21,8 +21,11 @@ def test_tuned_gains_are_certified_for_the_time_model_and_survive_the_simulation
     assert result.certificate.verdict is Verdict.CERTIFIED
     assert result.certificate.to_json()["time_model"]["sample_period_s"] == 0.05
     assert result.ultimate is None  # the ultimate set is not certified for a sampled loop
-    # With noise the actuator limits are not proved (measured states lie outside K).
-    assert result.actuators and all(f.verdict is Verdict.UNKNOWN for f in result.actuators)
+    # With noise the actuator limits are proved over the measured states (K + noise).
+    assert len(result.actuators) == 2 and all(
+        f.verdict is Verdict.CERTIFIED for f in result.actuators
+    )
+    assert all("(measured)" in f.name for f in result.actuators)
     chosen = dataclasses.replace(scenario, gains=Gains(result.k1, result.k2))
     assert certify(chosen, method="interval").verdict is Verdict.CERTIFIED
     loop: Loop = loop_of(chosen)
@@ -35,3 +38,46 @@ def test_tune_plot_with_a_time_model_is_refused(capsys: pytest.CaptureFixture[st
         capsys, "tune", "--law", "los-measured", "--sample-period", "0.05", "--plot", "x"
     )
     assert code == 2 and out == "" and "--plot: got 'x'" in err
+
+
+# ------------------------------------------------------------------ actuator limits under noise
+def _dense_commands(scenario: Scenario, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The independent law at measured states: states of K (rejection-sampled) plus errors at
+    random and at the corners of the noise box."""
+    rng = np.random.default_rng(seed)
+    a, L_s, r_0 = scenario.sensor.alpha, scenario.sensor.L_s, scenario.formation.r_0
+    t = scenario.time
+    phi = rng.uniform(-a, a, n)
+    rho = rng.uniform(2 * r_0, L_s, n)
+    keep = rho <= L_s * np.cos(a) / np.cos(phi)
+    rho, phi = rho[keep], phi[keep]
+    corners = rng.integers(0, 2, (2, rho.size)) * 2.0 - 1.0
+    at_corner = rng.random(rho.size) < 0.5
+    e_r = np.where(at_corner, corners[0], rng.uniform(-1, 1, rho.size)) * t.range_noise
+    e_phi = np.where(at_corner, corners[1], rng.uniform(-1, 1, rho.size)) * t.bearing_noise
+    return law(loop_of(scenario), rho + e_r, phi + e_phi)
+
+
+@pytest.mark.parametrize("k1", [0.9, 1.3])
+def test_actuator_limits_under_noise_against_a_dense_evaluation(k1: float) -> None:
+    """Each limit proved is never exceeded by the law at a measured state; each limit the
+    dense evaluation exceeds is not proved. The limits sit just above and below the
+    largest |u_F|, |w_F| over K + noise (k1 (L_s + E_R - r_d) + u_LM, k2 (alpha + E_PHI))."""
+    time_model = TimeModel(sample_period=0.05, range_noise=0.05, bearing_noise=2.0 * DEG)
+    scenario = dataclasses.replace(MEASURED, gains=Gains(k1, 2.0), time=time_model)
+    u_F, w_F = _dense_commands(scenario, 200_000, seed=3)
+    u_max, w_max = float(np.abs(u_F).max()), float(np.abs(w_F).max())
+    for scale in (0.99, 1.01):
+        u_FM, w_FM = scale * u_max, scale * w_max
+        for f in prove_sampled_actuator_limits(scenario, u_FM, w_FM):
+            dense = (u_F if "u_F" in f.name else w_F) * (1.0 if f.name[0] == "+" else -1.0)
+            limit = u_FM if "u_F" in f.name else w_FM
+            exceeded = bool(dense.max() > limit)
+            if exceeded:
+                assert f.verdict is not Verdict.CERTIFIED, f.name
+                assert f.verdict is not Verdict.REFUTED  # never a refutation from the box
+            if f.verdict is Verdict.CERTIFIED:
+                assert dense.max() <= limit and f.margin < 0.0
+        if scale > 1.0:  # just above the true maxima: the box is tight enough to prove them
+            results = prove_sampled_actuator_limits(scenario, u_FM, w_FM)
+            assert all(f.verdict is Verdict.CERTIFIED for f in results), [f.note for f in results]

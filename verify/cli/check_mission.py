@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from viscert.cli.option_types import number
+from viscert.cli.scenario_options import add_time_options
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -48,6 +49,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         help="a stated bound on F's lateral offset from L's line of travel at the exit face "
         "[m] (an assumption; default: the bound viscert proves)",
     )
+    # the follower's time model (overrides the map's [follower] keys): sampled control
+    add_time_options(p)
     add("--report", metavar="DIR", help="write a report with figures into DIR")
     add("--out", metavar="DIR", default=".", help="where certified_params.* go")
     add("--json", action="store_true", help="print the JSON result alone on stdout")

@@ -82,13 +82,6 @@ def _map_overrides(args: object, cellmap: CellMap) -> CellMap:
     )
 
 
-def _continuous_map(cellmap: CellMap) -> None:
-    """The mission tools prove continuous-time control only: a sampled map is refused."""
-    from viscert.cli.certify import continuous_only
-
-    continuous_only(cellmap.scenario, "the mission tools")
-
-
 def _actuator(flag: str, value: float | None) -> float | None:
     if value is not None and not math.isfinite(value):
         raise ParameterError(flag, value, "a finite number > 0")
@@ -108,7 +101,6 @@ def run_map(args: object) -> int:
     outputs = _outputs(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
     cellmap = _map_overrides(args, cellmap)
-    _continuous_map(cellmap)
     check_follower_offset(cellmap, offset, "--follower-offset")
     plan = tune_mission(
         cellmap,
@@ -129,7 +121,7 @@ def run_check(args: object) -> int:
     offset = _offset_option(args)
     outputs = _outputs(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
-    _continuous_map(cellmap)
+    cellmap = _map_overrides(args, cellmap)  # the time-model flags
     check_follower_offset(cellmap, offset, "--follower-offset")
     radii = list(getattr(args, "R_L", []) or [])
     at = corners(cellmap)

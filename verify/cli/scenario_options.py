@@ -54,3 +54,12 @@ def add_scenario_options(
         )
     add("--config", metavar="FILE.toml", help="read the same keys from a TOML file")
     add("--json", action="store_true", help="print the JSON result alone on stdout")
+
+
+def add_time_options(p: argparse.ArgumentParser) -> None:
+    """Add the time-model options alone (``--sample-period``, ``--latency``, the noises)."""
+    from viscert.models.parameters import FIELDS, TIME_FIELDS
+
+    for name in TIME_FIELDS:
+        f = FIELDS[name]
+        p.add_argument(f.flag, dest=f.key, type=number(f.flag), help=_help(f))

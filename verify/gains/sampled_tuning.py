@@ -8,10 +8,10 @@ cannot be reused as it is. Instead:
    set (the sampled command set contains the CT command), so its cuts are necessary;
 2. certify with the sampled-data argument the CT optimum, then candidates on a grid of the
    gains the CT cuts allow (nearest to the CT optimum first) until one is certified;
-3. prove the actuator limits for it. Without measurement noise every command is the law at a
-   state of K, so the CT proof over K covers it; with noise the commands come from measured
-   states outside K and the limits are reported UNKNOWN (not proved here). The ultimate set is
-   a continuous-time notion and is not certified for a sampled loop (None).
+3. prove the actuator limits for it (:func:`prove_sampled_actuator_limits`): without noise
+   every command is the law at a state of K, so the CT proof over K covers it; with noise
+   the proof runs over the box of measured states (K inflated by the noise). The ultimate
+   set is a continuous-time notion and is not certified for a sampled loop (None).
 
 Every gain pair reported as certified is so by a sampled-data certificate.
 """
@@ -51,7 +51,15 @@ def tune_sampled(
 
     say = progress or (lambda _msg: None)
     ct_scenario = dataclasses.replace(scenario, time=TimeModel())
-    ct = tune(ct_scenario, k1_max=k1_max, k2_max=k2_max, u_FM=u_FM, w_FM=w_FM, progress=say)
+    ct = tune(
+        ct_scenario,
+        k1_max=k1_max,
+        k2_max=k2_max,
+        u_FM=u_FM,
+        w_FM=w_FM,
+        progress=say,
+        finish=False,  # the actuator limits are proved below; no ultimate set when sampled
+    )
     tried = 0
     cert = None
     gains = (ct.k1, ct.k2)
@@ -103,17 +111,55 @@ def _actuators(
     w_FM: float | None,
     say: Callable[[str], None],
 ) -> tuple[FaceResult, ...]:
-    proved = prove_actuator_limits(scenario, u_FM, w_FM, progress=say)
+    return prove_sampled_actuator_limits(scenario, u_FM, w_FM, progress=say)
+
+
+def prove_sampled_actuator_limits(
+    scenario: Scenario,
+    u_FM: float | None,
+    w_FM: float | None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[FaceResult, ...]:
+    """+-u_F <= u_FM and +-w_F <= w_FM for every command the sampled follower can hold.
+
+    Every held command is the law at a *measured* state: a state of K (the reach-back argument
+    of :mod:`viscert.invariance.sampled_data` only uses states of K) plus an error in the noise
+    box, with the leader input of the sample in its box. Without noise that is the law over
+    K, the continuous-time proof (:func:`viscert.gains.tuning.prove_actuator_limits`). With
+    noise the same interval branch and bound runs over the box of measured states
+    :func:`viscert.models.actuation.measured_region` (K inflated by the noise, enclosed in a
+    box). A point of that box above the limit need not be a measured state of K (the box
+    holds more), so a refutation there is reported UNKNOWN, never REFUTED.
+    """
     t = scenario.time
     if t.range_noise == 0.0 and t.bearing_noise == 0.0:
-        return proved
-    note = (
-        "with measurement noise the law is evaluated at measured states outside K: "
-        "the limit is not proved for the sampled follower"
-    )
-    return tuple(
-        dataclasses.replace(f, verdict=Verdict.UNKNOWN, note=note)
-        if f.verdict is Verdict.CERTIFIED
-        else f
-        for f in proved
-    )
+        return prove_actuator_limits(scenario, u_FM, w_FM, progress=progress)
+    from viscert.invariance.branch_and_bound import bound_face
+    from viscert.models.actuation import measured_limit_split, measured_region
+    from viscert.models.numeric import split_model
+
+    say = progress or (lambda _msg: None)
+    region = measured_region(t.range_noise, t.bearing_noise)
+    out = []
+    for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
+        if limit is None:
+            continue
+        for sign in (1, -1):
+            say(f"proving |{which}| <= {limit:g} at every measured state (noise)")
+            name = f"{'+' if sign > 0 else '-'}{which} <= {limit:g} (measured)"
+            split = measured_limit_split(scenario.law.kind, which, sign, limit)
+            model = split_model(dataclasses.replace(region, name=name), split)
+            quantity = f"{'+' if sign > 0 else '-'}{which} - {limit:g}"
+            why = "the limit is met with equality, not exceeded"
+            result = bound_face(model, scenario, quantity=quantity, why=why)
+            if result.verdict is Verdict.REFUTED:
+                note = (
+                    "a point of the box of measured states exceeds the limit; the box holds "
+                    f"more than K inflated by the noise, so this is no refutation ({result.note})"
+                )
+                result = dataclasses.replace(
+                    result, verdict=Verdict.UNKNOWN, counterexample=None, note=note
+                )
+            out.append(result)
+    return tuple(out)

@@ -253,6 +253,8 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "u_LM": sc.leader.u_LM,
         "w_LM": sc.leader.w_LM,
         "forward_only": sc.leader.forward_only,
+        # the follower's sampling, latency and noise the plan is certified for (issue 11)
+        "time_model": sc.time.to_json(),
         "u_FM": plan.u_FM,
         "w_FM": plan.w_FM,
         "limit_margin": plan.limit_margin,

@@ -252,6 +252,27 @@ class _Mission:
         self.events: list[str] = []
         self.t = 0.0
 
+    def start(self, z: FloatArray, mode: _Mode) -> None:
+        """Called once at t = 0 (a sampled follower takes its first sample)."""
+
+    def next_tick(self, t: float) -> float:
+        """The next instant after ``t`` at which the follower's command changes by itself
+        (a sampled follower; inf for the continuous-time law)."""
+        return math.inf
+
+    def tick(self, t: float, z: FloatArray, mode: _Mode) -> None:
+        """The follower's update at a tick (nothing in continuous time)."""
+
+    def replay_note(self) -> str:
+        """How the follower ran, for the replay's events ("": the continuous-time law)."""
+        return ""
+
+    def recorded_inputs(
+        self, t: float, z: FloatArray, mode: _Mode
+    ) -> tuple[tuple[float, float], list[float]]:
+        """The inputs at the recorded sample (t, z) (the held command for a sampled F)."""
+        return self.inputs(z, mode)
+
     def relative(self, z: FloatArray) -> tuple[float, float, float]:
         """(2): F's position in L's frame and beta = theta_F - theta_L."""
         x, y, beta = leader_frame()(*z[:6])
@@ -428,12 +449,18 @@ def simulate_mission(
     scenario = cellmap.scenario if scenario is None else scenario
     plan = leader_plan(cellmap, R_L)
     horizon = mission_horizon(cellmap, plan) if t_max is None else float(t_max)
-    sim = _Mission(cellmap, scenario, plan)
+    if scenario.time.continuous:
+        sim = _Mission(cellmap, scenario, plan)
+    else:  # the follower as the robot runs it: held, delayed commands from noisy samples
+        from viscert.mission.sampled_replay import SampledMission
+
+        sim = SampledMission(cellmap, scenario, plan)
     meter = Meter(budget)
     L, F = cellmap.start_leader, cellmap.start_follower
     z = np.array([L.x, L.y, L.theta, F.x, F.y, F.theta])
     q0 = sim.relative(z)
     mode = _Mode(0, None, [1.0 if v >= 0 else -1.0 for v in sim.law.values(*q0, *sim.params)], None)
+    sim.start(z, mode)
     times, states, modes = [0.0], [z], [_copy(mode)]
     t, reached = 0.0, False
     outcome, why = Outcome.COMPLETED, f"reached the horizon {horizon:.4g} s before the goal"
@@ -443,7 +470,8 @@ def simulate_mission(
         meter.evaluation(out)
         return out
 
-    for _ in range(MAX_EVENTS):
+    events_seen = 0
+    while events_seen < MAX_EVENTS:
         named = sim.event_functions(mode)
         events = []
         for _, g, direction in named:
@@ -452,9 +480,10 @@ def simulate_mission(
         frozen = _copy(mode)
         try:
             meter.check()  # the wall time also runs between segments (events, samples)
+            tick = sim.next_tick(t)
             sol = solve_ivp(
                 lambda tt, zz, m=frozen: rates(tt, zz, m),
-                (t, horizon),
+                (t, min(horizon, tick)),
                 z,
                 method="DOP853",
                 rtol=RTOL,
@@ -482,6 +511,10 @@ def simulate_mission(
         if sol.status == -1:
             outcome, why = Outcome.SINGULAR, f"integrator: {sol.message} (at t = {t_end:.4g} s)"
             break
+        if sol.status == 0 and t_end < horizon:  # a tick of the sampled follower
+            t, z = t_end, sol.y[:, -1]
+            sim.tick(t, z, mode)
+            continue
         if sol.status == 0:  # the horizon
             if times[-1] != t_end:
                 times.append(t_end)
@@ -493,11 +526,14 @@ def simulate_mission(
         times.append(t)
         states.append(z)
         modes.append(frozen)
+        events_seen += 1
         if any(sim.update(named[i][0], t, z, mode) for i in hit):
             reached, outcome, why = True, Outcome.EVENT, "the leader reached the goal"
             break
-    else:
+    else:  # the while condition failed: no break
         outcome, why = Outcome.CUT_STEPS, f"event budget of {MAX_EVENTS} events (Zeno switching)"
+    if sim.replay_note():
+        sim.events.append(f"{times[-1]:.3f}: {sim.replay_note()}")
     if outcome is not Outcome.EVENT:
         sim.events.append(f"{times[-1]:.3f}: replay ended: {outcome.value}: {why}")
     steps = meter.evaluations // EVALUATIONS_PER_STEP
@@ -547,9 +583,9 @@ def _trace(
     t, z = t[order], z[order]
     modes = [modes[i] for i in order]
     v_L, v_F, rel = [], [], []
-    for zz, m in zip(z, modes, strict=True):
+    for tt, zz, m in zip(t, z, modes, strict=True):
         try:
-            a, b = sim.inputs(zz, m)
+            a, b = sim.recorded_inputs(float(tt), zz, m)
         except LAW_ERRORS:  # the state where a singular replay stopped: no inputs there
             a, b = (math.nan, math.nan), [math.nan, math.nan]
         v_L.append(a)

@@ -19,6 +19,14 @@ What is certified, and from what:
 * **Gains**: a larger leader box only shrinks the safe gain set, so the intersection of the
   per-cell regions is the worst cell's; :func:`viscert.gains.tuning.tune` is run once for it and the
   chosen (k1, k2) are certified for every cell with its own bounds (interval method).
+* **Sampled control** (a non-zero time model, issue 11): the gains come from
+  :func:`viscert.gains.sampled_tuning.tune_sampled` and every cell is certified by the
+  sampled-data argument (:mod:`viscert.invariance.sampled_data`); the actuator limits are
+  proved for every held command (noise included); no convex gain region is reported per
+  cell; the follower tube (box reachability of the continuous-time loop) does not cover a
+  held, noisy command, so the offset proofs and the whole-mission tube proof are not made
+  (UNKNOWN, with that reason; a stated ``--follower-offset`` still plans the turns); the
+  replay runs the follower as the robot would (:mod:`viscert.mission.sampled_replay`).
 * **Plan**: CERTIFIED iff every cell is, every turn is feasible, the actuator limits are
   proved over K and the whole-mission tube proof (:mod:`viscert.mission.clearance`) holds
   (:mod:`viscert.mission.verdict`; a tube failure is UNKNOWN, naming what would help); the replay
@@ -226,6 +234,7 @@ def tune_mission(
     Deterministic. Raises ParameterError for a bad ``follower_offset`` or when no gains in
     the box are safe for the worst cell (from :func:`viscert.gains.tuning.tune`).
     """
+    from viscert.gains.sampled_tuning import tune_sampled
     from viscert.gains.tuning import TuneResult, tune
 
     turns = plan_turns(cellmap, follower_offset)  # ParameterError for a bad offset
@@ -237,7 +246,9 @@ def tune_mission(
         if w_LM not in results:
             say(f"tuning the gains for the worst cell: w_LM = {w_LM:.4g} rad/s")
             scenario = _cell_scenario(cellmap.scenario, w_LM, cellmap.scenario.gains)
-            results[w_LM] = tune(
+            # sampled control: gains certified by the sampled-data argument
+            tuner = tune if scenario.time.continuous else tune_sampled
+            results[w_LM] = tuner(
                 scenario,
                 k1_max=k1_max,
                 k2_max=k2_max,
@@ -275,7 +286,7 @@ def tune_mission(
         tuned.eps_r,
         ""
         if tuned.eps_r is not None
-        else (ultimate.reason if ultimate is not None else "law without an ultimate-set template"),
+        else (ultimate.reason if ultimate is not None else _no_ultimate(cellmap.scenario)),
     )
     assert tuned_state is not None  # set by the first of the OFFSET_ROUNDS (>= 1) rounds
     actuators = results[tuned_state[1]].actuators
@@ -286,6 +297,13 @@ def tune_mission(
     chosen = results[tuned_state[1]]
     limits = tuple((n, p) for n, p in chosen.allowed if not n.startswith("visibility") and p)
     return dataclasses.replace(plan, limit_margin=chosen.limit_margin, limits=limits)
+
+
+def _no_ultimate(scenario: Scenario) -> str:
+    """Why the plan has no eps_r when the tuner returned no ultimate set."""
+    if not scenario.time.continuous:
+        return "not certified for a sampled follower (the ultimate set is a continuous-time notion)"
+    return "law without an ultimate-set template"
 
 
 def _require_turnable(cellmap: CellMap) -> None:
@@ -328,10 +346,11 @@ def check_mission(
     turns = with_replay(plan_turns(cm, follower_offset, R_L, proved), trace, cm)
     turns = _with_proofs(turns, proved)
     cells = _certify_cells(cm, sources, {}, gains, (DEFAULT_K1_MAX, DEFAULT_K2_MAX), say)
-    from viscert.gains.tuning import prove_actuator_limits
+    from viscert.gains.sampled_tuning import prove_sampled_actuator_limits
 
     worst = _cell_scenario(cm.scenario, max(c.w_LM for c in cells), gains)
-    actuators = prove_actuator_limits(worst, cm.u_FM, cm.w_FM, progress=say)
+    # every command the (sampled, noisy) follower can hold; the CT proof when continuous
+    actuators = prove_sampled_actuator_limits(worst, cm.u_FM, cm.w_FM, progress=say)
     eps = (None, "not searched (given gains)")
     clearance = _clearance(cm, gains, tube, follower, say)
     plan = _assemble(
@@ -367,11 +386,12 @@ def _certify_cells(
         if w not in certificates:
             say(f"certifying cell '{cell.name}' (w_LM = {w:.4g} rad/s)")
             certificates[w] = certify(scenario, method="interval")
-        if w not in regions:
+        if w not in regions and scenario.time.continuous:
             say(f"gain region of cell '{cell.name}'")
             regions[w] = gain_region(scenario, k1_max=box[0], k2_max=box[1], k2=gains.k2)
+        # A sampled cell has no convex certified region (viscert.gains.sampled_region): None.
         cell_plan = CellPlan(
-            j, cell.name, scenario.leader.u_LM, w, dict(src), certificates[w], regions[w]
+            j, cell.name, scenario.leader.u_LM, w, dict(src), certificates[w], regions.get(w)
         )
         cells.append(cell_plan)
     return cells

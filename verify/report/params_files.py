@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from viscert.mission.plan import MissionPlan, finite_or_none, plan_json
-from viscert.models.parameters import SCENARIO_FIELDS
+from viscert.models.parameters import SCENARIO_FIELDS, TIME_FIELDS
 from viscert.report.atomic_files import write_texts
 
 JSON_NAME = "certified_params.json"
@@ -37,7 +37,7 @@ def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
     scenario = {
         f.name: float(value)  # type: ignore[arg-type]
         for f, value in zip(SCENARIO_FIELDS, plan.scenario.to_dict().values(), strict=True)
-        if f.kind is float and f.name not in ("k1", "k2")
+        if f.kind is float and f.name not in ("k1", "k2", *TIME_FIELDS)
     }
     return {
         "certified": plan.verdict.value == "certified",
@@ -46,6 +46,7 @@ def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
         "map_digest": plan.map_digest,
         "law": plan.scenario.law.kind.value,
         **scenario,
+        **control_timing(plan),
         "k1": float(plan.k1),
         "k2": float(plan.k2),
         "eps_r": finite_or_none(plan.eps_r),
@@ -54,6 +55,22 @@ def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
         "cell_names": [c.name for c in plan.cells],
         "cell_w_LM": [float(c.w_LM) for c in plan.cells],
         "cell_verdict": [c.verdict.value for c in plan.cells],
+    }
+
+
+def control_timing(plan: MissionPlan) -> dict[str, float]:
+    """The time model the certificate assumes, with units in the keys (issue 11).
+
+    The follower node must sample at ``sample_period_s`` (0: continuously), apply each
+    command at most ``latency_s`` after its measurement and measure within ``range_noise_m``
+    and ``bearing_noise_rad``: a robot that runs slower, later or noisier is not covered.
+    """
+    t = plan.scenario.time
+    return {
+        "sample_period_s": float(t.sample_period),
+        "latency_s": float(t.latency),
+        "range_noise_m": float(t.range_noise),
+        "bearing_noise_rad": float(t.bearing_noise),
     }
 
 
