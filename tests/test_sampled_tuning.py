@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from sampled_loop import Loop, boundary_starts, law, simulate
-from test_sampled_data import INSET, LEAVE_TOL, MEASURED, loop_of, run_cli
+from test_sampled_data import INSET, LEAVE_TOL, MEASURED, loop_of, run_cli, with_time
+from viscert.gains import sampled_region as sampled_region_module
+from viscert.gains.polygon import contains
+from viscert.gains.sampled_region import sampled_region
 from viscert.gains.sampled_tuning import prove_sampled_actuator_limits, tune_sampled
 from viscert.invariance.certificate import Verdict
 from viscert.invariance.certify import certify
@@ -33,11 +38,51 @@ def test_tuned_gains_are_certified_for_the_time_model_and_survive_the_simulation
     assert np.max(worst) <= LEAVE_TOL
 
 
-def test_tune_plot_with_a_time_model_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, err = run_cli(
-        capsys, "tune", "--law", "los-measured", "--sample-period", "0.05", "--plot", "x"
+def test_tune_plot_with_a_time_model_draws_the_sampled_proofs(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sampled_region_module, "SAMPLED_GRID", 3)  # a fast figure
+    stem = tmp_path / "tuned"
+    argv = ("tune", "--law", "los-measured", "--sample-period", "0.05", "--plot", str(stem))
+    code, _out, err = run_cli(capsys, *argv, "--k1-max", "4", "--k2-max", "8")
+    assert code == 0, err
+    assert stem.with_suffix(".png").stat().st_size > 0 and stem.with_suffix(".svg").exists()
+    assert "sampled proof: yes" in stem.with_suffix(".svg").read_text()
+
+
+# ------------------------------------------------------------------ the region with a time model
+def test_the_sampled_certified_grid_shrinks_as_the_period_grows() -> None:
+    """Each point certified at T_S = 0.06 is certified at 0.02 (the held command set grows
+    with T_S), fewer are, all lie in the CT polygon, and one survives the simulation."""
+    box = {"k1_max": 4.0, "k2_max": 8.0, "grid": 4}
+    slow = sampled_region(with_time(MEASURED, sample_period=0.06), **box)
+    fast = sampled_region(with_time(MEASURED, sample_period=0.02), **box)
+    assert [p[:2] for p in slow.points] == [p[:2] for p in fast.points]  # the same grid
+    assert set(slow.certified) <= set(fast.certified)
+    assert 0 < len(slow.certified) < len(fast.certified)
+    polygon = np.asarray(slow.continuous.vertices)
+    assert all(contains(polygon, np.array(p)) for p in fast.certified)
+    chosen = dataclasses.replace(
+        with_time(MEASURED, sample_period=0.06), gains=Gains(*slow.certified[0])
     )
-    assert code == 2 and out == "" and "--plot: got 'x'" in err
+    loop = loop_of(chosen)
+    worst = simulate(loop, boundary_starts(loop, 40, INSET, seed=9), horizon=1.0, substeps=5)
+    assert np.max(worst) <= LEAVE_TOL
+
+
+def test_region_cli_with_a_time_model(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sampled_region_module, "SAMPLED_GRID", 3)
+    argv = ("region", "--law", "los-measured", "--sample-period", "0.05", "--k1-max", "4")
+    code, out, err = run_cli(capsys, *argv, "--k2-max", "8", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["time_model"]["sample_period_s"] == 0.05 and data["sampled_grid"] == 3
+    assert any(p[2] == "certified" for p in data["sampled_points"])
+    assert "not convex" in data["sampled_note"]
+    code, out, err = run_cli(capsys, *argv, "--k2", "2")
+    assert code == 2 and out == "" and "--k2" in err
 
 
 # ------------------------------------------------------------------ actuator limits under noise

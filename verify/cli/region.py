@@ -128,10 +128,12 @@ def run(args: argparse.Namespace) -> int:
     from viscert.invariance.certificate import finite_json
     from viscert.models.errors import ParameterError
 
-    scenario = scenario_from(args)
+    scenario = scenario_from(args, sampled_ok=True)
     k1_max, k2_max = box_from(args)
     if args.plot is not None:
         check_plot_stem("--plot", args.plot)
+    if not scenario.time.continuous:
+        return run_sampled(args, scenario, (k1_max, k2_max))
     if args.k2_query is not None and not (0.0 < args.k2_query <= k2_max):
         raise ParameterError("k2", args.k2_query, f"a number in (0, k2_max = {k2_max:g}]")
     progress = None if args.json else StderrProgress(sys.stderr)
@@ -176,3 +178,86 @@ def run(args: argparse.Namespace) -> int:
         build_files(Path(args.plot), lambda stem: plot_region(region, stem, title=title))
     sys.stdout.write((text if args.json else report(region)) + "\n")
     return ExitCode.OK
+
+
+def sampled_points(result: Any) -> tuple[tuple[float, float, bool], ...]:
+    """(k1, k2, certified) of a :class:`viscert.gains.sampled_region.SampledRegion`."""
+    from viscert.invariance.certificate import Verdict
+
+    return tuple((a, b, v is Verdict.CERTIFIED) for a, b, v, _ in result.points)
+
+
+def sampled_title(scenario: Any) -> str:
+    from viscert.models.parameters import DEG
+
+    t = scenario.time
+    return (
+        f"law {scenario.law.kind.value}, T_S = {t.sample_period:g} s, TAU = {t.latency:g} s, "
+        f"E_R = {t.range_noise:g} m, E_PHI = {t.bearing_noise / DEG:g} deg"
+    )
+
+
+def run_sampled(args: argparse.Namespace, scenario: Any, box: tuple[float, float]) -> int:
+    """``region`` with a time model: the CT region, and sampled-data proofs on its grid.
+
+    The sampled safe set is not convex (:mod:`viscert.gains.sampled_region`): no polygon is
+    claimed for it, only the grid points each certified by its own proof. Exit 0 when at
+    least one point is certified, 3 when none is, 2 when the CT region is already empty.
+    ``--k2`` and ``--method sos`` are continuous-time questions: refused (exit 2).
+    """
+    from viscert.cli.certify import StderrProgress
+    from viscert.gains.sampled_region import sampled_region
+    from viscert.invariance.certificate import finite_json
+    from viscert.models.errors import ParameterError
+
+    if args.k2_query is not None:
+        raise ParameterError("--k2", args.k2_query, "no --k2 with a time model (no convex region)")
+    if args.region_method != MethodName.INTERVAL:
+        raise ParameterError("--method", args.region_method, "interval with a time model")
+    progress = None if args.json else StderrProgress(sys.stderr)
+    try:
+        result = sampled_region(
+            scenario,
+            k1_max=box[0],
+            k2_max=box[1],
+            progress=None if progress is None else (lambda stage: progress(stage)),
+        )
+    finally:
+        if progress is not None:
+            progress.close()
+    region = result.continuous
+    if region.empty:
+        sys.stderr.write(
+            f"viscert: error: gains: got none in the box k1 <= {box[0]:g}, k2 <= {box[1]:g},"
+            f" expected certified gains ({region.empty_reason}; continuous time already)\n"
+        )
+        return ExitCode.BAD_INPUT
+    out = region_json(region, scenario)
+    out["time_model"] = scenario.time.to_json()
+    out["sampled_grid"] = result.grid
+    out["sampled_points"] = [[a, b, v.value, m] for a, b, v, m in result.points]
+    out["sampled_note"] = (
+        "continuous-time region (time model dropped) and, at each grid point inside it, a "
+        "sampled-data certificate: the sampled safe set is not convex, each point is a proof "
+        "for that gain pair only"
+    )
+    text = json.dumps(finite_json(out), sort_keys=True, indent=2, allow_nan=False)
+    if args.plot is not None:
+        from pathlib import Path
+
+        from viscert.report.atomic_files import build_files
+        from viscert.report.region_figure import plot_region
+
+        grid = sampled_points(result)
+        title = sampled_title(scenario)
+        build_files(Path(args.plot), lambda stem: plot_region(region, stem, title=title, grid=grid))
+    certified = result.certified
+    lines = [
+        report(region),
+        f"sampled-data proofs on a {result.grid} x {result.grid} grid inside the "
+        f"continuous-time region: {len(certified)} of {len(result.points)} certified "
+        "(points, not a region: the sampled safe set is not convex)",
+        *(f"  certified ({a:.6g}, {b:.6g})" for a, b in certified),
+    ]
+    sys.stdout.write((text if args.json else "\n".join(lines)) + "\n")
+    return ExitCode.OK if certified else ExitCode.UNKNOWN

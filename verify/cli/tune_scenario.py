@@ -86,7 +86,16 @@ def plot_tuning(scenario: Any, result: Any, path: str, box: tuple[float, float])
     from viscert.report.atomic_files import build_files
     from viscert.report.region_figure import plot_region
 
-    region = gain_region(scenario, k1_max=box[0], k2_max=box[1])
+    grid: tuple[tuple[float, float, bool], ...] = ()
+    title = f"tuned gains, law {scenario.law.kind.value}"
+    if scenario.time.continuous:
+        region = gain_region(scenario, k1_max=box[0], k2_max=box[1])
+    else:  # the CT region and sampled-data proofs on a grid (not convex: no polygon)
+        from viscert.cli.region import sampled_points, sampled_title
+        from viscert.gains.sampled_region import sampled_region
+
+        sampled = sampled_region(scenario, k1_max=box[0], k2_max=box[1])
+        region, grid, title = sampled.continuous, sampled_points(sampled), sampled_title(scenario)
     limits = tuple(
         (name, polygon)
         for name, polygon in result.allowed
@@ -97,9 +106,10 @@ def plot_tuning(scenario: Any, result: Any, path: str, box: tuple[float, float])
         lambda stem: plot_region(
             region,
             stem,
-            title=f"tuned gains, law {scenario.law.kind.value}",
+            title=title,
             chosen=(result.k1, result.k2),
             limits=limits,
+            grid=grid,
         ),
     )
 
@@ -125,11 +135,6 @@ def run_scenario(args: argparse.Namespace) -> int:
     u_FM = _limit("--u-fm", args.u_fm)
     w_FM = _limit("--w-fm", args.w_fm)
     if args.plot is not None:
-        if not scenario.time.continuous:
-            from viscert.models.errors import ParameterError
-
-            expected = "no --plot with a time model (the region figure is continuous-time)"
-            raise ParameterError("--plot", args.plot, expected)
         check_plot_stem("--plot", args.plot)
     from viscert.gains.sampled_tuning import tune_sampled
 

@@ -31,6 +31,8 @@ def _draw(
     limits: tuple[tuple[str, tuple[tuple[float, float], ...]], ...],
     *,
     legend: bool,
+    grid: tuple[tuple[float, float, bool], ...] = (),
+    grid_label: str = "",
 ) -> None:
     """Everything of the figure on one axes; labels (for the legend) only if ``legend``."""
 
@@ -43,7 +45,11 @@ def _draw(
     if region.vertices:
         inner = np.array(region.vertices + region.vertices[:1])
         ax.fill(
-            inner[:, 0], inner[:, 1], color="tab:green", alpha=0.3, label=label("certified region")
+            inner[:, 0],
+            inner[:, 1],
+            color="tab:green",
+            alpha=0.3,
+            label=label("certified region (CT)" if grid else "certified region"),
         )
         ax.plot(inner[:, 0], inner[:, 1], "o-", color="tab:green", ms=3, lw=1.0)
     for name, points in extra_boundaries.items():
@@ -61,6 +67,11 @@ def _draw(
                 lw=1.4,
                 label=label(f"limit: {name}") if j == 0 else None,
             )
+    if grid:
+        ok = np.array([(a, b) for a, b, good in grid if good]).reshape(-1, 2)
+        ax.plot(ok[:, 0], ok[:, 1], "s", color="tab:blue", ms=6, label=label(f"{grid_label}: yes"))
+        no = np.array([(a, b) for a, b, good in grid if not good]).reshape(-1, 2)
+        ax.plot(no[:, 0], no[:, 1], "x", color="0.4", ms=6, label=label(f"{grid_label}: no"))
     if chosen is not None:
         ax.plot([chosen[0]], [chosen[1]], "r*", ms=12, label=label("chosen gains"))
     if region.k2_min is not None:
@@ -93,6 +104,8 @@ def plot_region(
     chosen: tuple[float, float] | None = None,
     extra_boundaries: dict[str, list[tuple[float, float]]] | None = None,
     limits: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = (),
+    grid: tuple[tuple[float, float, bool], ...] = (),
+    grid_label: str = "sampled proof",
 ) -> list[Path]:
     """Draw ``region`` and save it as PNG and SVG next to ``path``; return the paths written.
 
@@ -100,6 +113,9 @@ def plot_region(
     (:func:`viscert.gains.tuning.limit_polygons`); each is drawn as the lines where it cuts
     the box (:func:`cut_edges`), with a legend entry, so a reader sees which limit the
     chosen gains sit near; with the chosen gains and limits a second panel zooms in on them.
+    ``grid``: (k1, k2, certified) points of a sampled-data proof
+    (:mod:`viscert.gains.sampled_region`), drawn as squares (certified) and crosses (not):
+    points, not a region (that safe set is not convex).
     """
     import matplotlib
 
@@ -111,7 +127,16 @@ def plot_region(
     fig, axes = plt.subplots(1, 2 if zoom else 1, figsize=(13.6 if zoom else 8.4, 4.8))
     axes = list(np.atleast_1d(axes))
     for i, ax in enumerate(axes):
-        _draw(ax, region, chosen, extra_boundaries or {}, limits, legend=i == 0)
+        _draw(
+            ax,
+            region,
+            chosen,
+            extra_boundaries or {},
+            limits,
+            legend=i == 0,
+            grid=grid,
+            grid_label=grid_label,
+        )
     ax = axes[0]
     pad = PLOT_PAD * max(region.box)
     ax.set_xlim(-pad, region.box[0] + pad)
