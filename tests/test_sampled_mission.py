@@ -131,3 +131,27 @@ def test_tune_map_with_a_time_model_chooses_sampled_certified_gains() -> None:
     assert plan.verdict is Verdict.UNKNOWN and SAMPLED_TUBE_FAILURE in plan.reason
     assert "sampled follower" in plan.eps_r_reason and plan.eps_r is None
     assert plan.replay["reached_goal"] is True and plan.replay["max_h"] < 0.0
+
+
+# ------------------------------------------------------------------ the commands that refuse it
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (("reach", "--law", "los-measured", "--sample-period", "0.05"), "sample_period"),
+        (("reach", "--law", "los-measured", "--latency", "0.01"), "latency"),
+        (
+            ("falsify", "--law", "los-measured", "--bearing-noise-deg", "1", "--from", "1,0,0"),
+            "bearing_noise_deg",
+        ),
+        (("chain", "--n", "3", "--range-noise", "0.01"), "range_noise"),
+    ],
+)
+def test_commands_without_a_sampled_proof_refuse_the_time_model(
+    capsys: pytest.CaptureFixture[str], argv: tuple[str, ...], field: str
+) -> None:
+    """reach and falsify integrate the continuous-time law; chain hands down bounds proved
+    over K: exit 2, nothing on stdout, the field named, the reason given."""
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 2 and out == "", err
+    assert field in err and ("continuous-time" in err or "noisy measured states" in err)
+    assert "Traceback" not in err

@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     except ParameterError as err:
         raise ParameterError("--n", args.n, err.expected) from err
     values = settings(args)  # defaults, --config, flags (max_boxes checked there)
-    scenario = build_scenario(values)
+    scenario = _noise_free(build_scenario(values))
     box = box_from(args)
     max_boxes = int(values["max_boxes"])
     progress = None if args.json else StderrProgress(sys.stderr)
@@ -115,3 +115,24 @@ def run(args: argparse.Namespace) -> int:
     text = json.dumps(data, sort_keys=True, indent=2, allow_nan=False) if args.json else table(data)
     sys.stdout.write(text + "\n")
     return exit_code(chain.verdict)
+
+
+def _noise_free(scenario: Any) -> Any:
+    """``scenario`` unless it has measurement noise: ParameterError naming the noise field.
+
+    The bounds handed down the chain are F's inputs proved over K; a noisy follower applies
+    the law at measured states outside K, which those bounds do not cover (a sampled,
+    delayed but exact follower holds the law at a state of K, and is covered).
+    """
+    from viscert.models.errors import ParameterError
+    from viscert.models.parameters import FIELDS, user_value
+
+    for name in ("range_noise", "bearing_noise"):
+        value = getattr(scenario.time, name)
+        if value != 0.0:
+            expected = (
+                "0 with chain (the input bounds handed down are proved over K, not over "
+                "the noisy measured states)"
+            )
+            raise ParameterError(FIELDS[name].key, user_value(name, value), expected)
+    return scenario
