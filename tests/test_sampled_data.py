@@ -160,7 +160,7 @@ def test_bad_config_and_map_values_name_the_key(
     assert code == 2 and "follower.range_noise_m: got -0.5" in err
 
 
-def test_map_keys_read_and_mission_tools_refuse_them(
+def test_map_keys_are_read_and_the_mission_tools_certify_for_them(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     import tomllib
@@ -171,11 +171,17 @@ def test_map_keys_read_and_mission_tools_refuse_them(
     assert parse_map(tomllib.loads(text)).scenario.time.sample_period == 0.02
     path = tmp_path / "m.toml"
     path.write_text(text)
-    code, _, err = run_cli(capsys, "tune", "--map", str(path))
-    assert code == 2 and "sample_period: got 0.02" in err
+    argv = ("check-mission", "--map", str(path), "--k1", "0.95", "--k2", "1.9", "--R-L", "3.2")
+    out_dir = str(tmp_path / "out")
+    code, out, err = run_cli(capsys, *argv, "--follower-offset", "0.5", "--out", out_dir, "--json")
+    assert code == 3, err  # every cell certified for T_S = 0.02 s; the tubes are unknown
+    plan = json.loads(out)
+    assert plan["time_model"]["sample_period_s"] == 0.02
+    assert all(c["verdict"] == "certified" for c in plan["cells"])
+    assert plan["proofs"]["tubes"]["status"] == "unknown"
 
 
-@pytest.mark.parametrize("command", ["region", "reach"])
+@pytest.mark.parametrize("command", ["reach"])
 def test_continuous_time_commands_refuse_a_time_model(
     capsys: pytest.CaptureFixture[str], command: str
 ) -> None:

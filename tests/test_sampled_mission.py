@@ -90,6 +90,8 @@ def test_check_mission_with_a_time_model_is_unknown_for_the_tubes_only() -> None
     assert proofs["actuators"].status == "certified"  # over the noisy measured states
     assert proofs["replay"].status == "certified"
     assert plan.verdict is Verdict.UNKNOWN and SAMPLED_TUBE_FAILURE in plan.reason
+    assert "held, delayed, noisy command set" in plan.reason  # what would help
+    assert "over K + noise" in proofs["actuators"].detail
     params = ros_parameters(plan)
     assert params["sample_period_s"] == T_S and params["latency_s"] == TAU
     assert params["bearing_noise_rad"] == pytest.approx(0.5 * DEG, rel=1e-15)
@@ -130,7 +132,7 @@ def test_tune_map_with_a_time_model_chooses_sampled_certified_gains() -> None:
     assert all(c.region is None for c in plan.cells)  # no convex region for a sampled cell
     assert plan.verdict is Verdict.UNKNOWN and SAMPLED_TUBE_FAILURE in plan.reason
     assert "sampled follower" in plan.eps_r_reason and plan.eps_r is None
-    assert plan.replay["reached_goal"] is True and plan.replay["max_h"] < 0.0
+    assert plan.replay["reached_goal"] is True and plan.trace.max_h < 0.0
 
 
 # ------------------------------------------------------------------ the commands that refuse it

@@ -454,7 +454,7 @@ def simulate_mission(
     else:  # the follower as the robot runs it: held, delayed commands from noisy samples
         from viscert.mission.sampled_replay import SampledMission
 
-        sim = SampledMission(cellmap, scenario, plan)
+        sim = cast(_Mission, SampledMission(cellmap, scenario, plan))  # a subclass
     meter = Meter(budget)
     L, F = cellmap.start_leader, cellmap.start_follower
     z = np.array([L.x, L.y, L.theta, F.x, F.y, F.theta])

@@ -33,6 +33,11 @@ from viscert.mission.turns import SOURCE_NONE, SOURCE_PROVED
 
 def tube_help(clearance: ClearanceProof) -> str:
     """What would let the whole-mission tube proof succeed, from what it failed on."""
+    if "not built for a sampled follower" in clearance.reason:  # turns.SAMPLED_TUBE_FAILURE
+        return (
+            "a follower tube of the held, delayed, noisy command set (not implemented); the "
+            "per-cell sampled-data certificates hold"
+        )
     hints = []
     walls = (clearance.leader_clearance, clearance.follower_clearance)
     if any(math.isnan(v) for v in walls):
@@ -61,7 +66,10 @@ def limits_proof(actuators: Sequence[FaceResult]) -> MissionProof:
     bad = [a for a in actuators if a.verdict is not Verdict.CERTIFIED]
     if not bad:
         worst = max(a.margin for a in actuators)
-        detail = f"every limit proved over K (largest proved max of +-input - limit {worst:.4g})"
+        where = "K + noise" if any("(measured)" in a.name for a in actuators) else "K"
+        detail = (
+            f"every limit proved over {where} (largest proved max of +-input - limit {worst:.4g})"
+        )
         return MissionProof("actuators", Verdict.CERTIFIED.value, detail)
     status = Verdict.REFUTED if any(a.verdict is Verdict.REFUTED for a in bad) else Verdict.UNKNOWN
     detail = "; ".join(f"{a.name}: {a.verdict.value} ({a.touch or a.note})" for a in bad)
