@@ -62,23 +62,27 @@ def limit_split(kind: LawKind, which: str, sign: int, limit: float) -> AffineSpl
     return AffineSplit(c0 - value, c1, c2, b_u, b_w)
 
 
-def measured_region(range_noise: float, bearing_noise: float) -> Face:
+def measured_region(
+    range_noise: float, bearing_noise: float, *, include_collision: bool = True
+) -> Face:
     """A box of *measured* states (rho_m, theta, phi_m) holding K inflated by the noise box.
 
     A noisy follower evaluates the law at rho_m = rho + e_rho, phi_m = phi + e_phi with
     (rho, phi) in K, |e_rho| <= E_R, |e_phi| <= E_PHI. Over K, 2 r_0 <= rho <= L_s (the range
     bound L_s cos(alpha) / cos(phi) is largest at |phi| = alpha) and |phi| <= alpha, so the
     box rho_m in [2 r_0 - E_R, L_s + E_R], |phi_m| <= alpha + E_PHI (theta free) holds every
-    measured state. The noise bounds enter as exact rationals of the given floats.
+    measured state (without the collision face K reaches down to rho = 0: then
+    rho_m >= -E_R). The noise bounds enter as exact rationals of the given floats.
     """
     e_r, e_phi = sp.Rational(range_noise), sp.Rational(bearing_noise)
+    rho_lo = 2 * s.r_0 - e_r if include_collision else -e_r
     return Face(
         name="K + noise",
         constraint=Constraint.H1,
         h=sp.Integer(0),
         fixed=(),
         free=(
-            (s.rho, 2 * s.r_0 - e_r, s.L_s + e_r),
+            (s.rho, rho_lo, s.L_s + e_r),
             (s.theta, -sp.pi, sp.pi),
             (s.phi, -s.alpha - e_phi, s.alpha + e_phi),
         ),

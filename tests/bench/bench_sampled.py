@@ -4,7 +4,8 @@ Figures (issue 11): a sampled certificate of the default formation (goal < 1 s, 
 generation), ``--max-sample-period`` (goal < 10 s), and for three scenarios the certified
 ``max_sample_period`` next to the smallest T_S at which the independent simulation of
 ``tests/sampled_loop.py`` (greedy worst leader, worst-sign noise) loses L, scanned upwards
-by a factor SCAN_FACTOR. Run: ``cd tests/bench && python bench_sampled.py``.
+by a factor SCAN_FACTOR; and the built-in mission replayed in continuous time and as the robot
+runs it (``--replay``: those figures alone). Run: ``cd tests/bench && python bench_sampled.py``.
 """
 
 from __future__ import annotations
@@ -86,6 +87,31 @@ def smallest_loss(sc: Scenario, start: float, *, limit: float = 20.0) -> float |
     return None
 
 
+def replay_times() -> dict[str, object]:
+    """The built-in mission replayed in continuous time and as the robot runs it (T_S 0.05 s,
+    TAU 0.02 s, 0.5 deg): the sampled replay integrates between command changes."""
+    from viscert.mission.simulation import simulate_mission
+    from viscert.mission.turns import corners
+    from viscert.models.map_format import default_map
+
+    cellmap = default_map()
+    radii = dict.fromkeys(corners(cellmap), 3.2)
+    out: dict[str, object] = {}
+    seconds = []
+    for name, time_model in (
+        ("continuous-time", TimeModel()),
+        ("sampled", TimeModel(sample_period=0.05, latency=0.02, bearing_noise=0.5 * DEG)),
+    ):
+        sc = dataclasses.replace(cellmap.scenario, time=time_model)
+        start = time.perf_counter()
+        trace = simulate_mission(cellmap, sc, R_L=radii, sample_dt=0.01)
+        seconds.append(time.perf_counter() - start)
+        out[f"mission replay, {name} [s]"] = seconds[-1]
+        out[f"  max h_k ({name})"] = trace.max_h
+    out["  sampled / continuous-time replay"] = seconds[1] / seconds[0]
+    return out
+
+
 def benchmark() -> dict[str, object]:
     out: dict[str, object] = {}
     measured = scenario_of(1.0, 2.0, 0.0, 0.0, 0.0)
@@ -104,6 +130,7 @@ def benchmark() -> dict[str, object]:
     start = time.perf_counter()
     largest_certified(measured, "sample_period")
     out["max_sample_period search (los-measured 1, 2) [s]"] = time.perf_counter() - start
+    out.update(replay_times())
     for case in SCENARIOS:
         sc = scenario_of(*case)
         found = largest_certified(sc, "sample_period")
@@ -120,5 +147,9 @@ def benchmark() -> dict[str, object]:
 
 
 if __name__ == "__main__":
+    if sys.argv[1:] == ["--replay"]:  # the replay figures alone
+        for key, value in replay_times().items():
+            print(f"  {key}: {value}")
+        raise SystemExit(0)
     for key, value in benchmark().items():
         print(f"  {key}: {value}")

@@ -140,7 +140,9 @@ def prove_sampled_actuator_limits(
     from viscert.models.numeric import split_model
 
     say = progress or (lambda _msg: None)
-    region = measured_region(t.range_noise, t.bearing_noise)
+    region = measured_region(
+        t.range_noise, t.bearing_noise, include_collision=scenario.include_collision
+    )
     out = []
     for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
         if limit is None:
