@@ -157,3 +157,20 @@ def test_commands_without_a_sampled_proof_refuse_the_time_model(
     assert code == 2 and out == "", err
     assert field in err and ("continuous-time" in err or "noisy measured states" in err)
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "field"),
+    [
+        ("--latency", "-1", "latency: got -1"),
+        ("--sample-period", "nan", "sample_period"),
+        ("--bearing-noise-deg", "inf", "bearing_noise_deg"),
+    ],
+)
+def test_check_mission_bad_time_values_exit_2_and_write_nothing(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, flag: str, value: str, field: str
+) -> None:
+    argv = ("check-mission", "--k1", "0.95", "--k2", "1.9", "--R-L", "3.2", flag, value)
+    code, out, err = run_cli(capsys, *argv, "--out", str(tmp_path / "out"))
+    assert code == 2 and out == "" and field in err, err
+    assert not (tmp_path / "out").exists()
