@@ -19,30 +19,44 @@ from viscert.models.parameters import LawKind
 from viscert.models.ultimate import frac
 from viscert.models.visibility import FRONT, Constraint, Face
 
-#: The region K itself: rho = 2 r_0 + frac (D / cos(phi) - 2 r_0), frac in [0, 1].
-K_REGION = Face(
-    name="K",
-    constraint=Constraint.H1,
-    h=sp.Integer(0),
-    fixed=((s.rho, 2 * s.r_0 + frac * (FRONT / sp.cos(s.phi) - 2 * s.r_0)),),
-    free=(
-        (frac, sp.Integer(0), sp.Integer(1)),
-        (s.theta, -sp.pi, sp.pi),
-        (s.phi, -s.alpha, s.alpha),
-    ),
-)
+
+def k_region(include_collision: bool = True) -> Face:
+    """The region K itself: rho = rho_lo + frac (D / cos(phi) - rho_lo), frac in [0, 1].
+
+    rho_lo = 2 r_0 with the collision face; without it K reaches down to rho = 0 (where the
+    ``los`` feed-forward grows without bound: a proof over K then fails honestly there).
+    """
+    rho_lo = 2 * s.r_0 if include_collision else sp.Integer(0)
+    return Face(
+        name="K",
+        constraint=Constraint.H1,
+        h=sp.Integer(0),
+        fixed=((s.rho, rho_lo + frac * (FRONT / sp.cos(s.phi) - rho_lo)),),
+        free=(
+            (frac, sp.Integer(0), sp.Integer(1)),
+            (s.theta, -sp.pi, sp.pi),
+            (s.phi, -s.alpha, s.alpha),
+        ),
+    )
+
+
+#: K with the collision face (rho >= 2 r_0), the region of the default scenario.
+K_REGION = k_region(True)
 
 
 @cache
-def input_split(kind: LawKind, which: str) -> AffineSplit:
+def input_split(kind: LawKind, which: str, include_collision: bool = True) -> AffineSplit:
     """Affine split of u_F ("u_F") or w_F ("w_F") over the region K, in (frac, theta, phi)
     (derived once per machine, :mod:`viscert.models.derivation_cache`)."""
     if which not in ("u_F", "w_F"):
         raise ValueError(f"which: got {which!r}, expected 'u_F' or 'w_F'")
-    return cached(("input_split", kind.value, which), lambda: _derive_input_split(kind, which))
+    key: tuple[str, ...] = ("input_split", kind.value, which)
+    if not include_collision:
+        key = (*key, "no-collision")
+    return cached(key, lambda: _derive_input_split(kind, which, include_collision))
 
 
-def _derive_input_split(kind: LawKind, which: str) -> AffineSplit:
+def _derive_input_split(kind: LawKind, which: str, include_collision: bool) -> AffineSplit:
     loop = polar_closed_loop(kind)
     if which == "u_F":
         expr = loop.u_F
@@ -50,13 +64,16 @@ def _derive_input_split(kind: LawKind, which: str) -> AffineSplit:
         expr = loop.w_F
     else:
         raise ValueError(f"which: got {which!r}, expected 'u_F' or 'w_F'")
-    expr = expr.subs(s.rho, dict(K_REGION.fixed)[s.rho])
+    expr = expr.subs(s.rho, dict(k_region(include_collision).fixed)[s.rho])
     return affine_split(expr)
 
 
-def limit_split(kind: LawKind, which: str, sign: int, limit: float) -> AffineSplit:
-    """Split of sign * input - limit: its worst case < 0 on K means sign * input < limit."""
-    base = input_split(kind, which)
+def limit_split(
+    kind: LawKind, which: str, sign: int, limit: float, include_collision: bool = True
+) -> AffineSplit:
+    """Split of sign * input - limit: its worst case < 0 on K means sign * input < limit
+    (K of :func:`k_region`: with or without the collision face)."""
+    base = input_split(kind, which, include_collision)
     value = sp.Float(limit, 17)
     c0, c1, c2, b_u, b_w = (sign * part for part in base.parts())
     return AffineSplit(c0 - value, c1, c2, b_u, b_w)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from viscert.invariance.certificate import FaceResult, Verdict
-from viscert.models.actuation import K_REGION, limit_split
+from viscert.models.actuation import k_region, limit_split
 from viscert.models.errors import ParameterError
 from viscert.models.numeric import split_model
 from viscert.models.parameters import LeaderBounds, Scenario
@@ -111,7 +111,10 @@ def sampled_maximum(scenario: Scenario, which: str, sign: int) -> float:
     """The largest sampled sign * input over a grid of K (worst leader vertex); a guess."""
     from viscert.invariance.sampling import margin_at
 
-    model = split_model(K_REGION, limit_split(scenario.law.kind, which, sign, 0.0))
+    collision = scenario.include_collision
+    model = split_model(
+        k_region(collision), limit_split(scenario.law.kind, which, sign, 0.0, collision)
+    )
     axes = [np.linspace(lo, hi, GUESS_GRID) for lo, hi in model.bounds(scenario)]
     grid = np.meshgrid(*axes, indexing="ij", sparse=True)
     value = float(np.max(margin_at(model, scenario, *grid)))
@@ -126,8 +129,12 @@ def prove_bound(scenario: Scenario, which: str, sign: int, *, max_boxes: int) ->
     limit = guess + max(GUESS_PAD_REL * abs(guess), GUESS_PAD_ABS)
     result: FaceResult | None = None
     for _ in range(MAX_TRIALS):
-        region = dataclasses.replace(K_REGION, name=f"{'+' if sign > 0 else '-'}{which} bound")
-        model = split_model(region, limit_split(scenario.law.kind, which, sign, limit))
+        region = dataclasses.replace(
+            k_region(scenario.include_collision),
+            name=f"{'+' if sign > 0 else '-'}{which} bound",
+        )
+        split = limit_split(scenario.law.kind, which, sign, limit, scenario.include_collision)
+        model = split_model(region, split)
         quantity = f"{'+' if sign > 0 else '-'}{which} - {limit:.17g}"
         result = bound_face(
             model, scenario, max_boxes=max_boxes, quantity=quantity, why="the trial limit"

@@ -31,7 +31,7 @@ from viscert.gains.polygon import FloatArray
 from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
 from viscert.invariance.certificate import Certificate, FaceResult, Verdict
 from viscert.invariance.ultimate import SUPPORTED, UltimateSet, certify_ultimate
-from viscert.models.actuation import K_REGION, limit_split
+from viscert.models.actuation import k_region, limit_split
 from viscert.models.errors import ParameterError
 from viscert.models.numeric import face_model, split_model
 from viscert.models.parameters import Gains, Scenario
@@ -92,15 +92,16 @@ def limit_groups(
 ) -> dict[str, Cuts]:
     """Cuts of the actuator limits, each tightened to (1 - margin) x limit (``margin`` = 0:
     the limits themselves), and of the target ultimate box (:func:`ultimate_target`)."""
-    kind = scenario.law.kind
+    kind, collision = scenario.law.kind, scenario.include_collision
+    region = k_region(collision)
     groups: dict[str, Cuts] = {}
     for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
         if limit is None:
             continue
         models = tuple(
             split_model(
-                dataclasses.replace(K_REGION, name=f"|{which}|<= {sign:+d}"),
-                limit_split(kind, which, sign, limit * (1.0 - margin)),
+                dataclasses.replace(region, name=f"|{which}|<= {sign:+d}"),
+                limit_split(kind, which, sign, limit * (1.0 - margin), collision),
             )
             for sign in (1, -1)
         )
@@ -262,9 +263,11 @@ def prove_actuator_limits(
         for sign in (1, -1):
             say(f"proving |{which}| <= {limit:g}")
             region = dataclasses.replace(
-                K_REGION, name=f"{'+' if sign > 0 else '-'}{which} <= {limit:g}"
+                k_region(scenario.include_collision),
+                name=f"{'+' if sign > 0 else '-'}{which} <= {limit:g}",
             )
-            model = split_model(region, limit_split(scenario.law.kind, which, sign, limit))
+            split = limit_split(scenario.law.kind, which, sign, limit, scenario.include_collision)
+            model = split_model(region, split)
             quantity = f"{'+' if sign > 0 else '-'}{which} - {limit:g}"
             why = "the limit is met with equality, not exceeded"
             out.append(bound_face(model, scenario, quantity=quantity, why=why))
