@@ -6,19 +6,23 @@ matrix onto the affine set where the polynomial identity holds exactly (Peyrl-Pa
 a monomial basis the coefficient constraints have disjoint supports, so the projection is
 "spread each coefficient's residual evenly over the entries that produce it").
 :func:`check` then verifies, in exact rational arithmetic, the identity
--T - delta = sigma_0 + sum sigma_i g_i + sum lambda_j e_j coefficient by coefficient, and
-that every Gram matrix is positive definite (exact LDL^T, all pivots > 0). Only a passed
-check may become CERTIFIED.
+-T - delta = sigma_0 + sum sigma_i g_i + sum lambda_j e_j coefficient by coefficient (one
+exact fmpq_mat product, :mod:`viscert.invariance.sos.identity`), and that every Gram matrix is
+positive definite (Sylvester's criterion: every leading principal minor > 0, exact integer
+determinants in flint). Only a passed check may become CERTIFIED. :func:`gram_poly` and
+:func:`multiplier_sum` are the same products in Python Fractions: the oracle of the tests.
 """
 
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, replace
+from collections.abc import Sequence
+from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
-from flint import fmpq
+from flint import fmpq, fmpq_mat, fmpz_mat
+from viscert.invariance.sos.identity import fq, identity_of, unknowns
 from viscert.invariance.sos.polynomial import Monomial, Poly
 from viscert.invariance.sos.putinar import ZERO, Condition, Solution, _mul
 
@@ -106,69 +110,118 @@ def multiplier_sum(cert: ExactCertificate) -> Poly:
 def round_solution(
     cond: Condition, sol: Solution, *, k1: Fraction, k2: Fraction, delta: Fraction
 ) -> ExactCertificate:
-    """Round ``sol`` to rationals and project sigma_0 so that the identity holds exactly."""
-    cert = ExactCertificate(
+    """Round ``sol`` to rationals and project sigma_0 so that the identity holds exactly.
+
+    The residual -T - delta - (sigma_0 + sum sigma_i g_i + sum lambda_j e_j) of the rounded
+    solution is one exact product in fmpq (:mod:`viscert.invariance.sos.identity`); each
+    monomial's residual is spread evenly over the cells of sigma_0 that produce it.
+    """
+    identity = identity_of(cond)
+    scale = 2**ROUND_BITS
+    gram_n = _dyadic_cells(sol.gram)
+    mult_n = [_dyadic_cells(q) for q in sol.multiplier_grams]
+    lam_n = [[round(float(v) * scale) for v in lam] for lam in sol.lambdas]
+    flat = [v for row in gram_n for v in row]
+    flat += [v for q in mult_n for row in q for v in row] + [v for lam in lam_n for v in lam]
+    x = fmpq_mat(fmpz_mat(len(flat), 1, flat)) / scale
+    residual = (identity.target(k1, k2, delta) - identity.matrix * x).entries()
+    fix = [v / c if c else v for v, c in zip(residual, identity.cells_per_row, strict=True)]
+    n = len(cond.basis)
+    cells = [
+        fmpq(v, scale) + fix[r] for v, r in zip(flat, identity.gram_rows, strict=False)
+    ]  # sigma_0 first
+    gram = tuple(
+        tuple(Fraction(int(v.p), int(v.q)) for v in cells[a * n : (a + 1) * n]) for a in range(n)
+    )
+    # A residual monomial that no pair of basis monomials produces stays unmatched: check() fails.
+    return ExactCertificate(
         condition=cond,
         k1=k1,
         k2=k2,
         delta=delta,
-        gram=_round_matrix(sol.gram),
-        multiplier_grams=tuple(_round_matrix(q) for q in sol.multiplier_grams),
-        lambdas=tuple(tuple(to_rational(v) for v in lam) for lam in sol.lambdas),
+        gram=tuple(gram),
+        multiplier_grams=tuple(
+            tuple(tuple(Fraction(v, scale) for v in row) for row in q) for q in mult_n
+        ),
+        lambdas=tuple(tuple(Fraction(v, scale) for v in lam) for lam in lam_n),
     )
-    want = cert.target()
-    for m, v in multiplier_sum(cert).items():
-        want[m] = want.get(m, Fraction(0)) - v
-    basis = cond.basis
-    pairs: dict[Monomial, list[tuple[int, int]]] = {}
-    for a, b in itertools.product(range(len(basis)), repeat=2):
-        pairs.setdefault(_mul(basis[a], basis[b]), []).append((a, b))
-    gram = [list(row) for row in cert.gram]
-    for m, cells in pairs.items():
-        have = sum((gram[a][b] for a, b in cells), Fraction(0))
-        fix = (want.get(m, Fraction(0)) - have) / len(cells)
-        for a, b in cells:
-            gram[a][b] += fix
-    # A residual monomial that no pair of basis monomials produces stays unmatched: check() fails.
-    return replace(cert, gram=tuple(tuple(row) for row in gram))
 
 
-def is_positive_definite(q: Matrix) -> bool:
-    """Exact LDL^T in fmpq: True iff q is symmetric and every pivot is > 0."""
+def _dyadic_cells(q: np.ndarray) -> list[list[int]]:
+    """The numerators of :func:`_round_matrix`'s entries (over 2**ROUND_BITS)."""
+    sym = (q + q.T) / 2
+    scale = 2**ROUND_BITS
+    return [[round(float(v) * scale) for v in row] for row in sym]
+
+
+def is_positive_definite(q: Matrix | Sequence[Sequence[fmpq]]) -> bool:
+    """True iff q is symmetric and positive definite, decided exactly.
+
+    Sylvester's criterion on the integer matrix D q (D > 0 the common denominator, so the
+    signs are those of q's minors): every leading principal minor > 0, each an exact
+    determinant in flint (``fmpz_mat.det``) -- the same answer as an exact LDL^T with all
+    pivots > 0 (the k-th pivot is the ratio of the k-th and (k-1)-th minors), without
+    rational arithmetic in Python.
+    """
     n = len(q)
-    a = [[fmpq(v.numerator, v.denominator) for v in row] for row in q]
-    if any(a[i][j] != a[j][i] for i in range(n) for j in range(i)):
+    a = [[v if isinstance(v, fmpq) else fq(v) for v in row] for row in q]
+    if n == 0 or any(len(row) != n for row in a):
+        return n == 0
+    matrix = fmpq_mat(n, n, [v for row in a for v in row])
+    if matrix != matrix.transpose():
         return False
-    for k in range(n):
-        pivot = a[k][k]
-        if not pivot > 0:
-            return False
-        for i in range(k + 1, n):
-            f = a[i][k] / pivot
-            if f == 0:
-                continue
-            for j in range(k + 1, n):
-                a[i][j] -= f * a[k][j]
-    return True
+    numerators, _ = matrix.numer_denom()
+    rows = numerators.tolist()
+    return all(
+        fmpz_mat(k, k, [v for row in rows[:k] for v in row[:k]]).det() > 0 for k in range(1, n + 1)
+    )
+
+
+def _shaped(cert: ExactCertificate) -> bool:
+    """True iff every Gram matrix and lambda has the size its basis asks for."""
+    c = cert.condition
+
+    def square(q: Matrix, n: int) -> bool:
+        return len(q) == n and all(len(row) == n for row in q)
+
+    return (
+        square(cert.gram, len(c.basis))
+        and len(cert.multiplier_grams) == len(c.multipliers)
+        and all(
+            square(q, len(b))
+            for (_, _, b), q in zip(c.multipliers, cert.multiplier_grams, strict=True)
+        )
+        and len(cert.lambdas) == len(c.equalities)
+        and all(
+            len(lam) == len(m) for (_, _, m), lam in zip(c.equalities, cert.lambdas, strict=True)
+        )
+    )
 
 
 def check(cert: ExactCertificate) -> tuple[bool, str]:
-    """Exact check of one condition: the identity, then positive definiteness of every Gram."""
+    """Exact check of one condition: the identity, then positive definiteness of every Gram.
+
+    The identity is checked as one exact product M x = -T - delta in fmpq
+    (:mod:`viscert.invariance.sos.identity`), every coefficient compared.
+    """
     c = cert.condition
     if cert.delta <= 0:
         return False, f"{c.face}: margin delta = {cert.delta} is not > 0"
     if cert.k1 < 0 or cert.k2 < 0:
         return False, f"{c.face}: gains must be >= 0 (the enclosures assume it)"
-    total = gram_poly(c.basis, cert.gram)
-    for m, v in multiplier_sum(cert).items():
-        total[m] = total.get(m, Fraction(0)) + v
-    want = cert.target()
-    diff = {m for m in set(total) | set(want) if total.get(m, 0) != want.get(m, 0)}
+    if not _shaped(cert):
+        return False, f"{c.face}: a Gram matrix or lambda does not match its monomial basis"
+    gram = [[fq(v) for v in row] for row in cert.gram]
+    grams = [[[fq(v) for v in row] for row in q] for q in cert.multiplier_grams]
+    identity = identity_of(c)
+    x = unknowns(gram, grams, [[fq(v) for v in lam] for lam in cert.lambdas])
+    total = (identity.matrix * x).entries()
+    want = identity.target(cert.k1, cert.k2, cert.delta).entries()
+    diff = [m for m, r in identity.rows.items() if total[r] != want[r]]
     if diff:
         return False, f"{c.face}: identity fails at {len(diff)} monomials, e.g. {sorted(diff)[0]}"
-    for label, q in [("sigma_0", cert.gram)] + [
-        (f"sigma[{name}]", g)
-        for (name, _, _), g in zip(c.multipliers, cert.multiplier_grams, strict=True)
+    for label, q in [("sigma_0", gram)] + [
+        (f"sigma[{name}]", g) for (name, _, _), g in zip(c.multipliers, grams, strict=True)
     ]:
         if not is_positive_definite(q):
             return False, f"{c.face}: Gram matrix of {label} is not positive definite"

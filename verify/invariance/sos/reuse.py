@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import dataclasses
 from fractions import Fraction
-from functools import lru_cache
+from functools import cache, lru_cache
 
 from viscert.invariance.sos.exact import ExactCertificate, check, round_solution
+from viscert.invariance.sos.identity import ByObject
 from viscert.invariance.sos.polynomial import (
     COVERED_LAWS,
     Poly,
@@ -30,7 +31,7 @@ from viscert.invariance.sos.polynomial import (
 )
 from viscert.invariance.sos.putinar import Condition, Solution, condition
 from viscert.models import symbols as s
-from viscert.models.parameters import Gains, Scenario
+from viscert.models.parameters import Gains, LawKind, Scenario
 
 #: Scenarios (without gains) whose conditions are kept per process, per degree.
 CACHED_SCENARIOS = 64
@@ -49,15 +50,21 @@ def fresh_conditions(scenario: Scenario, *, degree: int) -> list[Condition]:
 
 def gain_free(scenario: Scenario) -> bool:
     """True iff no symbolic part of hdot on any face of ``scenario`` contains k1 or k2."""
+    if scenario.law.kind not in COVERED_LAWS:
+        return False  # face_polynomials refuses it anyway; do not derive its parts here
+    return _gain_free(scenario.law.kind, scenario.include_collision)
+
+
+@cache
+def _gain_free(law: LawKind, include_collision: bool) -> bool:
+    """:func:`gain_free` for a law and face set (the symbolic parts depend on nothing else)."""
     from viscert.models.lie import face_split
     from viscert.models.visibility import boundary_faces
 
-    if scenario.law.kind not in COVERED_LAWS:
-        return False  # face_polynomials refuses it anyway; do not derive its parts here
     return not any(
         part.has(s.k1, s.k2)
-        for face in boundary_faces(scenario.include_collision)
-        for part in face_split(scenario.law.kind, face).parts()
+        for face in boundary_faces(include_collision)
+        for part in face_split(law, face).parts()
     )
 
 
@@ -79,7 +86,7 @@ def _items(p: Poly) -> tuple:
     return tuple(sorted((m, v) for m, v in p.items() if v != 0))
 
 
-def _math(cond: Condition) -> tuple:
+def _math_of(cond: Condition) -> tuple:
     """Everything of a condition the exact check reads, except its labels."""
     return (
         cond.variables,
@@ -93,6 +100,23 @@ def _math(cond: Condition) -> tuple:
     )
 
 
+#: One tuple object per distinct :func:`_math_of` value: equal maths, one object, so that a
+#: key compares them by identity (hashing the Fractions of a whole condition on every lookup
+#: is most of the cost of a cheap check). Cleared when full: a miss then, never a false hit.
+_CANONICAL: dict[tuple, tuple] = {}
+
+
+def _canonical_math(cond: Condition) -> tuple:
+    math = _math_of(cond)
+    if len(_CANONICAL) >= CACHED_SCENARIOS * 64:
+        _CANONICAL.clear()
+    return _CANONICAL.setdefault(math, math)
+
+
+#: The canonical :func:`_math_of` of a condition, once per condition object.
+_math = ByObject(_canonical_math)
+
+
 def round_and_check(
     conditions: list[Condition],
     solutions: tuple[Solution, ...],
@@ -103,20 +127,23 @@ def round_and_check(
 ) -> tuple[tuple[ExactCertificate, ...], tuple[tuple[bool, str], ...]]:
     """Round every solution (with its margin ``deltas[i]``) and check it exactly; a passed
     check of a copy (same polynomials, same solution object, same delta) is reused."""
-    passed: dict[tuple, tuple[ExactCertificate, tuple[bool, str]]] = {}
+    # Keyed by the ids of the solution and of the canonical math tuple; each entry holds both
+    # objects, so neither id can be reused while it lives (the solutions tuple holds the rest).
+    passed: dict[tuple, tuple[ExactCertificate, tuple[bool, str], tuple]] = {}
     certs: list[ExactCertificate] = []
     checks: list[tuple[bool, str]] = []
     for cond, sol, delta in zip(conditions, solutions, deltas, strict=True):
-        key = (id(sol), delta, _math(cond))
+        math = _math(cond)
+        key = (id(sol), delta, id(math))
         if key in passed:
-            cert, outcome = passed[key]
+            cert, outcome, _ = passed[key]
             certs.append(dataclasses.replace(cert, condition=cond))
             checks.append(outcome)
             continue
         cert = round_solution(cond, sol, k1=k1, k2=k2, delta=delta)
         outcome = check(cert)
         if outcome[0]:
-            passed[key] = (cert, outcome)
+            passed[key] = (cert, outcome, math)
         certs.append(cert)
         checks.append(outcome)
     return tuple(certs), tuple(checks)

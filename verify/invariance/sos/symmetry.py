@@ -47,8 +47,28 @@ def key(cond: Condition, flip: Flip = ()) -> tuple:
     )
 
 
+#: Answers of :func:`distinct` kept at most.
+MAX_DISTINCT = 256
+
+#: :func:`distinct`'s answers, by the ids of the conditions (kept with them, so the ids stay
+#: valid): a bisection or sweep over gains asks for the same cached conditions again.
+_DISTINCT: dict[tuple[int, ...], tuple[tuple[Condition, ...], list[Condition], list]] = {}
+
+
 def distinct(conditions: list[Condition]) -> tuple[list[Condition], list[tuple[int, Flip]]]:
     """The conditions to solve, and for every condition (its distinct one, the flip to it)."""
+    ids = tuple(map(id, conditions))
+    hit = _DISTINCT.get(ids)
+    if hit is not None and all(a is b for a, b in zip(hit[0], conditions, strict=True)):
+        return list(hit[1]), list(hit[2])
+    unique, copies = _distinct(conditions)
+    if len(_DISTINCT) >= MAX_DISTINCT:
+        _DISTINCT.clear()
+    _DISTINCT[ids] = (tuple(conditions), unique, copies)
+    return list(unique), list(copies)
+
+
+def _distinct(conditions: list[Condition]) -> tuple[list[Condition], list[tuple[int, Flip]]]:
     # Indexed first by (variables, T's constant part): most flips already fail there.
     first: dict[tuple, list[tuple[tuple, int]]] = {}
     unique: list[Condition] = []
