@@ -8,15 +8,21 @@ in the same run.
 * ``viscert certify`` as a whole process: a cold derivation cache (first run on a machine) and a
   warm one (every later run), against the cache switched off (what every run cost before).
 * ``viscert tune --map`` as a whole process, cold cache and warm cache.
-* z3 on the front face: only when z3-solver is installed in the benchmark's environment (it is
-  not a dependency); otherwise the line says so.
+* z3 on the front face (:mod:`bench_z3`): only when z3-solver is installed in the benchmark's
+  environment (it is not a dependency); otherwise the line says so. Timed in the same run as
+  the kernels, so "all 12 faces by the kernels vs the front face alone by z3" is a ratio of
+  one run.
+
+The scenario is issue 13's (alpha 30 deg, L_s 5, r_d 2, r_0 .25, u_LM 1, w_LM .5, k1 3, k2 2),
+written out: the package's default scenario has changed since (law los-measured, L_s 4, ...).
+``--no-process`` skips the whole-process figures (``--no-tune`` only ``tune --map``).
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import importlib.util
+import math
 import os
 import resource
 import subprocess
@@ -26,17 +32,22 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
+import bench_z3
 from viscert.arithmetic import interval_codegen
 from viscert.invariance import branch_and_bound as bb
 from viscert.invariance import margin_enclosure as me
 from viscert.invariance import refutation as rf
 from viscert.models.numeric import face_models
-from viscert.models.parameters import FollowerLaw, LawKind, Scenario, default_scenario
+from viscert.models.parameters import LawKind, Scenario, default_scenario
 
 #: Repetitions of each in-process measurement; the best is kept (the machine is shared).
 REPEATS = 7
 #: Repetitions of each whole-process measurement.
 PROCESS_REPEATS = 3
+#: Repetitions of z3's front-face query (seconds each on los-measured: only the los row).
+Z3_REPEATS = 3
+#: The rows that time z3 too (the goal of issue 13 is stated for the line-of-sight law).
+Z3_ROWS = ("los",)
 #: Report CPU seconds (user + system) instead of wall seconds: ``VISCERT_BENCH_CPU=1``.
 CPU_TIME = os.environ.get("VISCERT_BENCH_CPU", "") == "1"
 #: The clock of the in-process measurements (the same choice).
@@ -98,10 +109,30 @@ def recheck_clock(spent: list[float]) -> Iterator[None]:
         bb._Search.recheck = original  # type: ignore[method-assign]
 
 
+#: Issue 13's scenario (the law is added per row).
+ISSUE_SCENARIO = {
+    "alpha": math.radians(30.0),
+    "L_s": 5.0,
+    "r_d": 2.0,
+    "r_0": 0.25,
+    "u_LM": 1.0,
+    "w_LM": 0.5,
+    "k1": 3.0,
+    "k2": 2.0,
+}
+
+
+def issue_scenario(law: LawKind) -> Scenario:
+    """Issue 13's scenario under ``law`` (every other field the package default)."""
+    fields = {**default_scenario().to_dict(), **ISSUE_SCENARIO, "law": law.value}
+    return Scenario.from_dict(fields)
+
+
 def scenarios() -> dict[str, Scenario]:
-    base = default_scenario()  # alpha 30 deg, L_s 5, r_d 2, r_0 .25, u_LM 1, w_LM .5, k1 3, k2 2
-    measured = Scenario(base.formation, base.leader, base.gains, FollowerLaw(LawKind.LOS_MEASURED))
-    return {"los default": base, "los-measured default": measured}
+    return {
+        "los": issue_scenario(LawKind.LOS),
+        "los-measured": issue_scenario(LawKind.LOS_MEASURED),
+    }
 
 
 def certificate(scenario: Scenario) -> tuple[float, float, tuple[Any, ...]]:
@@ -124,13 +155,26 @@ def _digest(faces: tuple[Any, ...]) -> list[tuple[str, str, float, int]]:
     return [(f.name, f.verdict.value, f.margin, f.boxes) for f in faces]
 
 
+def z3_front_face(scenario: Scenario) -> dict[str, float] | None:
+    """Best of REPEATS of z3's front-face query (None: z3 is not installed here)."""
+    if not bench_z3.available():
+        return None
+    runs = [bench_z3.front_face(scenario, clock=CLOCK) for _ in range(Z3_REPEATS)]
+    seconds, answers = min(runs)
+    return {"z3_front_s": seconds, "z3_proved": float(all(a == "unsat" for a in answers))}
+
+
 def interval_figures() -> dict[str, dict[str, float]]:
     out = {}
     for label, scenario in scenarios().items():
         new_s, new_arb, new_faces = certificate(scenario)
         with reference_path():
             old_s, old_arb, old_faces = certificate(scenario)
+        z3 = z3_front_face(scenario) if label in Z3_ROWS else None
+        if z3 is not None:
+            z3["ratio_z3_over_kernel"] = z3["z3_front_s"] / new_s
         out[label] = {
+            **(z3 or {}),
             "kernel_s": new_s,
             "kernel_arb_recheck_s": new_arb,
             "interpreter_s": old_s,
@@ -185,9 +229,12 @@ def process_figures(*, with_tune: bool = True) -> dict[str, float]:
 
 
 def z3_line() -> str:
-    if importlib.util.find_spec("z3") is None:  # optional: only in the benchmark's own env
+    if not bench_z3.available():  # optional: only in the benchmark's own env
         return "z3-solver not installed in this environment: no z3 front-face baseline"
-    return "z3 is installed, but the front-face z3 query is not written yet (see the note)"
+    return (
+        "z3: the front face alone, polynomialised as the SOS method does, every leader "
+        "vertex (bench_z3.py); ratio = z3 front face / kernels on all faces"
+    )
 
 
 def report_lines(intervals: dict[str, dict[str, float]], processes: dict[str, float]) -> list[str]:
@@ -200,6 +247,12 @@ def report_lines(intervals: dict[str, dict[str, float]], processes: dict[str, fl
             f"(arb {1e3 * f['interpreter_arb_recheck_s']:5.1f} ms): {f['speedup']:.2f}x, "
             f"{int(f['boxes'])} boxes, same verdicts/boxes {bool(f['same_verdicts_and_boxes'])}"
         )
+        if "z3_front_s" in f:
+            lines.append(
+                f"{'':22s} z3 front face alone {1e3 * f['z3_front_s']:7.1f} ms "
+                f"(proved {bool(f['z3_proved'])}): kernels on all faces "
+                f"{f['ratio_z3_over_kernel']:.1f}x faster"
+            )
     for key, value in processes.items():
         lines.append(f"{key:34s} {value:8.3f}")
     lines.append(z3_line())
@@ -207,7 +260,8 @@ def report_lines(intervals: dict[str, dict[str, float]], processes: dict[str, fl
 
 
 if __name__ == "__main__":
-    for line in report_lines(
-        interval_figures(), process_figures(with_tune="--no-tune" not in sys.argv)
-    ):
+    processes = (
+        {} if "--no-process" in sys.argv else process_figures(with_tune="--no-tune" not in sys.argv)
+    )
+    for line in report_lines(interval_figures(), processes):
         print(line, flush=True)
