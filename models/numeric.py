@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -29,6 +29,8 @@ if TYPE_CHECKING:  # CasADi is built on first use of FaceModel.casadi_parts (onl
 
 #: Ulps each face bound is moved outward (a libm cos/division error is below 2 ulps).
 BOUND_ULPS = 4
+#: Scenarios whose face bounds and scenario vector are kept per process (both are values).
+CACHED_SCENARIOS = 256
 
 
 @dataclass(frozen=True)
@@ -57,13 +59,7 @@ class FaceModel:
         a few ulps outward: the boxes then cover the whole face, which soundness needs
         (tests/test_model.py checks it against 50-digit values).
         """
-        flat = _bounds_function(self.face)(*scenario_vector(scenario))
-        out = []
-        for i, (_, lo_expr, hi_expr) in enumerate(self.face.free):
-            lo = _outward(float(flat[2 * i]), lo_expr, -np.inf)
-            hi = _outward(float(flat[2 * i + 1]), hi_expr, np.inf)
-            out.append((lo, hi))
-        return tuple(out)
+        return _face_bounds(self.face, scenario)
 
     def point(self, free_values: FloatArray, scenario: Scenario) -> dict[str, float]:
         """The polar state (rho, theta, phi) of a face point."""
@@ -72,6 +68,18 @@ class FaceModel:
         state = self.face.point({v: cast(sp.Expr, values[v]) for v in self.free})
         subs = cast(Any, values)  # sympy's stubs do not take a dict of floats
         return {str(k): float(sp.sympify(state[k]).subs(subs)) for k in s.POLAR_STATE}
+
+
+@lru_cache(maxsize=CACHED_SCENARIOS)
+def _face_bounds(face: Face, scenario: Scenario) -> tuple[tuple[float, float], ...]:
+    """:meth:`FaceModel.bounds`, once per face and scenario (values: both are frozen)."""
+    flat = _bounds_function(face)(*scenario_vector(scenario))
+    out = []
+    for i, (_, lo_expr, hi_expr) in enumerate(face.free):
+        lo = _outward(float(flat[2 * i]), lo_expr, -np.inf)
+        hi = _outward(float(flat[2 * i + 1]), hi_expr, np.inf)
+        out.append((lo, hi))
+    return tuple(out)
 
 
 def _outward(value: float, expr: sp.Expr, direction: float) -> float:
@@ -107,8 +115,10 @@ def scenario_subs(scenario: Scenario) -> dict[sp.Symbol, float]:
     return {sym: named[str(sym)] for sym in s.SCENARIO}
 
 
+@lru_cache(maxsize=CACHED_SCENARIOS)
 def scenario_vector(scenario: Scenario) -> tuple[float, ...]:
-    """Scenario constants in the order of :data:`viscert.models.symbols.SCENARIO`."""
+    """Scenario constants in the order of :data:`viscert.models.symbols.SCENARIO` (once per
+    scenario: a certificate asks twice per face, ~0.1 ms each)."""
     named = scenario.symbol_values()
     return tuple(named[name] for name in _SCENARIO_NAMES)
 

@@ -265,3 +265,27 @@ def kernel(program: Program, backend: type) -> Kernel:
         _KERNELS.clear()
     _KERNELS[key] = (program, fn)
     return fn
+
+
+#: One-box float functions (:mod:`viscert.arithmetic.interval_scalar`), by id of the program.
+_ONE_BOX: dict[int, tuple[Program, Callable[..., tuple[Any, ...]]]] = {}
+
+
+def one_box(program: Program) -> Callable[..., tuple[Any, ...]]:
+    """``program`` on the float endpoints of ONE box, as NumpyIntervals computes it: called
+    ``f(lo_0, hi_0, lo_1, hi_1, ...)``, it returns (lo, hi) of every output, then the smooth
+    flag of every output (built once per program; see
+    :func:`viscert.arithmetic.interval_scalar.scalar_source`)."""
+    found = _ONE_BOX.get(id(program))
+    if found is not None and found[0] is program:
+        return found[1]
+    from viscert.arithmetic.interval_scalar import scalar_source
+
+    source, names = scalar_source(program)
+    scope = dict(names)
+    exec(_compiled(source), scope)
+    fn = scope["one_box"]
+    if len(_ONE_BOX) >= MAX_KERNELS:
+        _ONE_BOX.clear()
+    _ONE_BOX[id(program)] = (program, fn)
+    return fn

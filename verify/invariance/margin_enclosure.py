@@ -38,6 +38,8 @@ from viscert.arithmetic.arb import (
 )
 from viscert.arithmetic.interval import Interval, NumpyIntervals, intersect, point
 from viscert.arithmetic.interval_codegen import IntervalBackend, Program, compile_program, run
+from viscert.arithmetic.interval_kernel import one_box
+from viscert.arithmetic.interval_scalar import SCALAR_ROWS
 from viscert.models import symbols as s
 from viscert.models.derivation_cache import cached
 from viscert.models.lie import AffineSplit
@@ -209,6 +211,58 @@ def _enclose_stacked(
     return natural, mean_value, slopes, valid, at_mid
 
 
+def _enclose_small(
+    programs: FacePrograms,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mid: np.ndarray,
+    scenario: Sequence[float],
+    gains: Sequence[float],
+) -> tuple[Interval, Interval, list[Interval], Any, Interval]:
+    """:func:`_enclose_stacked` box by box on Python floats (the one-box functions of
+    :func:`viscert.arithmetic.interval_kernel.one_box`: NumpyIntervals' values without numpy's
+    per-call overhead, which on a few boxes is most of the certificate's time). The parts at
+    the midpoints come from the parts program: the combined program computes them with the
+    same instructions, so the values are those of the stacked pass."""
+    combined = cast(Program, programs.combined)
+    on_box = one_box(combined)
+    parts_at = one_box(programs.parts)
+    margin = one_box(programs.natural)
+    form = one_box(programs.mean_value)
+    n_parts, n_out = len(programs.parts.outputs), len(combined.outputs)
+    consts = [v for c in scenario for v in (float(c), float(c))]
+    weights = [v for g in gains for v in (float(g), float(g))]
+    rows = []
+    for b_lo, b_hi, m in zip(lo.tolist(), hi.tolist(), mid.tolist(), strict=True):
+        box = [v for pair in zip(b_lo, b_hi, strict=True) for v in pair]
+        centre = [v for c in m for v in (c, c)]
+        values = on_box(*box, *consts)
+        natural = margin(*values[: 2 * n_parts], *weights)
+        at_mid = margin(*parts_at(*centre, *consts)[: 2 * n_parts], *weights)
+        mean_value = form(*values[: 2 * n_out], at_mid[0], at_mid[1], *box, *centre, *weights)
+        smooth = all(values[2 * n_out : 2 * n_out + n_parts])
+        rows.append((natural[0], natural[1], at_mid[0], at_mid[1], smooth, *mean_value))
+    columns = [np.array(c) for c in zip(*rows, strict=True)]
+    n_slopes = lo.shape[1]
+    slopes = [Interval(columns[5 + 2 * j], columns[6 + 2 * j]) for j in range(n_slopes)]
+    last = 5 + 2 * n_slopes
+    return (
+        Interval(columns[0], columns[1]),
+        Interval(columns[last], columns[last + 1]),
+        slopes,
+        columns[4].astype(bool),
+        Interval(columns[2], columns[3]),
+    )
+
+
+def _full(a: Any, n: int) -> np.ndarray:
+    """``a`` as an array of n rows: itself when it already is one (np.broadcast_to costs
+    ~5 us, called a dozen times per pass on batches of a few boxes)."""
+    if isinstance(a, np.ndarray) and a.shape == (n,):
+        return a
+    return np.broadcast_to(a, (n,))
+
+
 def _float_pass(
     programs: FacePrograms,
     lo: np.ndarray,
@@ -219,18 +273,27 @@ def _float_pass(
     """(enclosure, at the midpoints, slopes, mean-value form valid, natural form's upper bound)."""
     n, _ = lo.shape
     mid = 0.5 * (lo + hi)
-    consts = [point(v) for v in scenario]
-    natural, mean_value, slopes, valid, at_mid = _enclose_stacked(
-        programs, lo, hi, mid, consts, [point(g) for g in gains]
-    )
-    valid = np.broadcast_to(valid, (n,))
+    if (
+        programs.combined is not None
+        and 0 < n <= SCALAR_ROWS
+        and np.isfinite(lo).all()
+        and (np.isfinite(hi).all())
+    ):
+        natural, mean_value, slopes, valid, at_mid = _enclose_small(
+            programs, lo, hi, mid, scenario, gains
+        )
+    else:
+        natural, mean_value, slopes, valid, at_mid = _enclose_stacked(
+            programs, lo, hi, mid, [point(v) for v in scenario], [point(g) for g in gains]
+        )
+    valid = _full(valid, n)
     tight = intersect(natural, mean_value)
     out = Interval(
-        np.broadcast_to(np.where(valid, tight.lo, natural.lo), (n,)),
-        np.broadcast_to(np.where(valid, tight.hi, natural.hi), (n,)),
+        _full(np.where(valid, tight.lo, natural.lo), n),
+        _full(np.where(valid, tight.hi, natural.hi), n),
     )
-    at_mid = Interval(np.broadcast_to(at_mid.lo, (n,)), np.broadcast_to(at_mid.hi, (n,)))
-    return out, at_mid, slopes, valid, np.broadcast_to(natural.hi, (n,))
+    at_mid = Interval(_full(at_mid.lo, n), _full(at_mid.hi, n))
+    return out, at_mid, slopes, valid, _full(natural.hi, n)
 
 
 def enclose_float(
@@ -262,8 +325,9 @@ def enclose_float_forms(
     out, at_mid, slopes, valid, natural_hi = _float_pass(programs, lo, hi, scenario, gains)
     if not slopes:
         return out, at_mid, natural_hi
-    up = np.stack([valid & (np.broadcast_to(sl.lo, valid.shape) > 0.0) for sl in slopes], axis=1)
-    down = np.stack([valid & (np.broadcast_to(sl.hi, valid.shape) < 0.0) for sl in slopes], axis=1)
+    n = valid.shape[0]
+    up = np.stack([valid & (_full(sl.lo, n) > 0.0) for sl in slopes], axis=1)
+    down = np.stack([valid & (_full(sl.hi, n) < 0.0) for sl in slopes], axis=1)
     rows = np.flatnonzero(np.any(up | down, axis=1))
     if rows.size:
         r_lo = np.where(up[rows], hi[rows], lo[rows])
