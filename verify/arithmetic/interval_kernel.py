@@ -153,6 +153,13 @@ def _inlined_ops(backend: type) -> frozenset[str]:
 def kernel_source(program: Program, backend: type) -> tuple[str, dict[str, Any]]:
     """The Python source of ``program``'s kernel for ``backend`` and the globals it needs."""
     numpy_slots = isinstance(backend, type) and issubclass(backend, NumpyIntervals)
+    if not numpy_slots:
+        from viscert.arithmetic.arb import ArbIntervals
+
+        if backend is ArbIntervals:  # endpoints as locals (viscert.arithmetic.arb_kernel)
+            from viscert.arithmetic.arb_kernel import arb_kernel_source
+
+            return arb_kernel_source(program)
     inline = _inlined_ops(backend)
     n_args = len(program.args)
     names: dict[str, Any] = {

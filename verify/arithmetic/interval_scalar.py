@@ -54,6 +54,7 @@ WRITTEN = frozenset(
 #: Operations that return (value, smooth) (as interval_kernel.SWITCHING).
 _SWITCHING = frozenset({"sign", "wrap", "atan2"})
 
+
 def _min(a: str, b: str) -> str:
     return f"({a} if {a} < {b} else {b})"
 
