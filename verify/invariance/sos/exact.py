@@ -8,8 +8,8 @@ a monomial basis the coefficient constraints have disjoint supports, so the proj
 :func:`check` then verifies, in exact rational arithmetic, the identity
 -T - delta = sigma_0 + sum sigma_i g_i + sum lambda_j e_j coefficient by coefficient (one
 exact fmpq_mat product, :mod:`viscert.invariance.sos.identity`), and that every Gram matrix is
-positive definite (Sylvester's criterion: every leading principal minor > 0, exact integer
-determinants in flint). Only a passed check may become CERTIFIED. :func:`gram_poly` and
+positive definite (the signs of its exact characteristic polynomial's coefficients, in
+flint). Only a passed check may become CERTIFIED. :func:`gram_poly` and
 :func:`multiplier_sum` are the same products in Python Fractions: the oracle of the tests.
 """
 
@@ -19,9 +19,10 @@ import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
-from flint import fmpq, fmpq_mat, fmpz_mat
+from flint import fmpq, fmpq_mat
 from viscert.invariance.sos.identity import fq, identity_of, unknowns
 from viscert.invariance.sos.polynomial import Monomial, Poly
 from viscert.invariance.sos.putinar import ZERO, Condition, Solution, _mul
@@ -120,11 +121,10 @@ def round_solution(
     scale = 2**ROUND_BITS
     gram_n = _dyadic_cells(sol.gram)
     mult_n = [_dyadic_cells(q) for q in sol.multiplier_grams]
-    lam_n = [[round(float(v) * scale) for v in lam] for lam in sol.lambdas]
+    lam_n = [_dyadic(np.asarray(lam, dtype=np.float64)) for lam in sol.lambdas]
     flat = [v for row in gram_n for v in row]
     flat += [v for q in mult_n for row in q for v in row] + [v for lam in lam_n for v in lam]
-    x = fmpq_mat(fmpz_mat(len(flat), 1, flat)) / scale
-    residual = (identity.target(k1, k2, delta) - identity.matrix * x).entries()
+    residual = (identity.target(k1, k2, delta) - identity.times_dyadic(flat, scale)).entries()
     fix = [v / c if c else v for v, c in zip(residual, identity.cells_per_row, strict=True)]
     n = len(cond.basis)
     cells = [
@@ -149,19 +149,34 @@ def round_solution(
 
 def _dyadic_cells(q: np.ndarray) -> list[list[int]]:
     """The numerators of :func:`_round_matrix`'s entries (over 2**ROUND_BITS)."""
-    sym = (q + q.T) / 2
+    return _dyadic((q + q.T) / 2)
+
+
+def _dyadic(values: np.ndarray) -> Any:
+    """round(v * 2**ROUND_BITS) of every entry, as Python ints (nested lists like ``values``).
+
+    np.rint of the exact product is Python's round() (both round half to even); values whose
+    numerator may not fit an int64 (or NaN / inf, where round() raises) go through round().
+    """
+    scaled = np.rint(values * float(2**ROUND_BITS))
+    if np.all(np.abs(scaled) < 2.0**62):
+        return scaled.astype(np.int64).tolist()
     scale = 2**ROUND_BITS
-    return [[round(float(v) * scale) for v in row] for row in sym]
+    if values.ndim == 1:
+        return [round(float(v) * scale) for v in values]
+    return [[round(float(v) * scale) for v in row] for row in values]
 
 
 def is_positive_definite(q: Matrix | Sequence[Sequence[fmpq]]) -> bool:
     """True iff q is symmetric and positive definite, decided exactly.
 
-    Sylvester's criterion on the integer matrix D q (D > 0 the common denominator, so the
-    signs are those of q's minors): every leading principal minor > 0, each an exact
-    determinant in flint (``fmpz_mat.det``) -- the same answer as an exact LDL^T with all
-    pivots > 0 (the k-th pivot is the ratio of the k-th and (k-1)-th minors), without
-    rational arithmetic in Python.
+    On the integer matrix A = D q (D > 0 the common denominator: same definiteness), one
+    exact characteristic polynomial in flint, det(x I - A) = sum_k c_k x^k: a symmetric A
+    has real eigenvalues, and real roots are all > 0 iff the coefficients alternate strictly
+    in sign, (-1)^(n-k) c_k > 0 for every k (they are the elementary symmetric functions of
+    the eigenvalues, with alternating signs; conversely p(-x) then has positive coefficients
+    and no root x >= 0). The same answer as an exact LDL^T with every pivot > 0, which
+    tests/test_sos_identity.py checks.
     """
     n = len(q)
     a = [[v if isinstance(v, fmpq) else fq(v) for v in row] for row in q]
@@ -171,10 +186,10 @@ def is_positive_definite(q: Matrix | Sequence[Sequence[fmpq]]) -> bool:
     if matrix != matrix.transpose():
         return False
     numerators, _ = matrix.numer_denom()
-    rows = numerators.tolist()
-    return all(
-        fmpz_mat(k, k, [v for row in rows[:k] for v in row[:k]]).det() > 0 for k in range(1, n + 1)
-    )
+    coefficients = numerators.charpoly().coeffs()
+    if len(coefficients) != n + 1:
+        return False  # a leading coefficient vanished: cannot happen for x^n + ...
+    return all(c * (-1) ** (n - k) > 0 for k, c in enumerate(coefficients))
 
 
 def _shaped(cert: ExactCertificate) -> bool:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Generic, TypeVar
 
-from flint import fmpq, fmpq_mat
+from flint import fmpq, fmpq_mat, fmpz, fmpz_mat
 from viscert.invariance.sos.polynomial import Monomial, Poly
 from viscert.invariance.sos.putinar import ZERO, Condition, _mul
 
@@ -76,6 +76,14 @@ class Identity:
     p1: fmpq_mat
     p2: fmpq_mat
     one: fmpq_mat
+    #: (N, D) with M = N / D: M's numerators over one common denominator D > 0.
+    integer: tuple[fmpz_mat, fmpz]
+
+    def times_dyadic(self, numerators: list[int], scale: int) -> fmpq_mat:
+        """M x for x = numerators / scale, as one integer product (M = N / D, D > 0)."""
+        integer, denominator = self.integer
+        x = fmpz_mat(len(numerators), 1, numerators)
+        return fmpq_mat(integer * x) / (denominator * scale)
 
     def target(self, k1: Fraction, k2: Fraction, delta: Fraction) -> fmpq_mat:
         """-T - delta as a column over :attr:`rows` (T = base + k1 p1 + k2 p2)."""
@@ -141,6 +149,7 @@ def _build(cond: Condition) -> Identity:
         as_column(cond.p1),
         as_column(cond.p2),
         as_column({ZERO: Fraction(1)}),
+        matrix.numer_denom(),
     )
 
 
