@@ -14,6 +14,7 @@ cProfile's top entries of one direct least-k1 search.
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
 
@@ -26,6 +27,10 @@ K2_QUERY = 2.0
 DEGREES = (4, 6)
 #: Runs of each back end; the best is reported (the machine is shared and noisy).
 REPEATS = 5
+#: Total seconds as CPU time (user + system, all threads) with ``VISCERT_BENCH_CPU=1``: on a
+#: shared machine wall time mostly measures the other jobs. The stages stay wall seconds.
+CPU_TIME = os.environ.get("VISCERT_BENCH_CPU", "") == "1"
+CLOCK = time.process_time if CPU_TIME else time.perf_counter
 #: The k1 values of the gain sweep (each one SOS certificate at k2 = K2_QUERY).
 SWEEP_K1 = (1.5, 1.75, 2.0, 2.5, 3.0, 4.0)
 
@@ -37,12 +42,13 @@ def _los() -> Scenario:
 
 def _least_k1(backend: SosBackend) -> dict[str, Any]:
     rows = []
+    sos_search(_los(), degree=4, mode="least_k1", k2=K2_QUERY, backend=backend)  # warm
     for _ in range(REPEATS):
-        start = time.perf_counter()
+        start = CLOCK()
         run = sos_search(_los(), degree=4, mode="least_k1", k2=K2_QUERY, backend=backend)
         rows.append(
             {
-                "total_s": time.perf_counter() - start,
+                "total_s": CLOCK() - start,
                 "polynomial_s": run.seconds_polynomial,
                 "build_s": run.sdp.seconds - run.sdp.solver_seconds,
                 "solver_s": run.sdp.solver_seconds,
@@ -92,8 +98,9 @@ def backends() -> dict[str, Any]:
 
 def backend_lines(result: dict[str, Any]) -> list[str]:
     """Readable lines of :func:`backends`."""
+    clock = "CPU" if CPU_TIME else "wall"
     lines = [
-        "sos least k1 at k2 = 2, degree 4, exact check included (best of "
+        f"sos least k1 at k2 = 2, degree 4, exact check included (total: {clock} seconds; best of "
         f"{REPEATS}); conditions derived once per scenario ({result['cold_polynomial_s']:.3f} s"
         " cold, then cached across gains):"
     ]

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from typing import Any, cast
 
 import numpy as np
@@ -362,6 +362,13 @@ def _enclose_arb_combined(
     return natural, mean_value, slopes, all(smooth[:n_parts]), at_mid
 
 
+@lru_cache(maxsize=1024)
+def _arb_points(values: tuple[float, ...]) -> tuple[ArbInterval, ...]:
+    """The degenerate arb intervals of the scenario constants or gains: the same for every box
+    of a face, so made once (arb numbers are immutable; a point stays lo is hi)."""
+    return tuple(arb_point(v) for v in values)
+
+
 def _arb_pass(
     programs: FacePrograms,
     lo: Sequence[float],
@@ -375,8 +382,8 @@ def _arb_pass(
         programs,
         box,
         mid,
-        [arb_point(v) for v in scenario],
-        [arb_point(g) for g in gains],
+        _arb_points(tuple(scenario)),
+        _arb_points(tuple(gains)),
     )
     return (arb_intersect(natural, mean_value) if valid else natural), at_mid, slopes, bool(valid)
 
@@ -422,9 +429,10 @@ def arb_upper(
         return enclose_arb(programs, lo, hi, scenario, gains)[0].hi
     with ctx.workprec(ARB_PRECISION):
         box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
-        consts = [arb_point(v) for v in scenario]
+        consts = _arb_points(tuple(scenario))
         parts_box, _ = run(programs.parts, ArbIntervals, [*box, *consts])
-        (natural,), _ = run(programs.natural, ArbIntervals, [*parts_box, *map(arb_point, gains)])
+        weights = _arb_points(tuple(gains))
+        (natural,), _ = run(programs.natural, ArbIntervals, [*parts_box, *weights])
         if natural.hi < 0 and natural.hi <= accept:
             return natural.hi
     return enclose_arb(programs, lo, hi, scenario, gains)[0].hi
