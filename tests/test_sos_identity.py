@@ -132,7 +132,7 @@ def test_sylvester_agrees_with_an_exact_ldl() -> None:
 def test_round_and_check_agrees_with_the_fraction_check(scenario: Scenario) -> None:
     """Real certificates pass both checks; each tampered copy fails both."""
     run = sos_search(scenario, degree=4, mode="least_k1", k2=2.0)
-    assert run.verified
+    assert run.verified and run.k1 is not None and run.k2 is not None
     conds = sos_conditions(scenario, degree=4)
     deltas = [c.delta for c in run.certificates]
     certs, checks = round_and_check(conds, run.sdp.solutions, deltas, k1=run.k1, k2=run.k2)
