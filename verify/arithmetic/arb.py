@@ -82,7 +82,11 @@ def _may_contain(a: ArbInterval, offset: float, period: float) -> bool:
     A float test with :data:`PERIOD_SLACK` periods of slack (far above the rounding of
     the conversion and of offset / period for |a| < 1e6); anything else says "may".
     """
-    x, y = float(a.lo), float(a.hi)
+    return _may_contain_floats(float(a.lo), float(a.hi), offset, period)
+
+
+def _may_contain_floats(x: float, y: float, offset: float, period: float) -> bool:
+    """:func:`_may_contain` on the floats x = float(a.lo), y = float(a.hi)."""
     if not (abs(x) < _FLOAT_TEST_LIMIT and abs(y) < _FLOAT_TEST_LIMIT):
         return True
     return math.ceil((x - offset) / period - PERIOD_SLACK) <= math.floor(
@@ -221,16 +225,20 @@ class ArbIntervals:
 
 def _periodic(a: ArbInterval, name: str, max_at: float, min_at: float) -> ArbInterval:
     """sin or cos: endpoint values, then 1 / -1 where a maximum / minimum may lie inside."""
-    if not (a.lo.is_finite() and a.hi.is_finite()) or not (a.hi - a.lo < 2 * _PI):
+    lo, hi = a.lo, a.hi
+    if not (lo.is_finite() and hi.is_finite()) or not (hi - lo < 2 * _PI):
         return ArbInterval(_MINUS_ONE, _ONE)
-    if a.lo is a.hi:
-        v = getattr(a.lo, name)()
+    if lo is hi:
+        v = getattr(lo, name)()
         return ArbInterval(v.lower(), v.upper())
-    out = hull(getattr(a.lo, name)(), getattr(a.hi, name)())
+    f_lo, f_hi = getattr(lo, name)(), getattr(hi, name)()
+    out_lo = f_lo.lower().min(f_hi.lower())  # hull(f_lo, f_hi), written out
+    out_hi = f_lo.upper().max(f_hi.upper())
+    x, y = float(lo), float(hi)
     two_pi = 2 * math.pi
-    lo = _MINUS_ONE if _may_contain(a, min_at, two_pi) else out.lo.max(_MINUS_ONE)
-    hi = _ONE if _may_contain(a, max_at, two_pi) else out.hi.min(_ONE)
-    return ArbInterval(lo, hi)
+    new_lo = _MINUS_ONE if _may_contain_floats(x, y, min_at, two_pi) else out_lo.max(_MINUS_ONE)
+    new_hi = _ONE if _may_contain_floats(x, y, max_at, two_pi) else out_hi.min(_ONE)
+    return ArbInterval(new_lo, new_hi)
 
 
 def arb_intersect(a: ArbInterval, b: ArbInterval) -> ArbInterval:
