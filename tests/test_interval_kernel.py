@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_interval import EVAL_ATOL, EVAL_RTOL, _expressions, compile_or_reject
 from viscert.arithmetic import interval_codegen as ic
-from viscert.arithmetic.arb import ArbIntervals, arb_box
+from viscert.arithmetic.arb import ArbIntervals, arb_box, arb_point
 from viscert.arithmetic.face_lifting import FilippovIntervals
 from viscert.arithmetic.interval import Interval, NumpyIntervals
 from viscert.arithmetic.interval_kernel import kernel_source
@@ -213,3 +213,20 @@ def test_arb_upper_without_natural_first_is_never_looser() -> None:
         assert full <= natural or not natural.is_finite()
         (enc, _) = me.enclose_float(programs, lo[None, :], hi[None, :], vector, gains)
         assert float(full.upper()) >= float(enc.lo[0])  # an upper bound is above the lower one
+
+
+def test_arb_kernel_multiplies_every_sign_case_as_the_backend() -> None:
+    """The inline mul of the arb kernel (viscert.arithmetic.arb_kernel) against ArbIntervals.mul
+    on every sign case of both operands: positive, negative, across 0, touching 0, points."""
+    program = ic.compile_program([A * B, A * A * B], (A, B))
+    cases = [(1.0, 2.0), (-2.0, -1.0), (-1.0, 3.0), (0.0, 2.0), (-2.0, 0.0), (0.0, 0.0), (1.5, 1.5)]
+    cases += [(-1.5, -1.5), (-np.inf, 1.0), (2.0, np.inf)]
+    for a_lo, a_hi in cases:
+        for b_lo, b_hi in cases:
+            a = arb_box(a_lo, a_hi) if a_lo != a_hi else arb_point(a_lo)
+            b = arb_box(b_lo, b_hi) if b_lo != b_hi else arb_point(b_lo)
+            fast, _ = ic.run(program, ArbIntervals, [a, b])
+            slow, _ = ic.interpret(program, ArbIntervals, [a, b])
+            for f, s in zip(fast, slow, strict=True):
+                for x, y in ((f.lo, s.lo), (f.hi, s.hi)):
+                    assert (x.is_nan() and y.is_nan()) or x == y or str(x) == str(y), (a, b)

@@ -3,13 +3,14 @@
 The arb re-check of every float-proved box runs each program through
 :class:`viscert.arithmetic.arb.ArbIntervals`, one Python call per operation that builds an
 :class:`~viscert.arithmetic.arb.ArbInterval` (a NamedTuple) and reads its fields back; on the
-line-of-sight-without-feed-forward certificate that bookkeeping is about half of the re-check.
+line-of-sight-without-feed-forward certificate that bookkeeping is a large share of it.
 :func:`arb_kernel_source` writes the program with each slot as two local arb numbers (lo, hi):
-add, neg, abs, max and min inline, mul through one function on the four endpoints, every
-other operation through the backend's own method. Each line performs exactly the arb
-operations of the backend method it replaces, in the same order and on the same objects (the
-"both operands are points" test of mul is an identity test), so the enclosures are the
-backend's, bit for bit (tests/test_interval_kernel.py compares them with the interpreter).
+add, neg, abs, max, min and the sign cases of mul inline (mul's four-product hull through
+:func:`mul_ends`), every other operation through the backend's own method. Each line
+performs exactly the arb operations of the backend method it replaces, in the same order and
+on the same objects (the "both operands are points" test of mul is an identity test), so the
+enclosures are the backend's, bit for bit (tests/test_interval_kernel.py compares them with
+the interpreter).
 """
 
 from __future__ import annotations
@@ -45,6 +46,28 @@ def mul_ends(al: arb, ah: arb, bl: arb, bh: arb) -> tuple[arb, arb]:
     return out.lo, out.hi
 
 
+def _inline_mul(lo: str, hi: str, al: str, ah: str, bl: str, bh: str) -> list[str]:
+    """:func:`mul_ends` written out (the same tests in the same order, the same products)."""
+
+    def ends(x: str, y: str) -> str:
+        return f"{lo} = ({x}).lower(); {hi} = ({y}).upper()"
+
+    whole = f"{lo}, {hi} = _mul({al}, {ah}, {bl}, {bh})"  # the four-product hull: mul_ends
+    return [
+        f"if {al} is {ah} and {bl} is {bh}:",
+        f"    _p = {al} * {bl}; {lo} = _p.lower(); {hi} = _p.upper()",
+        f"elif {al} >= _ZERO:",
+        f"    if {bl} >= _ZERO: {ends(f'{al} * {bl}', f'{ah} * {bh}')}",
+        f"    elif {bh} <= _ZERO: {ends(f'{ah} * {bl}', f'{al} * {bh}')}",
+        f"    else: {whole}",
+        f"elif {ah} <= _ZERO:",
+        f"    if {bl} >= _ZERO: {ends(f'{al} * {bh}', f'{ah} * {bl}')}",
+        f"    elif {bh} <= _ZERO: {ends(f'{ah} * {bh}', f'{al} * {bl}')}",
+        f"    else: {whole}",
+        f"else: {whole}",
+    ]
+
+
 def _inline(op: str, slot: int, args: tuple[int, ...]) -> list[str] | None:
     """Lines for ``op`` written out (as ArbIntervals' method computes it), or None."""
     lo, hi = f"l{slot}", f"h{slot}"
@@ -63,7 +86,7 @@ def _inline(op: str, slot: int, args: tuple[int, ...]) -> list[str] | None:
     if op == "add":
         return [f"{lo} = ({al} + {bl}).lower(); {hi} = ({ah} + {bh}).upper()"]
     if op == "mul":
-        return [f"{lo}, {hi} = _mul({al}, {ah}, {bl}, {bh})"]
+        return _inline_mul(lo, hi, al, ah, bl, bh)
     fn = "max" if op == "max" else "min"
     return [f"{lo} = {al}.{fn}({bl}); {hi} = {ah}.{fn}({bh})"]
 
