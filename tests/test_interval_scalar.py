@@ -105,3 +105,22 @@ def test_small_batches_equal_the_stacked_numpy_pass(case: int, n: int, seed: int
     for s, t in zip(small[2], stacked[2], strict=True):
         assert _same(s.lo, t.lo) and _same(s.hi, t.hi)
     assert np.array_equal(small[3], np.broadcast_to(stacked[3], (n,)))
+
+
+def test_signed_zeros_follow_numpy() -> None:
+    """Ties between -0.0 and 0.0 go as numpy's minimum/maximum send them (the second operand),
+    and abs, even powers and sign see the zeros as numpy does."""
+    program = ic.compile_program(
+        [sp.Max(A, B), sp.Min(A, B), sp.Abs(A), A**2, A**3, sp.sign(B), A * B], (A, B)
+    )
+    fn = one_box(program)
+    zeros = [(-0.0, -0.0), (0.0, 0.0), (-0.0, 0.0), (0.0, 1.0), (-1.0, -0.0), (-0.0, 2.0)]
+    for a_lo, a_hi in zeros:
+        for b_lo, b_hi in zeros:
+            got = fn(a_lo, a_hi, b_lo, b_hi)
+            inputs = [Interval(np.array([a_lo]), np.array([a_hi]))]
+            inputs.append(Interval(np.array([b_lo]), np.array([b_hi])))
+            with np.errstate(all="ignore"):
+                want, _ = ic.interpret(program, NumpyIntervals, inputs)
+            for k, w in enumerate(want):
+                assert _same(got[2 * k], w.lo) and _same(got[2 * k + 1], w.hi), (k, a_lo, b_lo)
