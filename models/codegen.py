@@ -58,12 +58,42 @@ def _lambdify_source(
     return inspect.getsource(fn), {n: fn.__globals__[n] for n in names if n in fn.__globals__}
 
 
+#: Largest integer numpy takes as an int64 operand (a footprint's exact rationals exceed it).
+_INT64_SAFE = 2**62
+#: Digits of the float literals that replace such constants in the float forms.
+_FLOAT_DIGITS = 30
+
+
+def _float_safe(expr: sp.Expr) -> sp.Expr:
+    """``expr`` with its numbers as 30-digit floats if any rational exceeds int64.
+
+    A footprint's vertices are exact rationals whose numerators and denominators reach 2^100;
+    lambdify prints sqrt(<such an int>), which numpy refuses (an object array). The float form
+    only needs the constant to double precision; the interval forms keep the exact tree.
+    """
+
+    def big(e: sp.Basic) -> bool:
+        return any(
+            abs(int(r.p)) > _INT64_SAFE or int(r.q) > _INT64_SAFE for r in e.atoms(sp.Rational)
+        )
+
+    if not big(expr):
+        return expr
+    constants = {
+        sub: sp.Float(sp.N(sub, _FLOAT_DIGITS), _FLOAT_DIGITS)
+        for sub in sp.preorder_traversal(expr)
+        if sub.is_number and not sub.is_Float and big(sub)
+    }
+    return cast(sp.Expr, expr.xreplace(constants))  # the outermost constants replace first
+
+
 def _numpy_function(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Callable[..., Any]:
     """The lambdified function, its source read from the per-machine derivation cache.
 
     sympy's lambdify costs ~10 ms a call (cse, and numpy's namespace copied each time); the
     cached source and the few globals it names are exec'd instead: the same function.
     """
+    exprs = [_float_safe(e) for e in exprs]
     name = ("to_numpy", tuple(sp.srepr(e) for e in exprs), tuple(sp.srepr(a) for a in args))
     source, namespace = cached(name, lambda: _lambdify_source(exprs, args))
     scope: dict[str, Any] = dict(namespace)
@@ -134,6 +164,7 @@ class _CasadiTranslator:
             sp.Abs: ca.fabs,
             sp.sign: ca.sign,
             s.wrap: _casadi_wrap,
+            sp.atan: ca.atan,
         }
         for func, impl in unary.items():
             if isinstance(e, func):

@@ -20,6 +20,7 @@ import sympy as sp
 from viscert.models import symbols as s
 from viscert.models.closed_loop import cartesian_closed_loop
 from viscert.models.codegen import FloatArray, to_casadi, to_numpy
+from viscert.models.footprint import Footprint
 from viscert.models.lie import AffineSplit, face_split
 from viscert.models.parameters import LawKind, Scenario
 from viscert.models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
@@ -141,6 +142,22 @@ def _casadi_parts(face: Face, split: AffineSplit, args: tuple[sp.Symbol, ...]) -
 def face_models(kind: LawKind, include_collision: bool = True) -> tuple[FaceModel, ...]:
     """Generated numeric forms of every face of dK for ``kind``."""
     return tuple(face_model(kind, face) for face in boundary_faces(include_collision))
+
+
+def scenario_face_models(scenario: Scenario) -> tuple[FaceModel, ...]:
+    """The face models of the scenario's K: the paper's triangle, or its footprint's faces."""
+    if scenario.footprint is None:
+        return face_models(scenario.law.kind, scenario.include_collision)
+    return footprint_face_models(scenario.law.kind, scenario.footprint, scenario.collision_mode)
+
+
+@cache
+def footprint_face_models(kind: LawKind, footprint: Footprint, mode: str) -> tuple[FaceModel, ...]:
+    """Generated numeric forms of every face of a footprint's dK (``mode``: see
+    :func:`viscert.models.footprint.collision_mode`)."""
+    from viscert.models.footprint_faces import footprint_faces
+
+    return tuple(face_model(kind, face) for face in footprint_faces(footprint, mode))
 
 
 @cache

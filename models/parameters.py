@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import cast
 
 from viscert.models.errors import ParameterError
+from viscert.models.footprint import Footprint, collision_mode
 
 
 class LawKind(enum.Enum):
@@ -478,6 +479,9 @@ class Scenario:
     """Everything a certificate is computed for.
 
     ``include_collision`` adds the inter-robot collision face h3 = 2 r_0 - r <= 0 to K.
+    ``footprint`` (a convex polygon in F's camera frame) replaces the paper's triangle
+    (alpha, L_s); it must contain the desired position (r_d, 0) in its interior and meet the
+    collision circle as :func:`viscert.models.footprint.collision_mode` allows.
     """
 
     formation: Formation
@@ -486,12 +490,33 @@ class Scenario:
     law: FollowerLaw = field(default_factory=FollowerLaw)
     include_collision: bool = True
     time: TimeModel = field(default_factory=TimeModel)
+    footprint: Footprint | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.include_collision, bool):
             raise ParameterError("include_collision", self.include_collision, "true or false")
         if not isinstance(self.time, TimeModel):
             raise ParameterError("time", self.time, "a TimeModel")
+        if self.footprint is not None:
+            if not isinstance(self.footprint, Footprint):
+                raise ParameterError("footprint", self.footprint, "a Footprint")
+            r_d = self.formation.r_d
+            if not self.footprint.contains_strictly(r_d, 0.0):
+                raise ParameterError(
+                    "footprint",
+                    self.footprint.to_json(),
+                    f"a polygon with the desired position (r_d, 0) = ({r_d:g}, 0) m inside it "
+                    "(not on or outside its boundary)",
+                )
+            collision_mode(self.footprint, self.formation.r_0, self.include_collision)
+
+    @property
+    def collision_mode(self) -> str:
+        """How h3 meets K: "off", "on" (the paper's triangle), or a footprint's "inactive" or
+        "apex" (:func:`viscert.models.footprint.collision_mode`)."""
+        if self.footprint is None:
+            return "on" if self.include_collision else "off"
+        return collision_mode(self.footprint, self.formation.r_0, self.include_collision)
 
     @property
     def sensor(self) -> Sensor:
@@ -517,7 +542,7 @@ class Scenario:
         ]
         if missing:
             raise ParameterError(missing[0], None, "a value (the key is missing)")
-        unknown = sorted(set(values) - set(FIELDS))
+        unknown = sorted(set(values) - set(FIELDS) - {"footprint"})
         if unknown:
             raise ParameterError(unknown[0], values[unknown[0]], "a scenario field")
         v = values
@@ -529,6 +554,7 @@ class Scenario:
             law=FollowerLaw(v["law"], v["gamma"]),  # type: ignore[arg-type]
             include_collision=v["include_collision"],  # type: ignore[arg-type]
             time=TimeModel(**{n: v.get(n, 0.0) for n in TIME_FIELDS}),  # type: ignore[arg-type]
+            footprint=None if v.get("footprint") is None else Footprint(v["footprint"]),  # type: ignore[arg-type]
         )
 
 

@@ -28,6 +28,8 @@ class Constraint(enum.Enum):
     H1 = "h1"
     H2 = "h2"
     H3 = "h3"
+    #: An edge of a convex footprint (viscert.models.footprint); the face name says which.
+    EDGE = "edge"
     #: |phi| <= phi_u, a face of the ultimate set (see viscert.models.ultimate).
     BEARING_BOUND = "phi_u"
     #: |rho - r_d| <= e_u, a face of the ultimate set.

@@ -137,7 +137,22 @@ def settings(args: argparse.Namespace) -> dict[str, Any]:
     if args.config is not None:
         values.update(read_config(args.config))
     values.update(given_flags(args))
+    footprint = getattr(args, "footprint", None)
+    if footprint is not None:
+        values["footprint"] = read_footprint(footprint)
     return values
+
+
+#: Largest --footprint file [bytes].
+MAX_FOOTPRINT_BYTES = 100_000
+
+
+def read_footprint(path: str) -> Any:
+    """The validated footprint of a ``--footprint`` TOML file (ParameterError "footprint")."""
+    from viscert.models.footprint import footprint_from_table
+    from viscert.models.map_format import read_toml
+
+    return footprint_from_table(read_toml(path, "footprint", MAX_FOOTPRINT_BYTES))
 
 
 def build_scenario(values: dict[str, Any]) -> Any:
@@ -146,9 +161,12 @@ def build_scenario(values: dict[str, Any]) -> Any:
     from viscert.models.parameters import Scenario, model_value
 
     try:
-        return Scenario.from_dict(
-            {f.name: model_value(f.name, values[f.key]) for f in SCENARIO_FIELDS}
-        )
+        fields: dict[str, object] = {
+            f.name: model_value(f.name, values[f.key]) for f in SCENARIO_FIELDS
+        }
+        if values.get("footprint") is not None:
+            fields["footprint"] = values["footprint"].vertices
+        return Scenario.from_dict(fields)
     except ParameterError as err:
         key = FIELD_TO_KEY.get(err.field, err.field)
         raise ParameterError(key, values.get(key, err.got), err.expected) from err

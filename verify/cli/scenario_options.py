@@ -52,5 +52,11 @@ def add_scenario_options(
             type=integer("--max-boxes"),
             help="interval boxes per face (default 200000)",
         )
+    add(
+        "--footprint",
+        metavar="FILE.toml",
+        help="a convex camera footprint in place of the triangle (alpha, L_s): a TOML file "
+        "with vertices = [[x, y], ...] in F's camera frame (x forward) [m], counter-clockwise",
+    )
     add("--config", metavar="FILE.toml", help="read the same keys from a TOML file")
     add("--json", action="store_true", help="print the JSON result alone on stdout")

@@ -15,7 +15,7 @@ import numpy as np
 from viscert.gains.polygon import FloatArray
 from viscert.invariance.certificate import Counterexample
 from viscert.invariance.robust import robust_margin
-from viscert.models.numeric import FaceModel, face_models, scenario_vector
+from viscert.models.numeric import FaceModel, scenario_face_models, scenario_vector
 from viscert.models.parameters import Scenario
 
 #: Free coordinates per face for the dense cut sample (per axis).
@@ -71,12 +71,12 @@ def model_cuts(models: tuple[FaceModel, ...], scenario: Scenario, grid: int) -> 
 
 def sample_cuts(scenario: Scenario, *, grid: int = DEFAULT_CUT_GRID) -> Cuts:
     """Cuts from a dense grid on every face of dK (the gains of ``scenario`` are ignored)."""
-    return model_cuts(face_models(scenario.law.kind, scenario.include_collision), scenario, grid)
+    return model_cuts(scenario_face_models(scenario), scenario, grid)
 
 
 def cuts_at(scenario: Scenario, face: str, polar: dict[str, float]) -> Cuts:
     """The cut of one face point given by its polar state (a counterexample)."""
-    for model in face_models(scenario.law.kind, scenario.include_collision):
+    for model in scenario_face_models(scenario):
         if model.face.name == face:
             free = [np.array([polar[str(v)]]) for v in model.free]
             return Cuts(face_cuts(model, scenario, free), (face,))

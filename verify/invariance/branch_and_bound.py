@@ -303,9 +303,7 @@ def bound_face(
             np.array([f[0] for f in failed]), np.array([f[1] for f in failed]), search.scale
         )
     else:
-        search._leave(
-            lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), ARB
-        )
+        search._leave(lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), ARB)
     return _unknown(model, search, start, quantity, why)
 
 

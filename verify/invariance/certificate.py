@@ -163,8 +163,12 @@ def finite_json(value: Any) -> Any:
 
 
 def scenario_json(scenario: Scenario) -> dict[str, Any]:
-    """Every input of a certificate, by model name (the field table of the parameters)."""
-    return scenario.to_dict()
+    """Every input of a certificate, by model name (the field table of the parameters), and
+    the footprint's vertices [[x, y], ...] when K is a footprint (alpha and L_s then unused)."""
+    out = scenario.to_dict()
+    if scenario.footprint is not None:
+        out["footprint"] = scenario.footprint.to_json()
+    return out
 
 
 def package_version() -> str:

@@ -26,7 +26,6 @@ from collections.abc import Callable, Sequence
 from types import ModuleType
 
 import numpy as np
-import sympy as sp
 from viscert.invariance.certificate import Certificate, Counterexample, FaceResult, Verdict
 from viscert.invariance.margin_enclosure import face_programs
 from viscert.invariance.methods import MethodName, method_named
@@ -45,8 +44,9 @@ from viscert.invariance.sampling import (
     model_for,
 )
 from viscert.models import symbols as s
+from viscert.models.codegen import to_numpy
 from viscert.models.errors import ParameterError
-from viscert.models.numeric import FaceModel, face_models, scenario_vector
+from viscert.models.numeric import FaceModel, scenario_face_models, scenario_vector
 from viscert.models.parameters import LawKind, Scenario
 
 SAMPLING_ARITHMETIC = "float64 sampling (not a proof)"
@@ -93,6 +93,10 @@ def certify(
     expected = chosen.applies_to(scenario)
     if expected is not None:
         raise ParameterError("law", scenario.law.kind.value, expected)
+    if chosen.name is MethodName.SOS:
+        from viscert.invariance.sos import refuse_footprint
+
+        refuse_footprint(scenario)
     options = MethodOptions(
         grid=grid, max_boxes=max_boxes, random_points=random_points, seed=seed, progress=progress
     )
@@ -258,7 +262,7 @@ def _by_interval(
     extra: dict[str, object],
 ) -> Certificate:
     faces = []
-    for model in face_models(scenario.law.kind, scenario.include_collision):
+    for model in scenario_face_models(scenario):
         faces.append(
             branch_and_bound.bound_face(
                 model, scenario, max_boxes=max_boxes, progress=_face_progress(progress, model)
@@ -365,7 +369,7 @@ def field_centre_faces(scenario: Scenario) -> tuple[str, ...]:
         return ()
     r_d = scenario.formation.r_d
     hits = []
-    for model in face_models(scenario.law.kind, scenario.include_collision):
+    for model in scenario_face_models(scenario):
         if _range_gap(model, scenario, r_d) <= CENTRE_TOL * max(1.0, r_d):
             hits.append(model.face.name)
     return tuple(hits)
@@ -380,8 +384,8 @@ def _range_gap(model: FaceModel, scenario: Scenario, r_d: float) -> float:
         return max(lo - r_d, r_d - hi, 0.0)
     rho = dict(model.face.fixed)[s.rho]
     phis = np.linspace(*bounds[names.index("phi")], CENTRE_SCAN) if "phi" in names else [0.0]
-    fn = sp.lambdify((s.phi, *s.SCENARIO), rho, modules="numpy")
-    rhos = np.array([float(fn(p, *scenario_vector(scenario))) for p in phis])
+    fn = to_numpy([rho], (s.phi, *s.SCENARIO))  # float-safe for a footprint's big rationals
+    rhos = np.array([float(fn(p, *scenario_vector(scenario))[0]) for p in phis])
     if rhos.min() <= r_d <= rhos.max():  # continuous in phi: r_d is attained
         return 0.0
     return float(np.min(np.abs(rhos - r_d)))

@@ -67,7 +67,12 @@ from viscert.invariance.sampled_enclosure import (
     sampled_programs,
     spread,
 )
-from viscert.models.numeric import FaceModel, face_models, polar_to_cartesian, scenario_vector
+from viscert.models.numeric import (
+    FaceModel,
+    polar_to_cartesian,
+    scenario_face_models,
+    scenario_vector,
+)
 from viscert.models.parameters import LawKind, Scenario
 
 ARITHMETIC = (
@@ -261,7 +266,7 @@ def certify_sampled(scenario: Scenario, options: MethodOptions) -> Certificate:
         )
         return _certificate(scenario, Verdict.UNKNOWN, math.inf, (), None, reason, extra)
     faces = []
-    for model in face_models(kind, scenario.include_collision):
+    for model in scenario_face_models(scenario):
         faces.append(_FaceSearch(model, scenario, sp_, options.max_boxes).run())
         if options.progress is not None:
             options.progress(f"sampled {model.face.name}", faces[-1].boxes)

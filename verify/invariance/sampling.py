@@ -28,7 +28,12 @@ from viscert.invariance.certificate import Counterexample
 from viscert.invariance.robust import robust_margin, worst_input
 from viscert.models import symbols as s
 from viscert.models.codegen import MPMATH_MODULES, FloatArray
-from viscert.models.numeric import FaceModel, face_models, polar_to_cartesian, scenario_vector
+from viscert.models.numeric import (
+    FaceModel,
+    polar_to_cartesian,
+    scenario_face_models,
+    scenario_vector,
+)
 from viscert.models.parameters import LawKind, Scenario
 
 if TYPE_CHECKING:  # mpmath.mpf is a context attribute, a subclass of _mpf made at import
@@ -221,7 +226,7 @@ def falsify(
 ) -> tuple[FaceSample, ...]:
     """The worst sample of every face of dK (corners and the collision face included)."""
     samples = []
-    models = face_models(scenario.law.kind, scenario.include_collision)
+    models = scenario_face_models(scenario)
     for index, model in enumerate(models):
         sample = sample_face(
             model, scenario, grid=grid, random_points=random_points, seed=seed + index
@@ -234,15 +239,14 @@ def falsify(
 
 def model_for(scenario: Scenario, face: str) -> FaceModel:
     """The face model named ``face`` for the scenario's law."""
-    for model in face_models(scenario.law.kind, scenario.include_collision):
+    for model in scenario_face_models(scenario):
         if model.face.name == face:
             return model
     raise ValueError(f"face: got {face!r}, expected a face of dK")
 
 
 @cache
-def _mp_parts(kind: LawKind, include_collision: bool, face: str) -> Callable[..., list[Any]]:
-    model = next(m for m in face_models(kind, include_collision) if m.face.name == face)
+def _mp_parts(model: FaceModel) -> Callable[..., list[Any]]:
     return sp.lambdify(list(model.args), list(model.split.parts()), modules=MPMATH_MODULES)
 
 
@@ -253,7 +257,7 @@ def checked_margin(scenario: Scenario, face: str, free: Sequence[float]) -> _mpf
     on it: a REFUTED verdict needs hdot > 0 proved in arb
     (:func:`viscert.invariance.refutation.prove_point`); this is a cross-check for tests.
     """
-    fn = _mp_parts(scenario.law.kind, scenario.include_collision, face)
+    fn = _mp_parts(model_for(scenario, face))
     with mpmath.workdps(CHECK_DIGITS):
         values = [mpmath.mpf(v) for v in (*free, *scenario_vector(scenario))]
         parts = tuple(fn(*values))

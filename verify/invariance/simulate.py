@@ -33,6 +33,7 @@ from viscert.invariance.budget import (
 )
 from viscert.invariance.certificate import Counterexample
 from viscert.models.codegen import FloatArray
+from viscert.models.footprint import Footprint
 from viscert.models.numeric import closed_loop_rhs, constraint_values, scenario_vector
 from viscert.models.parameters import Scenario
 from viscert.models.visibility import Constraint
@@ -65,6 +66,18 @@ def constraint_function(name: str) -> Callable[..., tuple[FloatArray, ...]]:
     return lambda *args: (values(*args)[index],)
 
 
+@cache
+def footprint_constraint(footprint: Footprint, face: str) -> Callable[..., tuple[FloatArray, ...]]:
+    """The edge constraint of a footprint face ("edge3", "vertex2:edge3", ...) in metres
+    outside the edge's line, as f(x, y, beta, *scenario) -> (g,)."""
+    from viscert.models import symbols as s
+    from viscert.models.codegen import to_numpy
+    from viscert.models.footprint_faces import cartesian_edge
+
+    index = int(face.rsplit(":", 1)[-1].removeprefix("edge"))
+    return to_numpy([cartesian_edge(footprint, index)], (*s.CARTESIAN_STATE, *s.SCENARIO))
+
+
 def simulate_counterexample(
     scenario: Scenario,
     cex: Counterexample,
@@ -82,7 +95,10 @@ def simulate_counterexample(
     ``status`` says in words how the replay ended and why.
     """
     rhs = closed_loop_rhs(scenario.law.kind)
-    h = constraint_function(cex.constraint)
+    if scenario.footprint is not None and cex.constraint == Constraint.EDGE.value:
+        h = footprint_constraint(scenario.footprint, cex.face)
+    else:
+        h = constraint_function(cex.constraint)
     params = scenario_vector(scenario)
     u_L, w_L = cex.v_L
     meter = Meter(budget)

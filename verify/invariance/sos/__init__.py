@@ -75,8 +75,23 @@ class SosRun:
         return bool(self.certificates) and all(ok for ok, _ in self.checks)
 
 
+def refuse_footprint(scenario: Scenario) -> None:
+    """ParameterError "footprint" for a footprint scenario: the SOS conditions are built from
+    the paper's triangle (viscert.invariance.sos.polynomial), not from a footprint's edges."""
+    if scenario.footprint is not None:
+        from viscert.models.errors import ParameterError
+
+        raise ParameterError(
+            "footprint",
+            scenario.footprint.to_json(),
+            "no footprint with the SOS method (its polynomial faces are the paper's triangle "
+            "only): use --method interval",
+        )
+
+
 def sos_conditions(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> list[Condition]:
     """Every (face, leader vertex) condition of the scenario at SOS degree ``degree``."""
+    refuse_footprint(scenario)
     return fresh_conditions(scenario, degree=degree)
 
 
@@ -96,6 +111,7 @@ def sos_search(
     ``backend`` ("clarabel", the default, or "cvxpy") only changes how the SDP is built; the
     rounding and the exact check are the same for both.
     """
+    refuse_footprint(scenario)
     start = time.perf_counter()
     conds = search_conditions(scenario, degree=degree)  # cached across gains (reuse.py)
     poly_s = time.perf_counter() - start
