@@ -10,6 +10,7 @@ every other face's (:class:`viscert.models.numeric.FaceModel`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
@@ -21,6 +22,13 @@ from viscert.models.footprint import Footprint
 from viscert.models.visibility import Constraint, Face
 
 _THETA = (s.theta, -sp.pi, sp.pi)
+#: The parameter along an edge, p = a + t (b - a), t in [0, 1] (the distance form's faces).
+EDGE_T = sp.Symbol("t_edge", real=True)
+#: The range form is used where every point of the edge is seen within 75 deg of its normal
+#: (1 / cos of that angle, the factor between the two forms, at most ~3.9); else the distance.
+RANGE_FORM_COS = Fraction(math.cos(math.radians(75.0)))
+
+_Point = tuple[Fraction, Fraction]
 
 
 def _rational(value: Fraction) -> sp.Rational:
@@ -41,8 +49,9 @@ class _Edge:
 
     index: int
     h: sp.Expr
-    #: The fixed coordinate of the edge face and its value (rho(phi), or phi_e).
-    fixed: tuple[sp.Symbol, sp.Expr]
+    #: The fixed coordinates of the edge face and their values (rho(phi), phi_e, or both
+    #: as functions of the edge parameter).
+    fixed: tuple[tuple[sp.Symbol, sp.Expr], ...]
     #: The free face coordinate with its bounds.
     free: tuple[sp.Symbol, sp.Expr, sp.Expr]
 
@@ -56,21 +65,76 @@ def _edges(footprint: Footprint, rho_lo: sp.Expr) -> tuple[_Edge, ...]:
     out = []
     for i, (n, c) in enumerate(footprint.edges()):
         a, b = v[i], v[(i + 1) % len(v)]
-        if c != 0:
-            reach = _rational(c) / (
-                _rational(n[0]) * sp.cos(s.phi) + _rational(n[1]) * sp.sin(s.phi)
-            )
-            h = sp.sign(c) * (s.rho - reach)
-            lo, hi = sorted((_bearing(*a), _bearing(*b)), key=float)
-            out.append(_Edge(i, cast(sp.Expr, h), (s.rho, cast(sp.Expr, reach)), (s.phi, lo, hi)))
-            continue
-        far = b if a == (0, 0) else a
-        # d(n . u(phi))/dphi at phi_e > 0: inside (n . u < 0) is phi < phi_e.
-        turning = -n[0] * far[1] + n[1] * far[0]
-        phi_e = _bearing(*far)
-        h = (s.phi - phi_e) if turning > 0 else (phi_e - s.phi)
-        out.append(_Edge(i, cast(sp.Expr, h), (s.phi, phi_e), (s.rho, rho_lo, _range(*far))))
+        norm2 = n[0] ** 2 + n[1] ** 2
+        if c == 0:
+            out.append(_bearing_edge(i, n, a, b, rho_lo))
+        elif all(c * c >= RANGE_FORM_COS**2 * norm2 * (p[0] ** 2 + p[1] ** 2) for p in (a, b)):
+            out.append(_range_edge(i, n, c, a, b))
+        else:
+            out.append(_distance_edge(i, n, c, a, b))
     return tuple(out)
+
+
+def _range_edge(i: int, n: tuple[Fraction, Fraction], c: Fraction, a: _Point, b: _Point) -> _Edge:
+    """h = sgn(c) (rho - c / (n . u(phi))), the face rho = c / (n . u(phi)) over phi (h2's form)."""
+    reach = _rational(c) / (_rational(n[0]) * sp.cos(s.phi) + _rational(n[1]) * sp.sin(s.phi))
+    h = sp.sign(c) * (s.rho - reach)
+    lo, hi = sorted((_bearing(*a), _bearing(*b)), key=float)
+    return _Edge(i, cast(sp.Expr, h), ((s.rho, cast(sp.Expr, reach)),), (s.phi, lo, hi))
+
+
+def _distance_edge(
+    i: int, n: tuple[Fraction, Fraction], c: Fraction, a: _Point, b: _Point
+) -> _Edge:
+    """h = (n . p - c) / |n| (metres outside the edge's line) on an edge seen from F at a
+    grazing angle, where rho - c / (n . u) would divide by n . u ~ 0 (its line passes near F)
+    and phi barely moves along it.
+
+    If the foot of the perpendicular from F lies outside the edge, rho is monotone along it
+    and parametrises it, p = foot + sigma sqrt(rho^2 - d^2) e (d the distance from F to the
+    line, e the unit direction): rho - r_d of the laws is then linear in the face coordinate,
+    as on the paper's side faces. Otherwise the edge parameter t of p = a + t (b - a).
+    """
+    nx, ny, cq = _rational(n[0]), _rational(n[1]), _rational(c)
+    h = (s.rho * (nx * sp.cos(s.phi) + ny * sp.sin(s.phi)) - cq) / sp.sqrt(nx**2 + ny**2)
+    norm2 = n[0] ** 2 + n[1] ** 2
+    foot = (c * n[0] / norm2, c * n[1] / norm2)
+    along = (b[0] - a[0], b[1] - a[1])
+    side_a = (a[0] - foot[0]) * along[0] + (a[1] - foot[1]) * along[1]
+    side_b = (b[0] - foot[0]) * along[0] + (b[1] - foot[1]) * along[1]
+    if side_a * side_b > 0:
+        sigma = 1 if side_a > 0 else -1
+        length = sp.sqrt(_rational(along[0] ** 2 + along[1] ** 2))
+        offset = sigma * sp.sqrt(s.rho**2 - _rational(c * c / norm2)) / length
+        px = _rational(foot[0]) + offset * _rational(along[0])
+        py = _rational(foot[1]) + offset * _rational(along[1])
+        lo, hi = sorted((_range(*a), _range(*b)), key=float)
+        fixed = ((s.phi, cast(sp.Expr, sp.atan(py / px))),)
+        return _Edge(i, cast(sp.Expr, h), fixed, (s.rho, lo, hi))
+    px = _rational(a[0]) + EDGE_T * _rational(along[0])
+    py = _rational(a[1]) + EDGE_T * _rational(along[1])
+    fixed = (
+        (s.rho, cast(sp.Expr, sp.sqrt(px**2 + py**2))),
+        (s.phi, cast(sp.Expr, sp.atan(py / px))),
+    )
+    return _Edge(i, cast(sp.Expr, h), fixed, (EDGE_T, sp.Integer(0), sp.Integer(1)))
+
+
+def _bearing_edge(
+    i: int, n: tuple[Fraction, Fraction], a: _Point, b: _Point, rho_lo: sp.Expr
+) -> _Edge:
+    """h = +-(phi - phi_e) on an edge whose line passes through F (h1's form), rho free."""
+    far = b if a == (0, 0) else a
+    # d(n . u(phi))/dphi at phi_e > 0: inside (n . u < 0) is phi < phi_e.
+    turning = -n[0] * far[1] + n[1] * far[0]
+    phi_e = _bearing(*far)
+    h = (s.phi - phi_e) if turning > 0 else (phi_e - s.phi)
+    if (0, 0) in (a, b):  # an edge from F: down to the collision circle (or F)
+        free = (s.rho, rho_lo, _range(*far))
+    else:  # F on the edge's line, outside the edge
+        lo, hi = sorted((_range(*a), _range(*b)), key=float)
+        free = (s.rho, lo, hi)
+    return _Edge(i, cast(sp.Expr, h), ((s.phi, phi_e),), free)
 
 
 @cache
@@ -82,18 +146,18 @@ def footprint_faces(footprint: Footprint, mode: str) -> tuple[Face, ...]:
         raise ValueError(f"mode: got {mode!r}, expected off, inactive or apex")
     rho_lo = 2 * s.r_0 if mode == "apex" else sp.Integer(0)
     edges = _edges(footprint, rho_lo)
-    faces = [Face(e.name, Constraint.EDGE, e.h, (e.fixed,), (e.free, _THETA)) for e in edges]
+    faces = [Face(e.name, Constraint.EDGE, e.h, e.fixed, (e.free, _THETA)) for e in edges]
     h3 = 2 * s.r_0 - s.rho
     apex = footprint.apex
     if mode == "apex":
         assert apex is not None  # collision_mode returns "apex" only with F a vertex
-        through = [e for e in edges if e.fixed[0] is s.phi]
-        lo, hi = sorted((e.fixed[1] for e in through), key=float)
+        through = [edges[(apex - 1) % len(edges)], edges[apex]]  # the edges from F
+        lo, hi = sorted((e.fixed[0][1] for e in through), key=float)
         faces.append(
             Face("collision", Constraint.H3, h3, ((s.rho, 2 * s.r_0),), ((s.phi, lo, hi), _THETA))
         )
         for e in through:
-            fixed = ((s.phi, e.fixed[1]), (s.rho, 2 * s.r_0))
+            fixed = ((s.phi, e.fixed[0][1]), (s.rho, 2 * s.r_0))
             label = f"collision-{e.name}"
             faces.append(Face(f"{label}:{e.name}", Constraint.EDGE, e.h, fixed, (_THETA,)))
             faces.append(Face(f"{label}:h3", Constraint.H3, h3, fixed, (_THETA,)))
@@ -105,6 +169,20 @@ def footprint_faces(footprint: Footprint, mode: str) -> tuple[Face, ...]:
         for e in (edges[(j - 1) % len(v)], edges[j]):
             faces.append(Face(f"vertex{j}:{e.name}", Constraint.EDGE, e.h, fixed, (_THETA,)))
     return tuple(faces)
+
+
+def edge_forms(footprint: Footprint) -> tuple[str, ...]:
+    """The form of h on every edge: "bearing" (h1's), "range" (h2's) or "distance" (metres
+    outside the edge's line); the unit of that edge's margin (rad/s or m/s)."""
+    out = []
+    for e in _edges(footprint, sp.Integer(0)):
+        if e.fixed[0][0] is s.phi and e.free[0] is s.rho and not e.h.has(s.rho):
+            out.append("bearing")
+        elif e.free[0] is s.phi:
+            out.append("range")
+        else:
+            out.append("distance")
+    return tuple(out)
 
 
 def edge_h(footprint: Footprint, index: int) -> sp.Expr:

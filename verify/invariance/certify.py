@@ -383,9 +383,12 @@ def _range_gap(model: FaceModel, scenario: Scenario, r_d: float) -> float:
         lo, hi = bounds[names.index("rho")]
         return max(lo - r_d, r_d - hi, 0.0)
     rho = dict(model.face.fixed)[s.rho]
-    phis = np.linspace(*bounds[names.index("phi")], CENTRE_SCAN) if "phi" in names else [0.0]
-    fn = to_numpy([rho], (s.phi, *s.SCENARIO))  # float-safe for a footprint's big rationals
-    rhos = np.array([float(fn(p, *scenario_vector(scenario))[0]) for p in phis])
+    # The face coordinate rho depends on: phi, or a footprint edge's parameter (none: a corner).
+    scan = [i for i, v in enumerate(model.free) if v is not s.theta]
+    var = model.free[scan[0]] if scan else s.phi
+    values = np.linspace(*bounds[scan[0]], CENTRE_SCAN) if scan else [0.0]
+    fn = to_numpy([rho], (var, *s.SCENARIO))  # float-safe for a footprint's big rationals
+    rhos = np.array([float(fn(p, *scenario_vector(scenario))[0]) for p in values])
     if rhos.min() <= r_d <= rhos.max():  # continuous in phi: r_d is attained
         return 0.0
     return float(np.min(np.abs(rhos - r_d)))
