@@ -216,8 +216,9 @@ def collision_mode(footprint: Footprint, r_0: float, include_collision: bool) ->
             raise ParameterError(
                 "footprint",
                 footprint.to_json(),
-                f"edge {i} farther from F than the collision circle rho = 2 r_0 = "
-                f"{float(two_r0):g} m (the circle must cross only the two edges through F)",
+                f"edge {i}'s line outside the collision circle rho = 2 r_0 = "
+                f"{float(two_r0):g} m (it comes nearer to F: the circle must cross only the "
+                "two edges through F)",
             )
     return "apex"
 
