@@ -56,7 +56,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         "viscert.models.parameters.default_scenario(), then of --config, then of the flags. "
         "Exit 0 certified, 1 refuted, 3 unknown, 2 bad input.",
     )
-    add_scenario_options(p)
+    add_scenario_options(p, footprint=True)
     p.add_argument(
         "--sos-file",
         metavar="FILE",
@@ -232,11 +232,13 @@ def report(cert: Any) -> str:
         f"arithmetic: {cert.arithmetic}",
         f"reason:     {cert.reason}",
         "",
-        f"{'face':<22}{'h':<4}{'verdict':<11}{'margin':>13}{'boxes/points':>14}{'time [s]':>10}",
+        f"{'face':<22}{'h':<5}{'verdict':<11}{'margin':>13}{'boxes/points':>14}{'time [s]':>10}",
     ]
+    if cert.scenario.footprint is not None:
+        lines.insert(5, f"footprint:  {cert.scenario.footprint.to_json()} (F's camera frame, m)")
     for f in cert.faces:
         lines.append(
-            f"{f.name:<22}{f.constraint:<4}{f.verdict.value:<11}{f.margin:>13.6g}"
+            f"{f.name:<22}{f.constraint:<5}{f.verdict.value:<11}{f.margin:>13.6g}"
             f"{f.boxes:>14}{f.seconds:>10.3f}"
         )
     if cert.method == "interval":

@@ -29,7 +29,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         "certified; convexity covers the rest), k2_min, and with --k2 the least k1.",
     )
     # Vertices are certified by the interval method; --method is not offered.
-    add_scenario_options(p, gains=False, method=False)
+    add_scenario_options(p, gains=False, method=False, footprint=True)
     add = p.add_argument
     add(
         "--k2",

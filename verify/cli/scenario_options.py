@@ -27,9 +27,10 @@ def _help(f: ScenarioField) -> str:
 
 
 def add_scenario_options(
-    p: argparse.ArgumentParser, *, gains: bool = True, method: bool = True
+    p: argparse.ArgumentParser, *, gains: bool = True, method: bool = True, footprint: bool = False
 ) -> None:
-    """Add the sensor, formation, leader and law options (and the gains, the method) to ``p``."""
+    """Add the sensor, formation, leader and law options (and the gains, the method, and
+    ``--footprint`` for the commands that prove a footprint's K) to ``p``."""
     add = p.add_argument
     for f in SCENARIO_FIELDS:
         if f.name in GAIN_FIELDS and not gains:
@@ -52,11 +53,12 @@ def add_scenario_options(
             type=integer("--max-boxes"),
             help="interval boxes per face (default 200000)",
         )
-    add(
-        "--footprint",
-        metavar="FILE.toml",
-        help="a convex camera footprint in place of the triangle (alpha, L_s): a TOML file "
-        "with vertices = [[x, y], ...] in F's camera frame (x forward) [m], counter-clockwise",
-    )
+    if footprint:
+        add(
+            "--footprint",
+            metavar="FILE.toml",
+            help="a convex camera footprint in place of the triangle (alpha, L_s): a TOML file "
+            "with vertices = [[x, y], ...] in F's camera frame (x forward) [m], counter-clockwise",
+        )
     add("--config", metavar="FILE.toml", help="read the same keys from a TOML file")
     add("--json", action="store_true", help="print the JSON result alone on stdout")

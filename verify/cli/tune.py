@@ -24,7 +24,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         "2 bad input or no gains exist.",
     )
     # The gains are what tune chooses; re-certification always uses the interval method.
-    add_scenario_options(p, gains=False, method=False)
+    add_scenario_options(p, gains=False, method=False, footprint=True)
     add = p.add_argument
     add("--u-fm", type=number("--u-fm"), help="follower speed limit |u_F| <= u_FM over K [m/s]")
     add(
