@@ -14,6 +14,7 @@ import sympy as sp
 from viscert.models import symbols as s
 from viscert.models.closed_loop import polar_closed_loop
 from viscert.models.derivation_cache import cached
+from viscert.models.footprint import Footprint
 from viscert.models.lie import AffineSplit, affine_split
 from viscert.models.parameters import LawKind
 from viscert.models.ultimate import frac
@@ -60,3 +61,25 @@ def limit_split(kind: LawKind, which: str, sign: int, limit: float) -> AffineSpl
     value = sp.Float(limit, 17)
     c0, c1, c2, b_u, b_w = (sign * part for part in base.parts())
     return AffineSplit(c0 - value, c1, c2, b_u, b_w)
+
+
+def region_and_split(
+    kind: LawKind, which: str, sign: int, limit: float, footprint: Footprint | None, rho_lo: float
+) -> tuple[Face, AffineSplit]:
+    """The region over which a limit is proved and the split of ``sign * input - limit`` there.
+
+    The paper's K (:data:`K_REGION`) without a footprint; with one, the polar box
+    [rho_lo, max range] x [min bearing, max bearing] of the footprint, a superset of its K (a
+    limit proved there holds on K; conservative, never unsound). ``rho_lo`` is 2 r_0 when
+    the collision face is on, else the footprint's minimum range (0 when F is a vertex).
+    """
+    if footprint is None:
+        return K_REGION, limit_split(kind, which, sign, limit)
+    from viscert.models.footprint_faces import polar_box
+
+    region = polar_box(footprint, rho_lo)
+    expr = polar_closed_loop(kind).u_F if which == "u_F" else polar_closed_loop(kind).w_F
+    base = affine_split(expr)
+    value = sp.Float(limit, 17)
+    c0, c1, c2, b_u, b_w = (sign * part for part in base.parts())
+    return region, AffineSplit(c0 - value, c1, c2, b_u, b_w)

@@ -197,3 +197,21 @@ def cartesian_edge(footprint: Footprint, index: int) -> sp.Expr:
     px = -s.x * sp.cos(s.beta) - s.y * sp.sin(s.beta)
     py = s.x * sp.sin(s.beta) - s.y * sp.cos(s.beta)
     return cast(sp.Expr, (_rational(nx) * px + _rational(ny) * py - _rational(c)) / scale)
+
+
+def polar_box(footprint: Footprint, rho_lo: float) -> Face:
+    """The region rho in [rho_lo, largest vertex range], phi in [least, largest vertex
+    bearing], theta free: a superset of the footprint's K (the actuator limits are proved on
+    it). ``rho_lo`` is taken as an exact rational; the other bounds are exact expressions."""
+    v = footprint.exact
+    far = [p for p in v if p != (0, 0)]
+    hi = max((_range(*p) for p in far), key=float)
+    bearings = [_bearing(*p) for p in far]
+    lo_phi, hi_phi = min(bearings, key=float), max(bearings, key=float)
+    return Face(
+        name="K",
+        constraint=Constraint.H1,
+        h=sp.Integer(0),
+        fixed=(),
+        free=((s.rho, sp.Rational(Fraction(rho_lo)), hi), _THETA, (s.phi, lo_phi, hi_phi)),
+    )

@@ -31,9 +31,9 @@ from viscert.gains.polygon import FloatArray
 from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
 from viscert.invariance.certificate import Certificate, FaceResult, Verdict
 from viscert.invariance.ultimate import SUPPORTED, UltimateSet, certify_ultimate
-from viscert.models.actuation import K_REGION, limit_split
+from viscert.models.actuation import region_and_split
 from viscert.models.errors import ParameterError
-from viscert.models.numeric import face_model, split_model
+from viscert.models.numeric import FaceModel, face_model, split_model
 from viscert.models.parameters import Gains, Scenario
 from viscert.models.ultimate import attraction_shells, ultimate_faces
 
@@ -98,10 +98,7 @@ def limit_groups(
         if limit is None:
             continue
         models = tuple(
-            split_model(
-                dataclasses.replace(K_REGION, name=f"|{which}|<= {sign:+d}"),
-                limit_split(kind, which, sign, limit * (1.0 - margin)),
-            )
+            limit_model(scenario, which, sign, limit * (1.0 - margin), f"|{which}|<= {sign:+d}")
             for sign in (1, -1)
         )
         groups[f"actuator limit |{which}| <= {limit:g}"] = model_cuts(models, scenario, TUNE_GRID)
@@ -126,16 +123,53 @@ def limit_polygons(
     return tuple((name, _allowed_polygon(cuts, box)) for name, cuts in groups.items())
 
 
+def limit_model(scenario: Scenario, which: str, sign: int, limit: float, name: str) -> FaceModel:
+    """The model of ``sign * which <= limit`` over K: the paper's K, or the polar box of the
+    scenario's footprint (a superset of its K)."""
+    footprint = scenario.footprint
+    rho_lo = 2.0 * scenario.formation.r_0
+    if footprint is not None and scenario.collision_mode != "apex":
+        near = math.sqrt(footprint.min_range_squared())
+        rho_lo = math.nextafter(math.nextafter(near, 0.0), 0.0)  # below the true minimum
+    region, split = region_and_split(scenario.law.kind, which, sign, limit, footprint, rho_lo)
+    return split_model(dataclasses.replace(region, name=name), split)
+
+
 def ultimate_target(scenario: Scenario) -> tuple[float, float] | None:
     """The largest ultimate box the tuner accepts: half of the room inside K."""
     if scenario.law.kind not in SUPPORTED:
         return None
     r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
+    if scenario.footprint is not None:
+        return _footprint_target(scenario)
     phi_t = ULTIMATE_FILL * scenario.sensor.alpha
     room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d)
     if room <= 0.0:
         return None
     return phi_t, ULTIMATE_FILL * room
+
+
+def _footprint_target(scenario: Scenario) -> tuple[float, float] | None:
+    """The target box for a footprint: inside the largest disc about (r_d, 0) in the polygon.
+
+    With R the distance from (r_d, 0) to the nearest edge line, e_u = FILL min(R, r_d - 2 r_0)
+    and phi_t = FILL times the largest bearing at which the box's far corner (r_d + e_u at
+    phi_t) stays within R of (r_d, 0): the box lies in the disc, the disc in the polygon.
+    """
+    footprint = scenario.footprint
+    if footprint is None:
+        return None
+    r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
+    reach = min(
+        (float(c) - float(n[0]) * r_d) / math.hypot(float(n[0]), float(n[1]))
+        for n, c in footprint.edges()
+    )
+    e_u = ULTIMATE_FILL * min(reach, r_d - 2 * r_0)
+    if e_u <= 0.0:
+        return None
+    far = r_d + e_u
+    cos_phi = (far**2 + r_d**2 - reach**2) / (2.0 * r_d * far)
+    return ULTIMATE_FILL * math.acos(min(1.0, max(-1.0, cos_phi))), e_u
 
 
 def _solve(rows: FloatArray, margin_coef: FloatArray, box: tuple[float, float]) -> LPResult:
@@ -252,10 +286,8 @@ def prove_actuator_limits(
             continue
         for sign in (1, -1):
             say(f"proving |{which}| <= {limit:g}")
-            region = dataclasses.replace(
-                K_REGION, name=f"{'+' if sign > 0 else '-'}{which} <= {limit:g}"
-            )
-            model = split_model(region, limit_split(scenario.law.kind, which, sign, limit))
+            name = f"{'+' if sign > 0 else '-'}{which} <= {limit:g}"
+            model = limit_model(scenario, which, sign, limit, name)
             quantity = f"{'+' if sign > 0 else '-'}{which} - {limit:g}"
             why = "the limit is met with equality, not exceeded"
             out.append(bound_face(model, scenario, quantity=quantity, why=why))
