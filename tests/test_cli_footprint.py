@@ -92,3 +92,66 @@ def test_missing_file_sos_and_unsupported_commands(
     assert code == 2 and out == "" and "no footprint with the SOS method" in err
     code, out, err = run_cli(capsys, "falsify", "--footprint", TRAPEZOID)
     assert code == 2 and out == ""  # a command that does not prove footprints has no flag
+
+
+def test_region_on_the_offset_sector_matches_the_closed_form(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """los law: on the bearing face phi = phi_e, hdot = -k2 |phi_e| + w_LM (phidot = -k2 phi +
+    w_L), so k2 > w_LM / |phi_e| for the side nearer the axis (-20 deg here) is the exact
+    least k2 (the front chords need less)."""
+    import math
+    import tomllib
+
+    code, out, _ = run_cli(capsys, "region", "--footprint", SECTOR, "--law", "los", "--json")
+    assert code == 0
+    region = json.loads(out)
+    assert region["inputs"]["footprint"][0] == [0.0, 0.0]
+    x, y = tomllib.loads(Path(SECTOR).read_text())["vertices"][1]
+    closed = region["inputs"]["w_LM"] / abs(math.atan2(y, x))
+    assert region["k2_min_lower"] <= closed + 1e-9 <= region["k2_min"] + 2e-9
+    assert region["k2_min"] <= 1.01 * closed
+
+
+def test_tune_and_sampled_control_take_a_footprint(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = run_cli(
+        capsys, "tune", "--footprint", TRAPEZOID, "--law", "los-measured", "--u-fm", "3", "--json"
+    )
+    tuned = json.loads(out)
+    assert code == 0 and tuned["certificate"]["verdict"] == "certified"
+    assert tuned["certificate"]["inputs"]["footprint"][1] == [3.0, -1.5]
+    code, out, _ = run_cli(
+        capsys,
+        "certify",
+        "--footprint",
+        TRAPEZOID,
+        "--law",
+        "los-measured",
+        "--sample-period",
+        "0.01",
+        "--latency",
+        "0.005",
+        "--json",
+    )
+    cert = json.loads(out)
+    assert code == 0 and cert["verdict"] == "certified"
+    assert cert["inputs"]["footprint"][0] == [0.5, -0.25]
+    assert cert["time_model"]["sample_period_s"] == 0.01
+
+
+def test_the_sampled_loop_covers_the_footprint_not_the_triangle() -> None:
+    """The speed bound behind the sampled argument is taken over a polar box containing the
+    footprint's K: its least range (0.5 m, not 2 r_0) and its vertex bearings."""
+    import dataclasses
+    import math
+    import tomllib
+
+    from viscert.invariance.sampled_enclosure import k_polar_box
+    from viscert.models.footprint import footprint_from_table
+    from viscert.models.parameters import default_scenario
+
+    fp = footprint_from_table(tomllib.loads(Path(TRAPEZOID).read_text()))
+    lo, hi, phi_lo, phi_hi = k_polar_box(dataclasses.replace(default_scenario(), footprint=fp))
+    assert lo <= 0.5 < lo + 1e-12 and hi >= math.hypot(3.0, 1.5) > hi - 1e-12
+    assert phi_lo <= -math.atan(0.5) and phi_hi >= math.atan(0.5)
+    assert phi_hi - math.atan(0.5) < 1e-12

@@ -124,16 +124,15 @@ def _command_hull(scenario: Scenario, rho: Interval, phi: Interval) -> tuple[Int
 def spread(scenario: Scenario) -> Spread:
     """Steps 1-2 of the argument: speed bounds over K and the measured spread (sound, float)."""
     t = scenario.time
-    alpha, L_s = scenario.sensor.alpha, scenario.sensor.L_s
-    rho_lo = 2.0 * scenario.formation.r_0 if scenario.include_collision else 0.0
+    rho_lo, L_s, phi_lo, phi_hi = k_polar_box(scenario)
     e_r, e_phi = t.range_noise, t.bearing_noise
     m_rho = scalar_interval(rho_lo - e_r, L_s + e_r)
-    m_phi = scalar_interval(-alpha - e_phi, alpha + e_phi)
+    m_phi = scalar_interval(phi_lo - e_phi, phi_hi + e_phi)
     u_F, w_F = _command_hull(scenario, _widen(m_rho, ETA), _widen(m_phi, ETA))
     n_r, n_p, n_t = SPEED_COVER
     edges = [
         np.linspace(a, b, n + 1)
-        for (a, b), n in zip(((rho_lo, L_s), (-alpha, alpha), THETA), SPEED_COVER, strict=True)
+        for (a, b), n in zip(((rho_lo, L_s), (phi_lo, phi_hi), THETA), SPEED_COVER, strict=True)
     ]
     # Outward by a few ulps: the cover must contain K whatever the rounding of the edges.
     edges = [np.concatenate(([_round_down(e[0])], e[1:-1], [_round_up(e[-1])])) for e in edges]
@@ -179,15 +178,36 @@ def _clip(a: Interval, lo: float, hi: float) -> Interval:
     return Interval(np.clip(a.lo, lo, hi), np.clip(a.hi, lo, hi))
 
 
+def k_polar_box(scenario: Scenario) -> tuple[float, float, float, float]:
+    """(rho_lo, rho_hi, phi_lo, phi_hi) of a polar box containing K: the paper's
+    [2 r_0 (or 0), L_s] x [-alpha, alpha], or a footprint's ranges and vertex bearings, each
+    rounded outward (a footprint's polygon lies between its least and largest vertex bearing,
+    and within its largest vertex range)."""
+    footprint = scenario.footprint
+    rho_lo = 2.0 * scenario.formation.r_0 if scenario.include_collision else 0.0
+    if footprint is None:
+        alpha = scenario.sensor.alpha
+        return rho_lo, scenario.sensor.L_s, -alpha, alpha
+    if scenario.collision_mode != "apex":
+        rho_lo = _round_down(math.sqrt(footprint.min_range_squared()))
+    far = [(x, y) for x, y in footprint.vertices if (x, y) != (0.0, 0.0)]
+    bearings = [math.atan2(y, x) for x, y in far]
+    return (
+        rho_lo,
+        _round_up(max(math.hypot(x, y) for x, y in far)),
+        _round_down(min(bearings)),
+        _round_up(max(bearings)),
+    )
+
+
 def _k_box(scenario: Scenario) -> tuple[float, float, float, float]:
     """(rho_lo, rho_hi, phi_lo, phi_hi) of a box containing K, widened by ETA (step 2)."""
-    rho_lo = 2.0 * scenario.formation.r_0 if scenario.include_collision else 0.0
-    alpha, L_s = scenario.sensor.alpha, scenario.sensor.L_s
+    rho_lo, rho_hi, phi_lo, phi_hi = k_polar_box(scenario)
     return (
         _round_down(rho_lo - ETA),
-        _round_up(L_s + ETA),
-        _round_down(-alpha - ETA),
-        _round_up(alpha + ETA),
+        _round_up(rho_hi + ETA),
+        _round_down(phi_lo - ETA),
+        _round_up(phi_hi + ETA),
     )
 
 
