@@ -238,4 +238,4 @@ def footprint_from_table(table: Mapping[str, object], where: str = "footprint") 
     name = table.get("name", "")
     if not isinstance(name, str):
         raise ParameterError(f"{where}.name", name, "a string")
-    return Footprint(cast(Sequence[tuple[float, float]], table["vertices"]))
+    return Footprint(cast(tuple[tuple[float, float], ...], table["vertices"]))  # checked there

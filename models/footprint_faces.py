@@ -32,7 +32,7 @@ _Point = tuple[Fraction, Fraction]
 
 
 def _rational(value: Fraction) -> sp.Rational:
-    return sp.Rational(value.numerator, value.denominator)
+    return cast(sp.Rational, sp.Rational(value.numerator, value.denominator))  # q > 0: finite
 
 
 def _bearing(x: Fraction, y: Fraction) -> sp.Expr:

@@ -23,7 +23,7 @@ from viscert.models.errors import ParameterError
 from viscert.models.footprint import Footprint, footprint_from_table, paper_triangle
 from viscert.models.footprint_faces import edge_forms
 from viscert.models.numeric import closed_loop_rhs, scenario_vector
-from viscert.models.parameters import FollowerLaw, Gains, Scenario, default_scenario
+from viscert.models.parameters import FollowerLaw, Gains, LawKind, Scenario, default_scenario
 
 #: The triangle's vertices are L_s cos(alpha) and its tan rounded to float: margins agree to
 #: a few ulps of the paper's symbolic faces, not bit for bit.
@@ -140,7 +140,7 @@ def test_the_paper_triangle_as_a_footprint_reproduces_todays_certificate(
 ) -> None:
     base = default_scenario()
     g = Gains(gains.get("k1", base.gains.k1), gains.get("k2", base.gains.k2))
-    paper = dataclasses.replace(base, law=FollowerLaw(law), gains=g)
+    paper = dataclasses.replace(base, law=FollowerLaw(LawKind(law)), gains=g)
     triangle = paper_triangle(paper.sensor.alpha, paper.sensor.L_s)
     mine = dataclasses.replace(paper, footprint=triangle)
     for method in ("interval", "sampling"):
@@ -228,7 +228,7 @@ def test_dense_independent_hdot_against_the_certificate(
     fp = example(name)
     base = default_scenario()
     sc = dataclasses.replace(
-        base, law=FollowerLaw(law), gains=Gains(base.gains.k1, k2), footprint=fp
+        base, law=FollowerLaw(LawKind(law)), gains=Gains(base.gains.k1, k2), footprint=fp
     )
     cert = certify(sc, method="interval")
     assert cert.verdict is verdict
