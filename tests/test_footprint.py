@@ -16,6 +16,9 @@ from importlib import resources
 
 import numpy as np
 import pytest
+import sympy as sp
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from numpy.typing import NDArray
 from viscert.invariance.certificate import Verdict
 from viscert.invariance.certify import certify
@@ -278,3 +281,97 @@ def dense_hdot_radial(scenario: Scenario, p: NDArray[np.float64]) -> NDArray[np.
             rho = np.hypot(pp[..., 0], pp[..., 1])
             worst = np.maximum(worst, -(pp[..., 0] * px + pp[..., 1] * py) / rho)
     return worst
+
+
+# --------------------------------------------------------------------------- face geometry
+def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Counter-clockwise convex hull (monotone chain), strictly convex (collinear dropped)."""
+    pts = sorted(set(points))
+
+    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    upper: list[tuple[float, float]] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+@st.composite
+def footprints(draw: st.DrawFn) -> Footprint:
+    """Convex polygons in front of the camera, with F as a vertex or not (valid by
+    construction; a draw the exact checks still refuse, e.g. near-collinear, is rejected)."""
+    coord = st.floats(0.2, 4.0, allow_nan=False)
+    side = st.floats(-3.0, 3.0, allow_nan=False)
+    points = draw(st.lists(st.tuples(coord, side), min_size=3, max_size=7))
+    if draw(st.booleans()):
+        points.append((0.0, 0.0))
+    hull = _hull(points)
+    assume(len(hull) >= 3)
+    try:
+        return Footprint(tuple(hull))
+    except ParameterError:
+        assume(False)
+        raise
+
+
+GEOMETRY_TOL = 1e-9
+
+
+@given(fp=footprints(), collision=st.booleans())
+@settings(max_examples=15)
+def test_faces_lie_on_the_boundary_and_cover_every_edge(fp: Footprint, collision: bool) -> None:
+    """Every face point is on its edge (g = 0) and inside the others (g <= 0), and each edge
+    face runs from one end of its edge to the other (the faces cover dK)."""
+    from viscert.models.footprint import collision_mode
+    from viscert.models.footprint_faces import footprint_faces
+    from viscert.models.lie import AffineSplit
+    from viscert.models.numeric import FaceModel
+
+    r_0 = 0.05
+    try:
+        mode = collision_mode(fp, r_0, collision)
+    except ParameterError:
+        assume(False)
+        raise
+    base = default_scenario()
+    sc = dataclasses.replace(
+        base, formation=dataclasses.replace(base.formation, r_0=r_0), include_collision=collision
+    )
+    v = np.array(fp.vertices)
+    normals = [np.array([float(n[0]), float(n[1])]) for n, _ in fp.edges()]
+    offsets = [float(c) for _, c in fp.edges()]
+    for face in footprint_faces(fp, mode):
+        # Only the face's bounds and points: no Lie derivative is derived (seconds a face).
+        zero = sp.Integer(0)
+        model = FaceModel(face, AffineSplit(zero, zero, zero, zero, zero), (), lambda: ())
+        bounds = model.bounds(sc)
+        grid = [np.linspace(lo, hi, 5) for lo, hi in bounds]
+        pts = []
+        for values in np.stack(np.meshgrid(*grid, indexing="ij"), axis=-1).reshape(-1, len(grid)):
+            state = model.point(values, sc)
+            pts.append(
+                [state["rho"] * math.cos(state["phi"]), state["rho"] * math.sin(state["phi"])]
+            )
+        p = np.array(pts)
+        g = np.stack(
+            [(p @ n - c) / np.linalg.norm(n) for n, c in zip(normals, offsets, strict=True)], axis=1
+        )
+        assert np.all(g <= GEOMETRY_TOL), face.name
+        if face.name == "collision" or face.name.endswith(":h3"):
+            np.testing.assert_allclose(np.hypot(*p.T), 2 * r_0, rtol=1e-9)
+            continue
+        i = int(face.name.rsplit("edge", 1)[1])
+        np.testing.assert_allclose(g[:, i], 0.0, atol=GEOMETRY_TOL)
+        if face.name == f"edge{i}":  # both ends of the edge (or the collision circle) reached
+            ends = {tuple(np.round(q, 6)) for q in (p[0], p[-1])}
+            a, b = v[i], v[(i + 1) % len(v)]
+            targets = {tuple(np.round(q, 6)) for q in (a, b) if q.any() or mode != "apex"}
+            assert len(targets & ends) == len(targets), (face.name, ends, targets)
