@@ -396,6 +396,8 @@ def _strengthen(scenario: Any, cert: Any, show: bool) -> dict[str, Any] | None:
 
     if cert.verdict is not Verdict.UNKNOWN or not any(f.touch for f in cert.faces):
         return None
+    if scenario.footprint is not None:  # the replay checks the triangle's h1-h3, not a footprint
+        return None
     if show:
         sys.stderr.write("viscert: hdot = 0 at a touch point: searching a leader trajectory\n")
     from viscert.reachability.strengthen import trajectory_witness
