@@ -49,3 +49,33 @@ def test_the_reverse_speed_limit_is_proved_only_where_it_holds(collision: bool) 
         assert reverse.verdict is not Verdict.CERTIFIED, reverse.note
     else:
         assert reverse.verdict is Verdict.CERTIFIED, reverse.note
+
+
+def test_noisy_turn_rate_limits_cover_a_footprint_wider_than_the_cone() -> None:
+    """With a footprint the measured bearings reach its own widest bearing (the off-centre
+    sector: alpha + 10 deg), not the paper's alpha: a w_F limit between k2 (alpha + E_PHI)
+    and k2 (widest + E_PHI) must not be proved (the dense independent law exceeds it)."""
+    import tomllib
+    from pathlib import Path
+
+    from viscert.gains.sampled_tuning import prove_sampled_actuator_limits
+    from viscert.models.footprint import Footprint
+    from viscert.models.parameters import DEG, TimeModel
+
+    data = Path(__file__).resolve().parents[1] / "models/data/footprint_sector_offset.toml"
+    vertices = tuple(tuple(v) for v in tomllib.loads(data.read_text())["vertices"])
+    footprint = Footprint(vertices)  # type: ignore[arg-type]
+    noise = TimeModel(sample_period=0.02, bearing_noise=1.0 * DEG)
+    scenario = dataclasses.replace(MEASURED, footprint=footprint, time=noise)
+    widest = max(abs(np.arctan2(y, x)) for x, y in vertices if (x, y) != (0.0, 0.0))
+    k2, alpha = scenario.gains.k2, scenario.sensor.alpha
+    assert widest > alpha + 5 * DEG  # the sector does reach past the paper's cone
+    limit = k2 * (0.5 * (alpha + widest) + noise.bearing_noise)
+    rng = np.random.default_rng(7)
+    side = rng.uniform(0.3, 3.0, 2000)  # states on the footprint's widest ray, inside it
+    x, y = vertices[-1]
+    phi = np.full(side.size, np.arctan2(y, x)) + noise.bearing_noise
+    w_F = law(loop_of(scenario), side, phi)[1]
+    assert np.abs(w_F).max() > limit  # the law at a measured state exceeds the limit
+    results = prove_sampled_actuator_limits(scenario, None, limit)
+    assert results and all(f.verdict is not Verdict.CERTIFIED for f in results if "+" in f.name)

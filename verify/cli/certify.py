@@ -53,7 +53,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         "viscert.models.parameters.default_scenario(), then of --config, then of the flags. "
         "Exit 0 certified, 1 refuted, 3 unknown, 2 bad input.",
     )
-    add_scenario_options(p)
+    add_scenario_options(p, footprint=True)
     p.add_argument(
         "--sos-file",
         metavar="FILE",
@@ -134,7 +134,22 @@ def settings(args: argparse.Namespace) -> dict[str, Any]:
     if args.config is not None:
         values.update(read_config(args.config))
     values.update(given_flags(args))
+    footprint = getattr(args, "footprint", None)
+    if footprint is not None:
+        values["footprint"] = read_footprint(footprint)
     return values
+
+
+#: Largest --footprint file [bytes].
+MAX_FOOTPRINT_BYTES = 100_000
+
+
+def read_footprint(path: str) -> Any:
+    """The validated footprint of a ``--footprint`` TOML file (ParameterError "footprint")."""
+    from viscert.models.footprint import footprint_from_table
+    from viscert.models.map_format import read_toml
+
+    return footprint_from_table(read_toml(path, "footprint", MAX_FOOTPRINT_BYTES))
 
 
 def build_scenario(values: dict[str, Any]) -> Any:
@@ -143,9 +158,12 @@ def build_scenario(values: dict[str, Any]) -> Any:
     from viscert.models.parameters import Scenario, model_value
 
     try:
-        return Scenario.from_dict(
-            {f.name: model_value(f.name, values[f.key]) for f in SCENARIO_FIELDS}
-        )
+        fields: dict[str, object] = {
+            f.name: model_value(f.name, values[f.key]) for f in SCENARIO_FIELDS
+        }
+        if values.get("footprint") is not None:
+            fields["footprint"] = values["footprint"].vertices
+        return Scenario.from_dict(fields)
     except ParameterError as err:
         key = FIELD_TO_KEY.get(err.field, err.field)
         raise ParameterError(key, values.get(key, err.got), err.expected) from err
@@ -211,11 +229,13 @@ def report(cert: Any) -> str:
         f"arithmetic: {cert.arithmetic}",
         f"reason:     {cert.reason}",
         "",
-        f"{'face':<22}{'h':<4}{'verdict':<11}{'margin':>13}{'boxes/points':>14}{'time [s]':>10}",
+        f"{'face':<22}{'h':<5}{'verdict':<11}{'margin':>13}{'boxes/points':>14}{'time [s]':>10}",
     ]
+    if cert.scenario.footprint is not None:
+        lines.insert(5, f"footprint:  {cert.scenario.footprint.to_json()} (F's camera frame, m)")
     for f in cert.faces:
         lines.append(
-            f"{f.name:<22}{f.constraint:<4}{f.verdict.value:<11}{f.margin:>13.6g}"
+            f"{f.name:<22}{f.constraint:<5}{f.verdict.value:<11}{f.margin:>13.6g}"
             f"{f.boxes:>14}{f.seconds:>10.3f}"
         )
     if cert.method == "interval":
@@ -372,6 +392,8 @@ def _strengthen(scenario: Any, cert: Any, show: bool) -> dict[str, Any] | None:
     from viscert.invariance.certificate import Verdict
 
     if cert.verdict is not Verdict.UNKNOWN or not any(f.touch for f in cert.faces):
+        return None
+    if scenario.footprint is not None:  # the replay checks the triangle's h1-h3, not a footprint
         return None
     if show:
         sys.stderr.write("viscert: hdot = 0 at a touch point: searching a leader trajectory\n")

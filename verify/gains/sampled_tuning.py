@@ -21,12 +21,16 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from viscert.gains.polygon import contains
-from viscert.gains.tuning import TuneResult, prove_actuator_limits, tune
+from viscert.gains.tuning import TuneResult, footprint_rho_lo, prove_actuator_limits, tune
 from viscert.invariance.certificate import FaceResult, Verdict
 from viscert.models.parameters import Gains, Scenario, TimeModel
+
+if TYPE_CHECKING:
+    from viscert.models.visibility import Face
 
 #: Side of the grid of candidate gains over the CT-allowed polygon.
 CANDIDATE_GRID = 7
@@ -140,9 +144,12 @@ def prove_sampled_actuator_limits(
     from viscert.models.numeric import split_model
 
     say = progress or (lambda _msg: None)
-    region = measured_region(
-        t.range_noise, t.bearing_noise, include_collision=scenario.include_collision
-    )
+    if scenario.footprint is None:
+        region = measured_region(
+            t.range_noise, t.bearing_noise, include_collision=scenario.include_collision
+        )
+    else:
+        region = _inflated_footprint_box(scenario)
     out = []
     for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
         if limit is None:
@@ -165,3 +172,21 @@ def prove_sampled_actuator_limits(
                 )
             out.append(result)
     return tuple(out)
+
+
+def _inflated_footprint_box(scenario: Scenario) -> Face:
+    """The footprint's polar box (a superset of its K) widened by the noise box: every
+    measured state of a state of K lies in it (the range and bearing errors enter as exact
+    rationals of the given floats)."""
+    import sympy as sp
+    from viscert.models import symbols as s
+    from viscert.models.footprint_faces import polar_box
+
+    assert scenario.footprint is not None
+    box = polar_box(scenario.footprint, footprint_rho_lo(scenario))
+    widen = {
+        s.rho: sp.Rational(scenario.time.range_noise),
+        s.phi: sp.Rational(scenario.time.bearing_noise),
+    }
+    free = tuple((sym, lo - widen.get(sym, 0), hi + widen.get(sym, 0)) for sym, lo, hi in box.free)
+    return dataclasses.replace(box, name="K + noise", free=free)

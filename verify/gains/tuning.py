@@ -31,9 +31,9 @@ from viscert.gains.polygon import FloatArray
 from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
 from viscert.invariance.certificate import Certificate, FaceResult, Verdict
 from viscert.invariance.ultimate import SUPPORTED, UltimateSet, certify_ultimate
-from viscert.models.actuation import k_region, limit_split
+from viscert.models.actuation import region_and_split
 from viscert.models.errors import ParameterError
-from viscert.models.numeric import face_model, split_model
+from viscert.models.numeric import FaceModel, face_model, split_model
 from viscert.models.parameters import Gains, Scenario
 from viscert.models.ultimate import attraction_shells, ultimate_faces
 
@@ -92,17 +92,13 @@ def limit_groups(
 ) -> dict[str, Cuts]:
     """Cuts of the actuator limits, each tightened to (1 - margin) x limit (``margin`` = 0:
     the limits themselves), and of the target ultimate box (:func:`ultimate_target`)."""
-    kind, collision = scenario.law.kind, scenario.include_collision
-    region = k_region(collision)
+    kind = scenario.law.kind
     groups: dict[str, Cuts] = {}
     for which, limit in (("u_F", u_FM), ("w_F", w_FM)):
         if limit is None:
             continue
         models = tuple(
-            split_model(
-                dataclasses.replace(region, name=f"|{which}|<= {sign:+d}"),
-                limit_split(kind, which, sign, limit * (1.0 - margin), collision),
-            )
+            limit_model(scenario, which, sign, limit * (1.0 - margin), f"|{which}|<= {sign:+d}")
             for sign in (1, -1)
         )
         groups[f"actuator limit |{which}| <= {limit:g}"] = model_cuts(models, scenario, TUNE_GRID)
@@ -127,16 +123,67 @@ def limit_polygons(
     return tuple((name, _allowed_polygon(cuts, box)) for name, cuts in groups.items())
 
 
+def limit_model(scenario: Scenario, which: str, sign: int, limit: float, name: str) -> FaceModel:
+    """The model of ``sign * which <= limit`` over K: the paper's K, or the polar box of the
+    scenario's footprint (a superset of its K)."""
+    footprint = scenario.footprint
+    region, split = region_and_split(
+        scenario.law.kind,
+        which,
+        sign,
+        limit,
+        footprint,
+        footprint_rho_lo(scenario),
+        scenario.include_collision,
+    )
+    return split_model(dataclasses.replace(region, name=name), split)
+
+
+def footprint_rho_lo(scenario: Scenario) -> float:
+    """The least range of a footprint's K: 2 r_0 when the collision face cuts it at the apex,
+    else (a float below) the footprint's minimum range (0 when F is a vertex)."""
+    footprint = scenario.footprint
+    if footprint is None or scenario.collision_mode == "apex":
+        return 2.0 * scenario.formation.r_0
+    near = math.sqrt(footprint.min_range_squared())
+    return math.nextafter(math.nextafter(near, 0.0), 0.0)  # below the true minimum
+
+
 def ultimate_target(scenario: Scenario) -> tuple[float, float] | None:
     """The largest ultimate box the tuner accepts: half of the room inside K."""
     if scenario.law.kind not in SUPPORTED:
         return None
     r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
+    if scenario.footprint is not None:
+        return _footprint_target(scenario)
     phi_t = ULTIMATE_FILL * scenario.sensor.alpha
     room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d)
     if room <= 0.0:
         return None
     return phi_t, ULTIMATE_FILL * room
+
+
+def _footprint_target(scenario: Scenario) -> tuple[float, float] | None:
+    """The target box for a footprint: inside the largest disc about (r_d, 0) in the polygon.
+
+    With R the distance from (r_d, 0) to the nearest edge line, e_u = FILL min(R, r_d - 2 r_0)
+    and phi_t = FILL times the largest bearing at which the box's far corner (r_d + e_u at
+    phi_t) stays within R of (r_d, 0): the box lies in the disc, the disc in the polygon.
+    """
+    footprint = scenario.footprint
+    if footprint is None:
+        return None
+    r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
+    reach = min(
+        (float(c) - float(n[0]) * r_d) / math.hypot(float(n[0]), float(n[1]))
+        for n, c in footprint.edges()
+    )
+    e_u = ULTIMATE_FILL * min(reach, r_d - 2 * r_0)
+    if e_u <= 0.0:
+        return None
+    far = r_d + e_u
+    cos_phi = (far**2 + r_d**2 - reach**2) / (2.0 * r_d * far)
+    return ULTIMATE_FILL * math.acos(min(1.0, max(-1.0, cos_phi))), e_u
 
 
 def _solve(rows: FloatArray, margin_coef: FloatArray, box: tuple[float, float]) -> LPResult:
@@ -181,14 +228,8 @@ def tune(
     u_FM: float | None = None,
     w_FM: float | None = None,
     progress: Callable[[str], None] | None = None,
-    finish: bool = True,
 ) -> TuneResult:
-    """Gains maximising the proved margin; raises ParameterError when none exist.
-
-    ``finish=False`` leaves out the actuator and ultimate-set proofs of the chosen gains
-    (``actuators`` empty, ``ultimate`` None): for a caller that proves its own
-    (:mod:`viscert.gains.sampled_tuning`).
-    """
+    """Gains maximising the proved margin; raises ParameterError when none exist."""
     from viscert.invariance.certify import certify
 
     for name, value in (("u_FM", u_FM), ("w_FM", w_FM)):
@@ -217,12 +258,9 @@ def tune(
         if cert.verdict is not Verdict.REFUTED or cx is None:
             break
         groups[key] = groups[key].extend(counterexample_cut(scenario, cx))
-    actuators: tuple[FaceResult, ...] = ()
-    ultimate = None
-    if finish:
-        actuators = prove_actuator_limits(candidate, u_FM, w_FM, progress=say)
-        say("certifying the ultimate set")
-        ultimate = certify_ultimate(candidate)
+    actuators = prove_actuator_limits(candidate, u_FM, w_FM, progress=say)
+    say("certifying the ultimate set")
+    ultimate = certify_ultimate(candidate)
     constraints = tuple(groups)
     return TuneResult(
         k1=k1,
@@ -262,12 +300,8 @@ def prove_actuator_limits(
             continue
         for sign in (1, -1):
             say(f"proving |{which}| <= {limit:g}")
-            region = dataclasses.replace(
-                k_region(scenario.include_collision),
-                name=f"{'+' if sign > 0 else '-'}{which} <= {limit:g}",
-            )
-            split = limit_split(scenario.law.kind, which, sign, limit, scenario.include_collision)
-            model = split_model(region, split)
+            name = f"{'+' if sign > 0 else '-'}{which} <= {limit:g}"
+            model = limit_model(scenario, which, sign, limit, name)
             quantity = f"{'+' if sign > 0 else '-'}{which} - {limit:g}"
             why = "the limit is met with equality, not exceeded"
             out.append(bound_face(model, scenario, quantity=quantity, why=why))
