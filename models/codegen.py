@@ -14,22 +14,14 @@ from typing import TYPE_CHECKING, Any, cast
 import mpmath  # sympy's own dependency
 import numpy as np
 import sympy as sp
-from numpy.typing import NDArray
 from viscert.models import symbols as s
 from viscert.models.derivation_cache import cached
+from viscert.models.numeric_forms import FloatArray, GeneratedFunction, numpy_wrap
 
 if TYPE_CHECKING:  # CasADi is imported where a Function is built: ~0.4 s off every start-up
     import casadi as ca
 
-FloatArray = NDArray[np.float64]
-
-
-def numpy_wrap(a: FloatArray) -> FloatArray:
-    """wrap(a) into (-pi, pi]; exact (a itself) where a already lies there.
-
-    The shift formula alone rounds: wrap(1e-47) came out 0, and sign(wrap(.)) then jumped."""
-    inside = (a > -np.pi) & (a <= np.pi)
-    return np.where(inside, a, np.pi - np.mod(np.pi - a, 2.0 * np.pi))[()]  # a scalar stays one
+__all__ = ["FloatArray", "generated_function", "numpy_wrap", "to_casadi", "to_numpy"]
 
 
 NUMPY_MODULES: list[object] = [{"wrap": numpy_wrap, "sign": np.sign}, "numpy"]
@@ -58,31 +50,23 @@ def _lambdify_source(
     return inspect.getsource(fn), {n: fn.__globals__[n] for n in names if n in fn.__globals__}
 
 
-def _numpy_function(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Callable[..., Any]:
-    """The lambdified function, its source read from the per-machine derivation cache.
+def generated_function(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> GeneratedFunction:
+    """The lambdified source of ``exprs`` and its globals, from the per-machine derivation cache.
 
     sympy's lambdify costs ~10 ms a call (cse, and numpy's namespace copied each time); the
     cached source and the few globals it names are exec'd instead: the same function.
     """
+    exprs = [sp.sympify(e) for e in exprs]
     name = ("to_numpy", tuple(sp.srepr(e) for e in exprs), tuple(sp.srepr(a) for a in args))
     source, namespace = cached(name, lambda: _lambdify_source(exprs, args))
-    scope: dict[str, Any] = dict(namespace)
-    exec(compile(source, "<viscert-generated>", "exec"), scope)
-    return scope["_lambdifygenerated"]
+    return GeneratedFunction(source, namespace)
 
 
 def to_numpy(
     exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]
 ) -> Callable[..., tuple[FloatArray, ...]]:
     """A numpy callable f(*args) -> tuple of arrays, broadcasting over its inputs."""
-    fn = _numpy_function([sp.sympify(e) for e in exprs], args)
-
-    def evaluate(*values: FloatArray | float) -> tuple[FloatArray, ...]:
-        arrays = [np.asarray(v, dtype=np.float64) for v in values]
-        shape = np.broadcast_shapes(*(a.shape for a in arrays)) if arrays else ()
-        return tuple(np.broadcast_to(np.asarray(r, dtype=np.float64), shape) for r in fn(*arrays))
-
-    return evaluate
+    return generated_function(exprs, args).build()
 
 
 def _casadi_wrap(a: ca.SX) -> ca.SX:

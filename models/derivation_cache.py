@@ -65,16 +65,28 @@ def source_key(sources: tuple[str, ...] = ()) -> str:
     """SHA-256 of the model sources, the extra ``sources`` (paths) and the sympy, numpy and
     Python versions."""
     import numpy
-    import sympy
 
     digest = hashlib.sha256()
-    versions = f"sympy {sympy.__version__}; numpy {numpy.__version__}; python {sys.version}"
+    versions = f"sympy {_sympy_version()}; numpy {numpy.__version__}; python {sys.version}"
     digest.update(versions.encode())
     for name in (*_model_sources(), *sorted(sources)):
         path = Path(name)
         digest.update(f"\0{path.parent.name}/{path.name}\0".encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
+
+
+def _sympy_version() -> str:
+    """sympy's version without importing sympy (~0.4 s: a warm process never imports it); the
+    installed distribution's metadata, or sympy's own attribute where there is none."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("sympy")
+    except metadata.PackageNotFoundError:
+        import sympy
+
+        return str(sympy.__version__)
 
 
 def _file_of(folder: Path, name: Hashable, sources: tuple[str, ...]) -> Path:

@@ -1,9 +1,10 @@
 """Numeric forms of the model for one law, generated once and cached.
 
-A :class:`FaceModel` carries, for one face of dK, the affine parts
-(c0, c1, c2, b_u, b_w) of hdot as a numpy callable and a CasADi Function of
-(free face coordinates..., scenario constants...); the CasADi form is built on first use, so
-that CasADi is not imported by a certifier run that never needs it. :func:`closed_loop_rhs` is the
+A :class:`FaceModel` (:mod:`viscert.models.numeric_forms`, the sympy-free half) carries, for
+one face of dK, the affine parts (c0, c1, c2, b_u, b_w) of hdot as a numpy callable and a
+CasADi Function of (free face coordinates..., scenario constants...); the CasADi form is built
+on first use, so that CasADi is not imported by a certifier run that never needs it. This module
+generates the forms from the sympy model (:func:`face_forms`). :func:`closed_loop_rhs` is the
 Cartesian closed loop (7) + (12) for simulations.
 """
 
@@ -11,80 +12,79 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
 from functools import cache
 from typing import TYPE_CHECKING, Any, cast
 
-import numpy as np
 import sympy as sp
 from viscert.models import symbols as s
 from viscert.models.closed_loop import cartesian_closed_loop
-from viscert.models.codegen import FloatArray, to_casadi, to_numpy
+from viscert.models.codegen import FloatArray, generated_function, to_casadi, to_numpy
 from viscert.models.lie import AffineSplit, face_split
+from viscert.models.numeric_forms import (
+    BOUND_ULPS,
+    FaceForms,
+    FaceModel,
+    face_models,
+    model_of,
+    polar_to_cartesian,
+    scenario_vector,
+)
 from viscert.models.parameters import LawKind, Scenario
-from viscert.models.visibility import Constraint, Face, boundary_faces, cartesian_constraints
+from viscert.models.visibility import Constraint, Face, cartesian_constraints
 
 if TYPE_CHECKING:  # CasADi is built on first use of FaceModel.casadi_parts (only tests use it)
     import casadi as ca
 
-#: Ulps each face bound is moved outward (a libm cos/division error is below 2 ulps).
-BOUND_ULPS = 4
+__all__ = [
+    "BOUND_ULPS",
+    "FaceModel",
+    "closed_loop_rhs",
+    "face_forms",
+    "face_model",
+    "face_models",
+    "polar_to_cartesian",
+    "scenario_subs",
+    "scenario_vector",
+    "split_model",
+]
 
 
-@dataclass(frozen=True)
-class FaceModel:
-    """One face of dK with the generated numeric forms of its affine split."""
-
-    face: Face
-    split: AffineSplit
-    #: The symbolic arguments of the generated functions: free coordinates, then scenario.
-    args: tuple[sp.Symbol, ...]
-    parts: Callable[..., tuple[FloatArray, ...]]
-
-    @property
-    def casadi_parts(self) -> ca.Function:
-        """The same parts as a CasADi Function of ``args``, built (and cached) on first use."""
-        return _casadi_parts(self.face, self.split, self.args)
-
-    @property
-    def free(self) -> tuple[sp.Symbol, ...]:
-        return tuple(v for v, _, _ in self.face.free)
-
-    def bounds(self, scenario: Scenario) -> tuple[tuple[float, float], ...]:
-        """Numeric (lo, hi) of every free coordinate for ``scenario``, rounded outward.
-
-        The bounds are computed in floating point (pi, L_s cos(alpha), ...), so each is moved
-        a few ulps outward: the boxes then cover the whole face, which soundness needs
-        (tests/test_model.py checks it against 50-digit values).
-        """
-        flat = _bounds_function(self.face)(*scenario_vector(scenario))
-        out = []
-        for i, (_, lo_expr, hi_expr) in enumerate(self.face.free):
-            lo = _outward(float(flat[2 * i]), lo_expr, -np.inf)
-            hi = _outward(float(flat[2 * i + 1]), hi_expr, np.inf)
-            out.append((lo, hi))
-        return tuple(out)
-
-    def point(self, free_values: FloatArray, scenario: Scenario) -> dict[str, float]:
-        """The polar state (rho, theta, phi) of a face point."""
-        values = scenario_subs(scenario)
-        values.update(dict(zip(self.free, (float(v) for v in free_values), strict=True)))
-        state = self.face.point({v: cast(sp.Expr, values[v]) for v in self.free})
-        subs = cast(Any, values)  # sympy's stubs do not take a dict of floats
-        return {str(k): float(sp.sympify(state[k]).subs(subs)) for k in s.POLAR_STATE}
+def forms_of(face: Face, split: AffineSplit) -> FaceForms:
+    """The numeric forms (generated sources, exact bounds) of ``split`` over ``face``."""
+    args = tuple(v for v, _, _ in face.free) + s.SCENARIO
+    flat = [bound for _, lo, hi in face.free for bound in (lo, hi)]
+    return FaceForms(
+        name=face.name,
+        constraint=face.constraint.value,
+        free_names=tuple(v.name for v, _, _ in face.free),
+        parts=generated_function(split.parts(), args),
+        bounds=generated_function(flat, s.SCENARIO),
+        exact_bounds=tuple(_exact(bound) for bound in flat),
+    )
 
 
-def _outward(value: float, expr: sp.Expr, direction: float) -> float:
-    """``value`` moved BOUND_ULPS towards ``direction`` unless ``expr`` is exactly it.
+def face_forms(kind: LawKind, face: Face) -> FaceForms:
+    """The numeric forms of hdot's affine split on ``face`` under ``kind``."""
+    return forms_of(face, face_split(kind, face))
 
-    A bound that is an exactly representable number (0, 1) carries no rounding error and
-    stays as it is (rho >= 0 stays rho >= 0); any computed bound is widened.
-    """
-    if expr.is_Rational and sp.Rational(value) == expr:
-        return value
-    for _ in range(BOUND_ULPS):
-        value = float(np.nextafter(value, direction))
-    return value
+
+def _exact(bound: sp.Expr) -> float | None:
+    """The float value of ``bound`` if it is a rational number that float64 holds exactly."""
+    if not bound.is_Rational:
+        return None
+    value = float(bound)
+    return value if sp.Rational(value) == bound else None
+
+
+def face_point(
+    face: Face, free: tuple[sp.Symbol, ...], free_values: FloatArray, scenario: Scenario
+) -> dict[str, float]:
+    """The polar state (rho, theta, phi) of a face point (:meth:`FaceModel.point`)."""
+    values = scenario_subs(scenario)
+    values.update(dict(zip(free, (float(v) for v in free_values), strict=True)))
+    state = face.point({v: cast(sp.Expr, values[v]) for v in free})
+    subs = cast(Any, values)  # sympy's stubs do not take a dict of floats
+    return {str(k): float(sp.sympify(state[k]).subs(subs)) for k in s.POLAR_STATE}
 
 
 def _casadi_name(label: str) -> str:
@@ -94,53 +94,28 @@ def _casadi_name(label: str) -> str:
     return name if name[:1].isalpha() else "f_" + name
 
 
-@cache
-def _bounds_function(face: Face) -> Callable[..., tuple[FloatArray, ...]]:
-    """The face's coordinate bounds (lo0, hi0, lo1, hi1, ...) as a function of the scenario."""
-    flat = [bound for _, lo, hi in face.free for bound in (lo, hi)]
-    return to_numpy(flat, s.SCENARIO)
-
-
 def scenario_subs(scenario: Scenario) -> dict[sp.Symbol, float]:
     """sympy substitution of every scenario symbol."""
     named = scenario.symbol_values()
     return {sym: named[str(sym)] for sym in s.SCENARIO}
 
 
-def scenario_vector(scenario: Scenario) -> tuple[float, ...]:
-    """Scenario constants in the order of :data:`viscert.models.symbols.SCENARIO`."""
-    named = scenario.symbol_values()
-    return tuple(named[name] for name in _SCENARIO_NAMES)
-
-
-#: The names of :data:`viscert.models.symbols.SCENARIO` (``str`` of a symbol runs sympy's
-#: printer: ~60 us a symbol, a third of a millisecond-certificate's budget).
-_SCENARIO_NAMES = tuple(sym.name for sym in s.SCENARIO)
-
-
 @cache
 def face_model(kind: LawKind, face: Face) -> FaceModel:
     """Generated numeric forms of the affine split of hdot on ``face``."""
-    return split_model(face, face_split(kind, face))
+    return model_of(face_forms(kind, face), lambda: (face, face_split(kind, face)))
 
 
 @cache
 def split_model(face: Face, split: AffineSplit) -> FaceModel:
     """Numeric forms of an arbitrary affine split over the region ``face`` parametrises."""
-    args = tuple(v for v, _, _ in face.free) + s.SCENARIO
-    return FaceModel(face=face, split=split, args=args, parts=to_numpy(split.parts(), args))
+    return model_of(forms_of(face, split), lambda: (face, split))
 
 
 @cache
-def _casadi_parts(face: Face, split: AffineSplit, args: tuple[sp.Symbol, ...]) -> ca.Function:
+def casadi_parts(face: Face, split: AffineSplit, args: tuple[sp.Symbol, ...]) -> ca.Function:
     """The CasADi Function of a split (see :attr:`FaceModel.casadi_parts`)."""
     return to_casadi(_casadi_name(face.name), split.parts(), args)
-
-
-@cache
-def face_models(kind: LawKind, include_collision: bool = True) -> tuple[FaceModel, ...]:
-    """Generated numeric forms of every face of dK for ``kind``."""
-    return tuple(face_model(kind, face) for face in boundary_faces(include_collision))
 
 
 @cache
@@ -189,11 +164,3 @@ def cartesian_to_polar() -> Callable[..., tuple[FloatArray, ...]]:
     from viscert.models.kinematics import polar_of_cartesian
 
     return to_numpy(polar_of_cartesian(), s.CARTESIAN_STATE)
-
-
-def polar_to_cartesian(
-    rho: FloatArray | float, theta: FloatArray | float, phi: FloatArray | float
-) -> tuple[FloatArray, ...]:
-    """(x, y, beta) of a polar state; beta = theta + pi - phi wrapped to (-pi, pi]."""
-    beta = np.pi - np.mod(-theta + phi, 2.0 * np.pi)
-    return rho * np.cos(theta), rho * np.sin(theta), beta

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import sympy as sp
+from viscert.models.numeric_forms import SCENARIO_NAMES
 
 #: The mapping sympy's ``subs`` is typed to take. Its key type is invariant, so a
 #: ``dict[Symbol, Expr]`` is cast to it at the call (a stub limitation, not a runtime one).
@@ -36,8 +37,10 @@ CARTESIAN_STATE: tuple[sp.Symbol, ...] = (x, y, beta)
 POLAR_STATE: tuple[sp.Symbol, ...] = (rho, theta, phi)
 LEADER_INPUT: tuple[sp.Symbol, ...] = (u_L, w_L)
 GAINS: tuple[sp.Symbol, ...] = (k1, k2)
-#: Scenario constants, in the order the generated numeric functions take them.
-SCENARIO: tuple[sp.Symbol, ...] = (alpha, L_s, r_0, r_d, u_LM, w_LM, k1, k2, gamma)
+_SCENARIO_SYMBOLS = {v.name: v for v in (alpha, L_s, r_0, r_d, u_LM, w_LM, k1, k2, gamma)}
+#: Scenario constants, in the order the generated numeric functions take them (the order of
+#: the names in the sympy-free :data:`viscert.models.numeric_forms.SCENARIO_NAMES`).
+SCENARIO: tuple[sp.Symbol, ...] = tuple(_SCENARIO_SYMBOLS[name] for name in SCENARIO_NAMES)
 
 
 class wrap(sp.Function):  # noqa: N801 - reads like the maths

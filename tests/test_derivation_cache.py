@@ -3,6 +3,7 @@ is rebuilt, a source change makes a new key, racing writers leave a whole file."
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import multiprocessing
 import os
@@ -83,10 +84,15 @@ def test_source_change_makes_a_new_key(tmp_path: Path, monkeypatch: pytest.Monke
     dc.source_key.cache_clear()
     after = dc.source_key((str(source),))
     assert before != after
-    monkeypatch.setattr(sympy, "__version__", "0.0.0-other")
+    monkeypatch.setattr(importlib.metadata, "version", lambda name: "0.0.0-other")
     dc.source_key.cache_clear()
     assert dc.source_key((str(source),)) not in (before, after)
     dc.source_key.cache_clear()
+
+
+def test_the_key_names_the_installed_sympy() -> None:
+    """The version in the key (read without importing sympy) is the imported sympy's."""
+    assert dc._sympy_version() == sympy.__version__
 
 
 def test_model_sources_are_in_the_key() -> None:

@@ -14,11 +14,15 @@ claims, so a certificate never rests on libm's accuracy alone.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from functools import cache
-from typing import NamedTuple, cast
+from typing import TYPE_CHECKING, NamedTuple, cast
 
-import sympy as sp
 from flint import arb, ctx
+from viscert.arithmetic.interval import PI_CONSTANT
+
+if TYPE_CHECKING:  # sympy numbers are accepted, but a compiled program holds none
+    import sympy as sp
 
 #: Working precision of the re-check [bits]; above float64 so it is never the looser one.
 ARB_PRECISION = 64
@@ -96,13 +100,22 @@ class ArbIntervals:
 
     @staticmethod
     @cache
-    def const(value: sp.Expr) -> ArbInterval:
+    def const(value: int | Fraction | str | sp.Expr) -> ArbInterval:
         with ctx.workprec(128):
-            if value is sp.pi:
-                return hull(arb.pi())
-            if value.is_Rational or value.is_Float:
-                exact = cast(sp.Rational, sp.Rational(value))  # finite: Rational or Float
-                return hull(arb(int(exact.p)) / arb(int(exact.q)))
+            if isinstance(value, str):
+                if value == PI_CONSTANT:
+                    return hull(arb.pi())
+            elif isinstance(value, int | Fraction) and not isinstance(value, bool):
+                exact = Fraction(value)
+                return hull(arb(exact.numerator) / arb(exact.denominator))
+            else:
+                import sympy as sp
+
+                if value is sp.pi:
+                    return hull(arb.pi())
+                if value.is_Rational or value.is_Float:
+                    rational = cast(sp.Rational, sp.Rational(value))  # finite: Rational or Float
+                    return hull(arb(int(rational.p)) / arb(int(rational.q)))
         raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
 
     @staticmethod

@@ -15,11 +15,13 @@ interface on python-flint arb balls, used to re-prove every box this one proves.
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import ClassVar, NamedTuple, cast
+from typing import TYPE_CHECKING, ClassVar, NamedTuple, cast
 
 import numpy as np
-import sympy as sp
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # sympy numbers are accepted, but a compiled program holds none
+    import sympy as sp
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -32,6 +34,9 @@ PERIOD_SLACK = 1e-9
 #: pi rounded down / up: float64 pi lies below the real pi.
 PI_LO = float(np.pi)
 PI_HI = float(np.nextafter(np.pi, np.inf))
+#: The constant pi in a compiled program (which holds no sympy object: its other constants
+#: are ints and Fractions, :func:`viscert.arithmetic.interval_codegen.exact_constant`).
+PI_CONSTANT = "pi"
 INF = float("inf")
 
 
@@ -93,23 +98,42 @@ def _may_contain(lo: FloatArray, hi: FloatArray, offset: float, period: float) -
     return ~(k_lo > k_hi)  # NaN (infinite ends) counts as "may contain"
 
 
-def interval_const(value: sp.Expr) -> Interval:
-    """An enclosure of a sympy number (Integer, Rational, Float or pi)."""
-    if value is sp.pi:
-        return Interval(_scalar(PI_LO), _scalar(PI_HI))
-    if value.is_Integer and abs(int(value)) <= 2**53:
-        return point(float(int(value)))
-    if value.is_Rational or value.is_Float:
-        exact = cast(sp.Rational, sp.Rational(value))  # finite: value is Rational or Float
-        nearest = _scalar(float(Fraction(int(exact.p), int(exact.q))))  # correctly rounded
-        return _outward(nearest, nearest)
+def interval_const(value: int | Fraction | str | sp.Expr) -> Interval:
+    """An enclosure of a number: a sympy Integer, Rational, Float or pi, or the sympy-free form
+    of one in a compiled program (an int, a Fraction, :data:`PI_CONSTANT`); the same
+    enclosure for a number in either form."""
+    if isinstance(value, str):
+        if value == PI_CONSTANT:
+            return Interval(_scalar(PI_LO), _scalar(PI_HI))
+    elif isinstance(value, int) and not isinstance(value, bool):
+        return point(float(value)) if abs(value) <= 2**53 else _nearest(Fraction(value))
+    elif isinstance(value, Fraction):
+        return _nearest(value)
+    else:
+        import sympy as sp
+
+        if value is sp.pi:
+            return Interval(_scalar(PI_LO), _scalar(PI_HI))
+        if value.is_Integer and abs(int(value)) <= 2**53:
+            return point(float(int(value)))
+        if value.is_Rational or value.is_Float:
+            exact = cast(sp.Rational, sp.Rational(value))  # finite: value is Rational or Float
+            return _nearest(Fraction(int(exact.p), int(exact.q)))
     raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
+
+
+def _nearest(exact: Fraction) -> Interval:
+    """The float nearest ``exact`` (correctly rounded), widened outward."""
+    nearest = _scalar(float(exact))
+    return _outward(nearest, nearest)
 
 
 class NumpyIntervals:
     """The interval backend on float64 arrays; every method returns a sound enclosure."""
 
-    const: ClassVar[staticmethod[[sp.Expr], Interval]] = staticmethod(interval_const)
+    const: ClassVar[staticmethod[[int | Fraction | str | sp.Expr], Interval]] = staticmethod(
+        interval_const
+    )
 
     @staticmethod
     def add(a: Interval, b: Interval) -> Interval:

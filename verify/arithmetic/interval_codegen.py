@@ -15,20 +15,45 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple, Protocol, cast
+from fractions import Fraction
+from functools import cache
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, cast
 
-import sympy as sp
+from viscert.arithmetic.interval import PI_CONSTANT
 from viscert.arithmetic.interval_kernel import SWITCHING, kernel
-from viscert.models import symbols as s
 
-_UNARY: dict[type, str] = {
-    sp.sin: "sin",
-    sp.cos: "cos",
-    sp.tan: "tan",
-    sp.Abs: "abs",
-    sp.sign: "sign",
-    s.wrap: "wrap",
-}
+if TYPE_CHECKING:  # sympy only where a program is compiled: running one needs none
+    import sympy as sp
+
+
+@cache
+def _unary() -> dict[type, str]:
+    import sympy as sp
+    from viscert.models import symbols as s
+
+    return {sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.Abs: "abs", sp.sign: "sign"} | {
+        s.wrap: "wrap"
+    }
+
+
+def exact_constant(value: sp.Expr) -> int | Fraction | str | sp.Expr:
+    """A program's constant without sympy: an int (Integer), a Fraction (the exact value of a
+    Rational or Float), :data:`PI_CONSTANT`; any other number is kept (the backends refuse it).
+
+    The backends give each the enclosure they gave the sympy number (ints are points up to
+    2**53, every other rational is widened from its nearest float), so a cached program
+    unpickles without sympy and runs to the same values.
+    """
+    import sympy as sp
+
+    if value is sp.pi:
+        return PI_CONSTANT
+    if value.is_Integer:
+        return int(value)
+    if value.is_Rational or value.is_Float:
+        exact = cast(sp.Rational, sp.Rational(value))
+        return Fraction(int(exact.p), int(exact.q))
+    return value
 
 
 class IntervalBackend(Protocol):
@@ -38,7 +63,7 @@ class IntervalBackend(Protocol):
     """
 
     @staticmethod
-    def const(value: sp.Expr, /) -> Any: ...
+    def const(value: int | Fraction | str | sp.Expr, /) -> Any: ...
     @staticmethod
     def add(a: Any, b: Any) -> Any: ...
     @staticmethod
@@ -87,7 +112,8 @@ class Program:
     switching nodes output i depends on.
     """
 
-    args: tuple[sp.Symbol, ...]
+    #: The names of the inputs (strings: a program holds no sympy object).
+    args: tuple[str, ...]
     code: tuple[Instruction, ...]
     outputs: tuple[int, ...]
     switching: tuple[tuple[int, ...], ...]
@@ -115,12 +141,14 @@ class _Translator:
         return slot
 
     def __call__(self, e: sp.Expr) -> int:
+        import sympy as sp
+
         if e in self.slots:
             return self.slots[e]
         if isinstance(e, sp.Symbol):
             raise ValueError(f"symbol: got {e}, expected one of {self.args}")
         if e is sp.pi or e.is_Number:
-            return self.emit(e, "const", (), e)
+            return self.emit(e, "const", (), exact_constant(e))
         if isinstance(e, sp.Add):
             return self._fold(e, "add", [self(a) for a in e.args])
         if isinstance(e, sp.Mul):
@@ -138,7 +166,7 @@ class _Translator:
         if isinstance(e, sp.Max | sp.Min):
             op = "max" if isinstance(e, sp.Max) else "min"
             return self._fold(e, op, [self(cast(sp.Expr, a)) for a in e.args])
-        for func, op in _UNARY.items():
+        for func, op in _unary().items():
             if isinstance(e, func):
                 return self.emit(e, op, (self(cast(sp.Expr, e.args[0])),))
         raise NotImplementedError(f"expression: got {e.func.__name__}, expected a supported node")
@@ -151,6 +179,8 @@ class _Translator:
         return out
 
     def _pow(self, e: sp.Pow) -> int:
+        import sympy as sp
+
         exponent = cast(sp.Rational, e.exp)  # checked just below
         if not exponent.is_Rational or exponent.q not in (1, 2):
             raise NotImplementedError(f"exponent: got {exponent}, expected an integer or n/2")
@@ -168,11 +198,14 @@ class _Translator:
 
 def compile_program(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Program:
     """Translate ``exprs`` (functions of ``args``) into one shared straight-line program."""
+    import sympy as sp
+
     translate = _Translator(args)
     outputs = tuple(translate(sp.sympify(e)) for e in exprs)
     switching = tuple(tuple(sorted(translate.depends[o])) for o in outputs)
     code = tuple(translate.code)
-    return Program(translate.args, code, outputs, switching, frozenset(i.op for i in code))
+    names = tuple(str(a) for a in translate.args)
+    return Program(names, code, outputs, switching, frozenset(i.op for i in code))
 
 
 def run(

@@ -33,7 +33,7 @@ from viscert.invariance.margin_enclosure import (
     FacePrograms,
     arb_upper,
     enclose_float_forms,
-    face_programs,
+    model_programs,
 )
 from viscert.invariance.refutation import (
     NOT_NECESSARY,
@@ -44,7 +44,7 @@ from viscert.invariance.refutation import (
     touch_reason,
 )
 from viscert.invariance.robust import robust_margin
-from viscert.models.numeric import FaceModel, scenario_vector
+from viscert.models.numeric_forms import FaceModel, scenario_vector
 from viscert.models.parameters import LeaderBounds, Scenario
 
 #: The arithmetic every interval certificate names.
@@ -270,7 +270,7 @@ def bound_face(
     extent = bounds[:, 1] - bounds[:, 0]
     leader = scenario.leader
     gains = (scenario.gains.k1, scenario.gains.k2, leader.u_LM, leader.w_LM)
-    programs = face_programs(model.split, model.free, leader.forward_only)
+    programs = model_programs(model, leader.forward_only)
     search = _Search(
         model=model,
         programs=programs,
@@ -303,9 +303,7 @@ def bound_face(
             np.array([f[0] for f in failed]), np.array([f[1] for f in failed]), search.scale
         )
     else:
-        search._leave(
-            lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), ARB
-        )
+        search._leave(lo, hi, np.full(lo.shape[0], math.inf), np.full(lo.shape[0], -math.inf), ARB)
     return _unknown(model, search, start, quantity, why)
 
 
@@ -344,8 +342,8 @@ def _result(
     **extra: Any,
 ) -> FaceResult:
     return FaceResult(
-        name=model.face.name,
-        constraint=model.face.constraint.value,
+        name=model.name,
+        constraint=model.constraint,
         verdict=verdict,
         margin=margin,
         boxes=search.boxes,
@@ -359,10 +357,10 @@ def _refuted(
     model: FaceModel, scenario: Scenario, proof: PointProof, search: _Search, seconds: float
 ) -> FaceResult:
     counterexample = strict_counterexample(model, scenario, proof)
-    coords = ", ".join(f"{v}={c:.17g}" for v, c in zip(model.free, proof.free, strict=True))
+    coords = ", ".join(f"{v}={c:.17g}" for v, c in zip(model.free_names, proof.free, strict=True))
     return FaceResult(
-        name=model.face.name,
-        constraint=model.face.constraint.value,
+        name=model.name,
+        constraint=model.constraint,
         verdict=Verdict.REFUTED,
         margin=counterexample.hdot,
         boxes=search.boxes,
@@ -375,7 +373,7 @@ def _refuted(
 def _unknown(
     model: FaceModel, search: _Search, start: float, quantity: str, why: str
 ) -> FaceResult:
-    names = [str(v) for v in model.free]
+    names = list(model.free_names)
     rows = []
     for lo, hi, upper, lower, reason in search.unresolved:
         for i in range(lo.shape[0]):
@@ -403,7 +401,7 @@ def _unknown(
     touch = (
         ""
         if search.touch is None
-        else touch_reason(model.face.name, names, search.touch, quantity=quantity, why=why)
+        else touch_reason(model.name, names, search.touch, quantity=quantity, why=why)
     )
     if touch:
         note = f"{touch}; {note}"

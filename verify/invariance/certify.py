@@ -26,9 +26,8 @@ from collections.abc import Callable, Sequence
 from types import ModuleType
 
 import numpy as np
-import sympy as sp
 from viscert.invariance.certificate import Certificate, Counterexample, FaceResult, Verdict
-from viscert.invariance.margin_enclosure import face_programs
+from viscert.invariance.margin_enclosure import model_programs
 from viscert.invariance.methods import MethodName, method_named
 from viscert.invariance.options import MethodOptions, Progress
 from viscert.invariance.refutation import (
@@ -44,9 +43,8 @@ from viscert.invariance.sampling import (
     falsify,
     model_for,
 )
-from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
-from viscert.models.numeric import FaceModel, face_models, scenario_vector
+from viscert.models.numeric_forms import FaceModel, face_models, scenario_vector
 from viscert.models.parameters import LawKind, Scenario
 
 SAMPLING_ARITHMETIC = "float64 sampling (not a proof)"
@@ -205,7 +203,7 @@ def _sample_result(scenario: Scenario, sample: FaceSample) -> FaceResult:
     model = model_for(scenario, sample.face)
     proof = _point_proof(scenario, model, sample.free) if sample.margin >= 0.0 else None
     refutes = proof is not None and proof.refutes
-    names = [str(v) for v in model.free]
+    names = list(model.free_names)
     touch = "" if proof is None or not proof.touches else touch_reason(sample.face, names, proof)
     note = touch or f"worst sample at {_coords(sample.free)}"
     return FaceResult(
@@ -228,7 +226,7 @@ def _point_proof(scenario: Scenario, model: FaceModel, free: Sequence[float]) ->
     on_face = clip_to_face(model.face, free, scenario_vector(scenario))
     if on_face is None:
         return None
-    programs = face_programs(model.split, model.free, scenario.leader.forward_only)
+    programs = model_programs(model, scenario.leader.forward_only)
     return prove_point(
         programs,
         on_face,
@@ -305,7 +303,7 @@ def _by_interval(
 def _face_progress(progress: Progress | None, model: FaceModel) -> Callable[[int], None] | None:
     if progress is None:
         return None
-    name = model.face.name
+    name = model.name
 
     def report(boxes: int) -> None:
         progress(f"interval {name}", boxes)
@@ -367,17 +365,20 @@ def field_centre_faces(scenario: Scenario) -> tuple[str, ...]:
     hits = []
     for model in face_models(scenario.law.kind, scenario.include_collision):
         if _range_gap(model, scenario, r_d) <= CENTRE_TOL * max(1.0, r_d):
-            hits.append(model.face.name)
+            hits.append(model.name)
     return tuple(hits)
 
 
 def _range_gap(model: FaceModel, scenario: Scenario, r_d: float) -> float:
     """Distance from r_d to the set of ranges rho of the face's points."""
-    names = [str(v) for v in model.free]
+    names = list(model.free_names)
     bounds = model.bounds(scenario)
     if "rho" in names:
         lo, hi = bounds[names.index("rho")]
         return max(lo - r_d, r_d - hi, 0.0)
+    import sympy as sp
+    from viscert.models import symbols as s
+
     rho = dict(model.face.fixed)[s.rho]
     phis = np.linspace(*bounds[names.index("phi")], CENTRE_SCAN) if "phi" in names else [0.0]
     fn = sp.lambdify((s.phi, *s.SCENARIO), rho, modules="numpy")

@@ -22,10 +22,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
-import sympy as sp
 from flint import arb, ctx
 from viscert.arithmetic import interval_codegen
 from viscert.arithmetic.arb import (
@@ -38,20 +37,20 @@ from viscert.arithmetic.arb import (
 )
 from viscert.arithmetic.interval import Interval, NumpyIntervals, intersect, point
 from viscert.arithmetic.interval_codegen import IntervalBackend, Program, compile_program, run
-from viscert.models import symbols as s
 from viscert.models.derivation_cache import cached
-from viscert.models.lie import AffineSplit
+from viscert.models.numeric_forms import FaceModel
 
-_PARTS = sp.symbols("P_c0 P_c1 P_c2 P_bu P_bw", real=True)
-_AT_MID = sp.Symbol("P_mid", real=True)
-_GAINS = (s.k1, s.k2, s.u_LM, s.w_LM)
+if TYPE_CHECKING:  # sympy only where programs are generated (a warm cache holds them)
+    import sympy as sp
+    from viscert.models.lie import AffineSplit
 
 
 @dataclass(frozen=True)
 class FacePrograms:
     """Interval programs of one face: the parts and, if available, their gradients."""
 
-    free: tuple[sp.Symbol, ...]
+    #: The names of the free coordinates.
+    free: tuple[str, ...]
     parts: Program
     #: Outputs ordered part-major: d(part i)/d(free j) at index i * len(free) + j.
     gradients: Program | None
@@ -71,17 +70,38 @@ def face_programs(
     Read from the per-machine derivation cache when it holds them (the gradients are seconds
     of sympy over all faces); keyed by the split, this module and the interval code generator.
     """
+    import sympy as sp
+
     name = (
         "face_programs",
         tuple(sp.srepr(p) for p in split.parts()),
         tuple(sp.srepr(v) for v in free),
         forward_only,
     )
-    sources = (__file__, interval_codegen.__file__)
-    return cached(name, lambda: _generate(split, free, forward_only), sources=sources)
+    return cached(name, lambda: _generate(split, free, forward_only), sources=_SOURCES)
+
+
+#: The sources outside the models that shape the programs (they join the cache key).
+_SOURCES = (__file__, interval_codegen.__file__)
+
+
+@cache
+def model_programs(model: FaceModel, forward_only: bool) -> FacePrograms:
+    """:func:`face_programs` of a face model; for a face of
+    :func:`viscert.models.numeric_forms.face_models` looked up by its law and name, so that a
+    warm derivation cache gives them without building (or importing) anything symbolic."""
+    if model.law is None:
+        return face_programs(model.split, model.free, forward_only)
+    kind, include_collision = model.law
+    name = ("model_programs", kind.value, include_collision, model.name, forward_only)
+    return cached(
+        name, lambda: face_programs(model.split, model.free, forward_only), sources=_SOURCES
+    )
 
 
 def _generate(split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: bool) -> FacePrograms:
+    from viscert.models import symbols as s
+
     args = free + s.SCENARIO
     parts = compile_program(split.parts(), args)
     try:
@@ -91,7 +111,8 @@ def _generate(split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: boo
     except NotImplementedError:
         gradients = combined = None  # an unsupported node in a derivative: natural form only
     natural, mean_value = _margin_programs(len(free), forward_only)
-    return FacePrograms(free, parts, gradients, natural, mean_value, combined)
+    names = tuple(str(v) for v in free)
+    return FacePrograms(names, parts, gradients, natural, mean_value, combined)
 
 
 def _derivative(expr: sp.Expr, v: sp.Symbol) -> sp.Expr:
@@ -100,6 +121,8 @@ def _derivative(expr: sp.Expr, v: sp.Symbol) -> sp.Expr:
     Exact on boxes where no sign() argument vanishes, the only boxes on which the
     mean-value form is used (the ``smooth`` flags of the parts program).
     """
+    import sympy as sp
+
     dexpr = sp.diff(expr, v).replace(sp.DiracDelta, lambda *_: sp.Integer(0))
     return cast(  # sympy's stubs type replace() as Basic; a derivative of an Expr is one
         sp.Expr,
@@ -113,10 +136,16 @@ def _derivative(expr: sp.Expr, v: sp.Symbol) -> sp.Expr:
 @cache
 def _margin_programs(dim: int, forward_only: bool) -> tuple[Program, Program]:
     """The margin formula on part enclosures, and the slopes S_j then the mean-value form."""
-    c0, c1, c2, b_u, b_w = _PARTS
+    import sympy as sp
+    from viscert.models import symbols as s
+
+    part_syms = sp.symbols("P_c0 P_c1 P_c2 P_bu P_bw", real=True)
+    at_mid = sp.Symbol("P_mid", real=True)
+    gain_syms = (s.k1, s.k2, s.u_LM, s.w_LM)
+    c0, c1, c2, b_u, b_w = part_syms
     u_term = sp.Max(b_u, 0) if forward_only else sp.Abs(b_u)
     margin = c0 + s.k1 * c1 + s.k2 * c2 + s.u_LM * u_term + s.w_LM * sp.Abs(b_w)
-    natural = compile_program([margin], _PARTS + _GAINS)
+    natural = compile_program([margin], part_syms + gain_syms)
     grads = [[sp.Symbol(f"G_{i}_{j}", real=True) for j in range(dim)] for i in range(5)]
     box = sp.symbols(f"X_0:{dim}", real=True)
     mid = sp.symbols(f"M_0:{dim}", real=True)
@@ -124,9 +153,10 @@ def _margin_programs(dim: int, forward_only: bool) -> tuple[Program, Program]:
     sigma_u = (1 + sp.sign(b_u)) / 2 if forward_only else sp.sign(b_u)
     weights = (1, s.k1, s.k2, s.u_LM * sigma_u, s.w_LM * sp.sign(b_w))
     slopes = [sp.Add(*(w * grads[i][j] for i, w in enumerate(weights))) for j in range(dim)]
-    form = _AT_MID + sp.Add(*(slopes[j] * (box[j] - mid[j]) for j in range(dim)))
+    form = at_mid + sp.Add(*(slopes[j] * (box[j] - mid[j]) for j in range(dim)))
     flat = tuple(g for row in grads for g in row)
-    mean_value = compile_program([*slopes, form], _PARTS + flat + (_AT_MID,) + box + mid + _GAINS)
+    inputs = part_syms + flat + (at_mid,) + box + mid + gain_syms
+    mean_value = compile_program([*slopes, form], inputs)
     return natural, mean_value
 
 

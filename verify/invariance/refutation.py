@@ -25,7 +25,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from flint import arb, ctx
@@ -33,11 +33,16 @@ from viscert.arithmetic.arb import ArbInterval, ArbIntervals, arb_point, float_l
 from viscert.arithmetic.interval_codegen import Program, compile_program, run
 from viscert.invariance.certificate import Counterexample
 from viscert.invariance.margin_enclosure import FacePrograms
-from viscert.models import symbols as s
-from viscert.models.codegen import FloatArray
-from viscert.models.numeric import FaceModel, polar_to_cartesian, scenario_vector
+from viscert.models.numeric_forms import (
+    FaceModel,
+    FloatArray,
+    polar_to_cartesian,
+    scenario_vector,
+)
 from viscert.models.parameters import LeaderBounds, Scenario
-from viscert.models.visibility import Face
+
+if TYPE_CHECKING:  # the symbolic face: only where a point is moved onto it (refutations)
+    from viscert.models.visibility import Face
 
 #: Working precisions [bits] tried in turn until the sign of hdot is decided.
 REFUTATION_PRECISIONS = (64, 256)
@@ -90,6 +95,8 @@ class PointProof:
 
 @cache
 def _bounds_program(face: Face) -> Program:
+    from viscert.models import symbols as s
+
     flat = [bound for _, lo, hi in face.free for bound in (lo, hi)]
     return compile_program(flat, s.SCENARIO)
 
@@ -206,13 +213,13 @@ def strict_counterexample(
     c0, c1, c2, b_u, b_w = (float(p) for p in parts)
     hdot = c0 + k1 * c1 + k2 * c2 + b_u * u_L + b_w * w_L
     return Counterexample(
-        face=model.face.name,
-        constraint=model.face.constraint.value,
+        face=model.name,
+        constraint=model.constraint,
         q=(float(q[0]), float(q[1]), float(q[2])),
         v_L=(float(u_L), float(w_L)),
         hdot=float(hdot),
         hdot_lower=proof.lower,
         hdot_upper=proof.upper,
-        face_point=tuple((str(v), c) for v, c in zip(model.free, proof.free, strict=True)),
+        face_point=tuple(zip(model.free_names, proof.free, strict=True)),
         proof=str(proof.to_json()["arithmetic"]),
     )

@@ -8,7 +8,7 @@ c0 + k1 c1 + k2 c2 + u_LM |b_u| (or u_LM max(b_u, 0)) + w_LM |b_w|. No sampling 
 from __future__ import annotations
 
 import numpy as np
-from viscert.models.codegen import FloatArray
+from viscert.models.numeric_forms import FloatArray
 from viscert.models.parameters import LeaderBounds
 
 

@@ -21,14 +21,16 @@ from dataclasses import dataclass
 from functools import cache
 from typing import TYPE_CHECKING, Any, cast
 
-import mpmath
 import numpy as np
-import sympy as sp
 from viscert.invariance.certificate import Counterexample
 from viscert.invariance.robust import robust_margin, worst_input
-from viscert.models import symbols as s
-from viscert.models.codegen import MPMATH_MODULES, FloatArray
-from viscert.models.numeric import FaceModel, face_models, polar_to_cartesian, scenario_vector
+from viscert.models.numeric_forms import (
+    FaceModel,
+    FloatArray,
+    face_models,
+    polar_to_cartesian,
+    scenario_vector,
+)
 from viscert.models.parameters import LawKind, Scenario
 
 if TYPE_CHECKING:  # mpmath.mpf is a context attribute, a subclass of _mpf made at import
@@ -151,8 +153,7 @@ def centre_probes(
     any bearing); F(r1) vanishes there and varphidot grows like 1/|r1|. Returns the probes
     as rows of free coordinates, or None when the face is not parametrised by (rho, theta).
     """
-    names = [str(v) for v in model.free]
-    if names != ["rho", "theta"] or scenario.law.kind is not LawKind.FIXED:
+    if model.free_names != ("rho", "theta") or scenario.law.kind is not LawKind.FIXED:
         return None
     r_d, g = scenario.formation.r_d, scenario.law.gamma
     radii = r_d * np.asarray(CENTRE_RADII)[:, None]
@@ -202,8 +203,8 @@ def sample_face(
         free, margin, n = refine(model, scenario, free, margin, steps, bounds)
         count += n
     return FaceSample(
-        face=model.face.name,
-        constraint=model.face.constraint.value,
+        face=model.name,
+        constraint=model.constraint,
         free=free,
         margin=margin,
         points=count,
@@ -228,21 +229,24 @@ def falsify(
         )
         samples.append(sample)
         if progress is not None:
-            progress(f"sampling {model.face.name}", sample.points)
+            progress(f"sampling {model.name}", sample.points)
     return tuple(samples)
 
 
 def model_for(scenario: Scenario, face: str) -> FaceModel:
     """The face model named ``face`` for the scenario's law."""
     for model in face_models(scenario.law.kind, scenario.include_collision):
-        if model.face.name == face:
+        if model.name == face:
             return model
     raise ValueError(f"face: got {face!r}, expected a face of dK")
 
 
 @cache
 def _mp_parts(kind: LawKind, include_collision: bool, face: str) -> Callable[..., list[Any]]:
-    model = next(m for m in face_models(kind, include_collision) if m.face.name == face)
+    import sympy as sp
+    from viscert.models.codegen import MPMATH_MODULES
+
+    model = next(m for m in face_models(kind, include_collision) if m.name == face)
     return sp.lambdify(list(model.args), list(model.split.parts()), modules=MPMATH_MODULES)
 
 
@@ -253,6 +257,8 @@ def checked_margin(scenario: Scenario, face: str, free: Sequence[float]) -> _mpf
     on it: a REFUTED verdict needs hdot > 0 proved in arb
     (:func:`viscert.invariance.refutation.prove_point`); this is a cross-check for tests.
     """
+    import mpmath
+
     fn = _mp_parts(scenario.law.kind, scenario.include_collision, face)
     with mpmath.workdps(CHECK_DIGITS):
         values = [mpmath.mpf(v) for v in (*free, *scenario_vector(scenario))]
@@ -268,7 +274,7 @@ def to_counterexample(scenario: Scenario, sample: FaceSample) -> Counterexample:
     free = np.asarray(sample.free, dtype=np.float64)
     state = model.point(free, scenario)
     x, y, beta = polar_to_cartesian(
-        np.float64(state[str(s.rho)]), np.float64(state[str(s.theta)]), state[str(s.phi)]
+        np.float64(state["rho"]), np.float64(state["theta"]), state["phi"]
     )
     parts = model.parts(*free, *scenario_vector(scenario))
     u_L, w_L = worst_input(parts, scenario.leader)
