@@ -15,9 +15,12 @@ is a second copy of a formula.
 
 from __future__ import annotations
 
+import hashlib
+import marshal
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache, cached_property
+from types import CodeType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -53,8 +56,19 @@ def function_from_source(source: str, namespace: dict[str, object]) -> Callable[
     """The function ``_lambdifygenerated`` that lambdify's ``source`` defines, with the globals
     it reads (numpy functions, :func:`numpy_wrap`, pi)."""
     scope: dict[str, Any] = dict(namespace)
-    exec(compile(source, "<viscert-generated>", "exec"), scope)
+    exec(_compiled(source), scope)
     return scope["_lambdifygenerated"]
+
+
+def _compiled(source: str) -> CodeType:
+    """``compile(source)``, from the per-machine derivation cache (compiling the generated
+    functions of one law is ~0.1 s, a fifth of a warm command); keyed by the source itself."""
+    digest = hashlib.sha256(source.encode()).hexdigest()
+
+    def build() -> bytes:
+        return marshal.dumps(compile(source, "<viscert-generated>", "exec"))
+
+    return marshal.loads(cached(("generated code", digest), build))
 
 
 def broadcasting(fn: Callable[..., Any]) -> Callable[..., tuple[FloatArray, ...]]:
