@@ -46,7 +46,7 @@ CLOCK = time.process_time if CPU_TIME else time.perf_counter
 @contextlib.contextmanager
 def reference_path() -> Iterator[None]:
     """The interval certificate as it ran before the kernels (the baseline)."""
-    programs, upper = bb.face_programs, bb.arb_upper
+    programs, upper = bb.model_programs, bb.arb_upper
 
     def unstacked(*args: Any) -> me.FacePrograms:
         return dataclasses.replace(programs(*args), combined=None)
@@ -59,7 +59,7 @@ def reference_path() -> Iterator[None]:
         patch = stack.enter_context(_patches())
         patch(me, "run", interval_codegen.interpret)
         patch(rf, "run", interval_codegen.interpret)
-        patch(bb, "face_programs", unstacked)
+        patch(bb, "model_programs", unstacked)
         patch(bb, "arb_upper", natural_first)
         yield
 
@@ -148,7 +148,7 @@ def interval_figures() -> dict[str, dict[str, float]]:
 def _process(argv: list[str], cache: str) -> float:
     """Seconds of the process: wall time, or its CPU time (user + system) with CPU_TIME set
     (on a machine shared by many jobs, wall time mostly measures the others)."""
-    env = {**os.environ, "VISCERT_CACHE_DIR": cache}
+    env = {**_installed_environment(), "VISCERT_CACHE_DIR": cache}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
@@ -159,6 +159,13 @@ def _process(argv: list[str], cache: str) -> float:
     if CPU_TIME:
         return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return seconds
+
+
+def _installed_environment() -> dict[str, str]:
+    """This environment as an installed viscert sees it: Python writes (and then reads) its
+    bytecode. With PYTHONDONTWRITEBYTECODE set (some shells and CI images set it) every
+    process compiles every module it imports again, ~0.1-0.2 s of a warm ``certify``."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
 def process_figures(*, with_tune: bool = True) -> dict[str, float]:

@@ -63,12 +63,21 @@ def paper_eps_r(scenario: Scenario) -> float:
 
 
 @cache
-def _symbolic(kind: LawKind) -> tuple[tuple[Face, Callable[..., tuple]], ...]:
+def _symbolic(
+    kind: LawKind,
+) -> tuple[tuple[Face, Callable[..., tuple], Callable[..., tuple]], ...]:
+    """Per face or shell: the face, its parts and its coordinate bounds (lo0, hi0, ...) as
+    generated numpy functions (the bounds of (scenario..., phi_u, e_u): evaluating them by
+    sympy's subs was a third of the candidate search)."""
     faces = ultimate_faces(phi_u_sym, e_u_sym) + attraction_shells(phi_u_sym, e_u_sym)
     out = []
     for face in faces:
-        args = (*(v for v, _, _ in face.free), *s.SCENARIO, phi_u_sym, e_u_sym)
-        out.append((face, to_numpy(face_split(kind, face).parts(), args)))
+        constants = (*s.SCENARIO, phi_u_sym, e_u_sym)
+        args = (*(v for v, _, _ in face.free), *constants)
+        flat = [bound for _, lo, hi in face.free for bound in (lo, hi)]
+        out.append(
+            (face, to_numpy(face_split(kind, face).parts(), args), to_numpy(flat, constants))
+        )
     return tuple(out)
 
 
@@ -76,26 +85,19 @@ def _sampled_worst(scenario: Scenario, phi_u: float, e_u: float, names: tuple[st
     """Largest sampled worst-case rate on the named faces/shells (a falsifier)."""
     constants = scenario_vector(scenario)
     worst = -math.inf
-    for face, parts_fn in _symbolic(scenario.law.kind):
+    for face, parts_fn, bounds_fn in _symbolic(scenario.law.kind):
         if not face.name.startswith(names):
             continue
-        subs = {**{str(k): v for k, v in zip(s.SCENARIO, constants, strict=True)}}
-        subs.update({"phi_u": phi_u, "e_u": e_u})
-        axes = []
-        for _, lo, hi in face.free:
-            lo_v = float(lo.subs(subs_symbols(subs)))
-            hi_v = float(hi.subs(subs_symbols(subs)))
-            axes.append(np.linspace(lo_v, hi_v, SEARCH_GRID))
+        bounds = bounds_fn(*constants, phi_u, e_u)
+        axes = [
+            np.linspace(float(bounds[2 * i]), float(bounds[2 * i + 1]), SEARCH_GRID)
+            for i in range(len(face.free))
+        ]
         mesh = [m.ravel() for m in np.meshgrid(*axes, indexing="ij")]
         parts = parts_fn(*mesh, *constants, phi_u, e_u)
         margin = robust_margin(parts, scenario.gains.k1, scenario.gains.k2, scenario.leader)
         worst = max(worst, float(np.nanmax(margin)))
     return worst
-
-
-def subs_symbols(values: dict[str, float]) -> dict:
-    table = {str(v): v for v in (*s.SCENARIO, phi_u_sym, e_u_sym)}
-    return {table[k]: v for k, v in values.items() if k in table}
 
 
 def _bisect_smallest(ok: Callable[[float], bool], hi: float) -> float | None:
