@@ -16,9 +16,11 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/viscert tune --map
 
-# The whole check: lint, types (pyright, basic), then the test suite.
+# The whole check: lint, types (pyright, basic), then the test suite on every core
+# (pytest-xdist; --dist loadfile keeps a file's module-scoped fixtures, such as the tuned
+# mission plan, computed once, on one worker).
 test: lint typecheck
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n auto --dist loadfile
 
 # The HTML docs (API reference + the notebooks with their stored outputs), warnings as errors,
 # into build/docs: open build/docs/index.html. (`make test` builds them too: tests/test_docs.py.)
