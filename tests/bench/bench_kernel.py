@@ -7,7 +7,8 @@ in the same run.
   the natural form always tried first in arb. The share of the arb re-check is timed apart.
 * ``viscert certify`` as a whole process: a cold derivation cache (first run on a machine) and a
   warm one (every later run), against the cache switched off (what every run cost before).
-* ``viscert tune --map`` as a whole process, cold cache and warm cache.
+* ``viscert tune --map`` as a whole process, cold cache and warm cache (the cache switched off
+  costs what a cold cache costs: not run a third time).
 * z3 on the front face: only when z3-solver is installed in the benchmark's environment (it is
   not a dependency); otherwise the line says so.
 """
@@ -169,7 +170,8 @@ def _installed_environment() -> dict[str, str]:
 
 
 def process_figures(*, with_tune: bool = True) -> dict[str, float]:
-    """Whole-process seconds: cold cache, warm cache, cache off (best of PROCESS_REPEATS)."""
+    """Whole-process seconds: cold cache, warm cache, and for ``certify`` the cache off (best
+    of PROCESS_REPEATS; ``tune --map`` once each)."""
     viscert = [sys.executable, "-m", "viscert.cli.main"]
     out: dict[str, float] = {}
     commands = {"certify": [*viscert, "certify"]}
@@ -186,8 +188,10 @@ def process_figures(*, with_tune: bool = True) -> dict[str, float]:
                 warms.append(_process(argv, cache))
             out[f"{name} cold_cache_s"] = min(colds)
             out[f"{name} warm_cache_s"] = min(warms)
-            out[f"{name} cache_off_s"] = min(_process(argv, "off") for _ in range(repeats))
-            out[f"{name} ratio_off_over_warm"] = out[f"{name} cache_off_s"] / min(warms)
+            out[f"{name} ratio_cold_over_warm"] = min(colds) / min(warms)
+            if name == "certify":  # for tune --map "off" is "cold" again: not run twice
+                out[f"{name} cache_off_s"] = min(_process(argv, "off") for _ in range(repeats))
+                out[f"{name} ratio_off_over_warm"] = out[f"{name} cache_off_s"] / min(warms)
     return out
 
 

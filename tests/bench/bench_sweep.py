@@ -13,6 +13,7 @@ the machine is quiet; the load average is printed with it).
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -47,19 +48,30 @@ def warm_up() -> str:
     return certify(default_scenario()).verdict.value
 
 
+def cpu_seconds() -> float:
+    """CPU seconds (user + system) of this process so far (run in each worker)."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def sweep_rate(spec: Any, workers: int) -> dict[str, float]:
-    """Start-up seconds, sweep seconds and points/s on ``workers`` embedded workers."""
+    """Start-up seconds, sweep seconds, points/s on ``workers`` embedded workers, and the
+    workers' CPU seconds per point (on a loaded machine wall time mostly measures the other
+    jobs; CPU per point shows whether the workers themselves scale)."""
     start = time.perf_counter()
     with sweep_client(None, workers) as client:
         client.run(warm_up)
+        before = sum(client.run(cpu_seconds).values())
         ready = time.perf_counter()
         result = run_sweep(spec, client)
         done = time.perf_counter()
+        cpu = sum(client.run(cpu_seconds).values()) - before
     assert result.failed == 0 and len(result.rows) == spec.size
     return {
         "startup_s": ready - start,
         "sweep_s": done - ready,
         "points_per_s": spec.size / (done - ready),
+        "cpu_s_per_point": cpu / spec.size,
     }
 
 
@@ -91,6 +103,8 @@ def benchmark(per_axis: int = DEFAULT_PER_AXIS) -> dict[str, float]:
         "points_per_s_1_worker": one["points_per_s"],
         "points_per_s_2_workers": two["points_per_s"],
         "speedup_2_over_1": two["points_per_s"] / one["points_per_s"],
+        "worker_cpu_s_per_point_1": one["cpu_s_per_point"],
+        "worker_cpu_s_per_point_2": two["cpu_s_per_point"],
         "certify_process_s_per_point": process,
         "sweep_2_workers_s_per_point": 1.0 / two["points_per_s"],
         "ratio_process_over_sweep_point": process * two["points_per_s"],
