@@ -251,9 +251,14 @@ def _symbolic_of(
     return build
 
 
-@cache
 def face_models(kind: LawKind, include_collision: bool = True) -> tuple[FaceModel, ...]:
-    """Generated numeric forms of every face of dK for ``kind`` (one derivation-cache entry)."""
+    """Generated numeric forms of every face of dK for ``kind`` (one derivation-cache entry);
+    the same objects however it is called (their programs are memoised per object)."""
+    return _face_models(kind, bool(include_collision))
+
+
+@cache
+def _face_models(kind: LawKind, include_collision: bool) -> tuple[FaceModel, ...]:
     name = ("face_forms", kind.value, include_collision)
     forms = cached(name, lambda: _all_forms(kind, include_collision))
     return tuple(

@@ -16,10 +16,10 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 from functools import cache
-from typing import TYPE_CHECKING, NamedTuple, cast
+from typing import TYPE_CHECKING, NamedTuple
 
 from flint import arb, ctx
-from viscert.arithmetic.interval import PI_CONSTANT
+from viscert.arithmetic.interval import PI_CONSTANT, plain_constant
 
 if TYPE_CHECKING:  # sympy numbers are accepted, but a compiled program holds none
     import sympy as sp
@@ -94,29 +94,28 @@ def _may_contain(a: ArbInterval, offset: float, period: float) -> bool:
     )
 
 
+@cache
+def _arb_const(value: int | Fraction | str | sp.Expr) -> ArbInterval:
+    """The arb enclosure of a :func:`viscert.arithmetic.interval.plain_constant`."""
+    with ctx.workprec(128):
+        if isinstance(value, str):
+            if value == PI_CONSTANT:
+                return hull(arb.pi())
+        elif isinstance(value, int | Fraction) and not isinstance(value, bool):
+            exact = Fraction(value)
+            return hull(arb(exact.numerator) / arb(exact.denominator))
+    raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
+
+
 class ArbIntervals:
     """The :class:`viscert.arithmetic.interval_codegen.IntervalBackend` on exact-endpoint arb
     intervals."""
 
     @staticmethod
-    @cache
     def const(value: int | Fraction | str | sp.Expr) -> ArbInterval:
-        with ctx.workprec(128):
-            if isinstance(value, str):
-                if value == PI_CONSTANT:
-                    return hull(arb.pi())
-            elif isinstance(value, int | Fraction) and not isinstance(value, bool):
-                exact = Fraction(value)
-                return hull(arb(exact.numerator) / arb(exact.denominator))
-            else:
-                import sympy as sp
-
-                if value is sp.pi:
-                    return hull(arb.pi())
-                if value.is_Rational or value.is_Float:
-                    rational = cast(sp.Rational, sp.Rational(value))  # finite: Rational or Float
-                    return hull(arb(int(rational.p)) / arb(int(rational.q)))
-        raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
+        # memoised on the plain form: a sympy Float and a Fraction of equal hash must never
+        # meet in one cache (Fraction == Float raises)
+        return _arb_const(plain_constant(value))
 
     @staticmethod
     def add(a: ArbInterval, b: ArbInterval) -> ArbInterval:

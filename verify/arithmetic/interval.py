@@ -98,10 +98,30 @@ def _may_contain(lo: FloatArray, hi: FloatArray, offset: float, period: float) -
     return ~(k_lo > k_hi)  # NaN (infinite ends) counts as "may contain"
 
 
+def plain_constant(value: int | Fraction | str | sp.Expr) -> int | Fraction | str | sp.Expr:
+    """A number without sympy: an int (a sympy Integer), a Fraction (the exact value of a
+    Rational or Float), :data:`PI_CONSTANT` (pi); a plain one as it is, any other kept (the
+    backends refuse it). A compiled program holds its constants in this form, so that it
+    unpickles without sympy; each backend gives a number the same enclosure in either form
+    (ints are points up to 2**53, every other rational is widened from its nearest float)."""
+    if isinstance(value, int | Fraction | str):
+        return value
+    import sympy as sp
+
+    if value is sp.pi:
+        return PI_CONSTANT
+    if value.is_Integer:
+        return int(value)
+    if value.is_Rational or value.is_Float:
+        exact = cast(sp.Rational, sp.Rational(value))  # finite: value is Rational or Float
+        return Fraction(int(exact.p), int(exact.q))
+    return value
+
+
 def interval_const(value: int | Fraction | str | sp.Expr) -> Interval:
-    """An enclosure of a number: a sympy Integer, Rational, Float or pi, or the sympy-free form
-    of one in a compiled program (an int, a Fraction, :data:`PI_CONSTANT`); the same
-    enclosure for a number in either form."""
+    """An enclosure of a number: a sympy Integer, Rational, Float or pi, or its
+    :func:`plain_constant` form; the same enclosure for a number in either form."""
+    value = plain_constant(value)
     if isinstance(value, str):
         if value == PI_CONSTANT:
             return Interval(_scalar(PI_LO), _scalar(PI_HI))
@@ -109,16 +129,6 @@ def interval_const(value: int | Fraction | str | sp.Expr) -> Interval:
         return point(float(value)) if abs(value) <= 2**53 else _nearest(Fraction(value))
     elif isinstance(value, Fraction):
         return _nearest(value)
-    else:
-        import sympy as sp
-
-        if value is sp.pi:
-            return Interval(_scalar(PI_LO), _scalar(PI_HI))
-        if value.is_Integer and abs(int(value)) <= 2**53:
-            return point(float(int(value)))
-        if value.is_Rational or value.is_Float:
-            exact = cast(sp.Rational, sp.Rational(value))  # finite: value is Rational or Float
-            return _nearest(Fraction(int(exact.p), int(exact.q)))
     raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
 
 

@@ -19,7 +19,7 @@ from fractions import Fraction
 from functools import cache
 from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, cast
 
-from viscert.arithmetic.interval import PI_CONSTANT
+from viscert.arithmetic.interval import plain_constant
 from viscert.arithmetic.interval_kernel import SWITCHING, kernel
 
 if TYPE_CHECKING:  # sympy only where a program is compiled: running one needs none
@@ -36,24 +36,8 @@ def _unary() -> dict[type, str]:
     }
 
 
-def exact_constant(value: sp.Expr) -> int | Fraction | str | sp.Expr:
-    """A program's constant without sympy: an int (Integer), a Fraction (the exact value of a
-    Rational or Float), :data:`PI_CONSTANT`; any other number is kept (the backends refuse it).
-
-    The backends give each the enclosure they gave the sympy number (ints are points up to
-    2**53, every other rational is widened from its nearest float), so a cached program
-    unpickles without sympy and runs to the same values.
-    """
-    import sympy as sp
-
-    if value is sp.pi:
-        return PI_CONSTANT
-    if value.is_Integer:
-        return int(value)
-    if value.is_Rational or value.is_Float:
-        exact = cast(sp.Rational, sp.Rational(value))
-        return Fraction(int(exact.p), int(exact.q))
-    return value
+#: A program's constants without sympy (see :func:`viscert.arithmetic.interval.plain_constant`).
+exact_constant = plain_constant
 
 
 class IntervalBackend(Protocol):
