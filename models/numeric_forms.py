@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache, cached_property
 from types import CodeType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -235,7 +235,9 @@ def _all_forms(kind: LawKind, include_collision: bool) -> tuple[FaceForms, ...]:
     from viscert.models.numeric import face_forms
     from viscert.models.visibility import boundary_faces
 
-    return tuple(face_forms(kind, face) for face in boundary_faces(include_collision))
+    forms = tuple(face_forms(kind, face) for face in boundary_faces(include_collision))
+    # cast: pyright sees this module under two names (models.… and viscert.…)
+    return cast(tuple[FaceForms, ...], forms)
 
 
 def _symbolic_of(

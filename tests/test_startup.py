@@ -15,6 +15,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -33,7 +34,7 @@ print(json.dumps({"code": code, "certificate": json.loads(out.getvalue()), "heav
 """
 
 
-def _certify(cache: Path, *flags: str) -> dict[str, object]:
+def _certify(cache: Path, *flags: str) -> dict[str, Any]:
     env = {**os.environ, "VISCERT_CACHE_DIR": str(cache)}
     code = _PROBE.replace("HEAVY", repr(json.dumps(HEAVY)))
     done = subprocess.run(
@@ -57,8 +58,8 @@ def test_a_warm_certify_imports_no_sympy_and_no_engine(
     assert warm["heavy"] == []
     for run in (cold, warm):
         assert run["code"] == 0
-        assert run["certificate"]["verdict"] == "certified"  # type: ignore[index]
-    assert warm["certificate"]["digest"] == cold["certificate"]["digest"]  # type: ignore[index]
+        assert run["certificate"]["verdict"] == "certified"
+    assert warm["certificate"]["digest"] == cold["certificate"]["digest"]
 
 
 def test_a_warm_refutation_still_proves_its_counterexample(tmp_path: Path) -> None:
@@ -68,6 +69,4 @@ def test_a_warm_refutation_still_proves_its_counterexample(tmp_path: Path) -> No
     cold = _certify(tmp_path, *flags)
     warm = _certify(tmp_path, *flags)
     assert cold["code"] == warm["code"] == 1
-    assert cold["certificate"] == warm["certificate"] | {
-        "timing": cold["certificate"]["timing"]  # type: ignore[index]
-    }
+    assert cold["certificate"] == warm["certificate"] | {"timing": cold["certificate"]["timing"]}
