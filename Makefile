@@ -18,9 +18,11 @@ run: $(STAMP)
 
 # The whole check: lint, types (pyright, basic), then the test suite on every core
 # (pytest-xdist; --dist loadfile keeps a file's module-scoped fixtures, such as the tuned
-# mission plan, computed once, on one worker).
+# mission plan, computed once, on one worker). On a machine whose cores are busy with other
+# work one process is faster: make test PYTEST_WORKERS=0
+PYTEST_WORKERS ?= auto
 test: lint typecheck
-	$(BIN)/pytest -q -n auto --dist loadfile
+	$(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 
 # The HTML docs (API reference + the notebooks with their stored outputs), warnings as errors,
 # into build/docs: open build/docs/index.html. (`make test` builds them too: tests/test_docs.py.)
