@@ -21,7 +21,16 @@ from viscert.models.numeric_forms import FloatArray, GeneratedFunction, numpy_wr
 if TYPE_CHECKING:  # CasADi is imported where a Function is built: ~0.4 s off every start-up
     import casadi as ca
 
-__all__ = ["FloatArray", "generated_function", "numpy_wrap", "to_casadi", "to_numpy"]
+__all__ = [
+    "MPMATH_MODULES",
+    "NUMPY_MODULES",
+    "FloatArray",
+    "generated_function",
+    "mpmath_wrap",
+    "numpy_wrap",
+    "to_casadi",
+    "to_numpy",
+]
 
 
 NUMPY_MODULES: list[object] = [{"wrap": numpy_wrap, "sign": np.sign}, "numpy"]

@@ -35,13 +35,20 @@ from viscert.models.visibility import Constraint, Face, cartesian_constraints
 if TYPE_CHECKING:  # CasADi is built on first use of FaceModel.casadi_parts (only tests use it)
     import casadi as ca
 
-__all__ = [
+__all__ = [  # the re-exports of numeric_forms and this module's own names
     "BOUND_ULPS",
     "FaceModel",
+    "cartesian_to_polar",
+    "casadi_parts",
     "closed_loop_rhs",
+    "constraint_values",
     "face_forms",
     "face_model",
     "face_models",
+    "face_point",
+    "follower_inputs",
+    "forms_of",
+    "leader_frame",
     "polar_to_cartesian",
     "scenario_subs",
     "scenario_vector",
