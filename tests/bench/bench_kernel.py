@@ -7,7 +7,8 @@ in the same run.
   the natural form always tried first in arb. The share of the arb re-check is timed apart.
 * ``viscert certify`` as a whole process: a cold derivation cache (first run on a machine) and a
   warm one (every later run), against the cache switched off (what every run cost before).
-* ``viscert tune --map`` as a whole process, cold cache and warm cache.
+* ``viscert tune --map`` as a whole process, cold cache and warm cache (the cache switched off
+  costs what a cold cache costs: not run a third time).
 * z3 on the front face (:mod:`bench_z3`): only when z3-solver is installed in the benchmark's
   environment (it is not a dependency); otherwise the line says so. Timed in the same run as
   the kernels, so "all 12 faces by the kernels vs the front face alone by z3" is a ratio of
@@ -57,7 +58,7 @@ CLOCK = time.process_time if CPU_TIME else time.perf_counter
 @contextlib.contextmanager
 def reference_path() -> Iterator[None]:
     """The interval certificate as it ran before the kernels (the baseline)."""
-    programs, upper = bb.face_programs, bb.arb_upper
+    programs, upper = bb.model_programs, bb.arb_upper
 
     def unstacked(*args: Any) -> me.FacePrograms:
         return dataclasses.replace(programs(*args), combined=None)
@@ -70,7 +71,7 @@ def reference_path() -> Iterator[None]:
         patch = stack.enter_context(_patches())
         patch(me, "run", interval_codegen.interpret)
         patch(rf, "run", interval_codegen.interpret)
-        patch(bb, "face_programs", unstacked)
+        patch(bb, "model_programs", unstacked)
         patch(bb, "arb_upper", natural_first)
         yield
 
@@ -192,7 +193,7 @@ def interval_figures() -> dict[str, dict[str, float]]:
 def _process(argv: list[str], cache: str) -> float:
     """Seconds of the process: wall time, or its CPU time (user + system) with CPU_TIME set
     (on a machine shared by many jobs, wall time mostly measures the others)."""
-    env = {**os.environ, "VISCERT_CACHE_DIR": cache}
+    env = {**_installed_environment(), "VISCERT_CACHE_DIR": cache}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
@@ -205,8 +206,16 @@ def _process(argv: list[str], cache: str) -> float:
     return seconds
 
 
+def _installed_environment() -> dict[str, str]:
+    """This environment as an installed viscert sees it: Python writes (and then reads) its
+    bytecode. With PYTHONDONTWRITEBYTECODE set (some shells and CI images set it) every
+    process compiles every module it imports again, ~0.1-0.2 s of a warm ``certify``."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def process_figures(*, with_tune: bool = True) -> dict[str, float]:
-    """Whole-process seconds: cold cache, warm cache, cache off (best of PROCESS_REPEATS)."""
+    """Whole-process seconds: cold cache, warm cache, and for ``certify`` the cache off (best
+    of PROCESS_REPEATS; ``tune --map`` once each)."""
     viscert = [sys.executable, "-m", "viscert.cli.main"]
     out: dict[str, float] = {}
     commands = {"certify": [*viscert, "certify"]}
@@ -223,8 +232,10 @@ def process_figures(*, with_tune: bool = True) -> dict[str, float]:
                 warms.append(_process(argv, cache))
             out[f"{name} cold_cache_s"] = min(colds)
             out[f"{name} warm_cache_s"] = min(warms)
-            out[f"{name} cache_off_s"] = min(_process(argv, "off") for _ in range(repeats))
-            out[f"{name} ratio_off_over_warm"] = out[f"{name} cache_off_s"] / min(warms)
+            out[f"{name} ratio_cold_over_warm"] = min(colds) / min(warms)
+            if name == "certify":  # for tune --map "off" is "cold" again: not run twice
+                out[f"{name} cache_off_s"] = min(_process(argv, "off") for _ in range(repeats))
+                out[f"{name} ratio_off_over_warm"] = out[f"{name} cache_off_s"] / min(warms)
     return out
 
 

@@ -14,11 +14,15 @@ claims, so a certificate never rests on libm's accuracy alone.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from functools import cache
-from typing import NamedTuple, cast
+from typing import TYPE_CHECKING, NamedTuple
 
-import sympy as sp
 from flint import arb, ctx
+from viscert.arithmetic.interval import PI_CONSTANT, plain_constant
+
+if TYPE_CHECKING:  # sympy numbers are accepted, but a compiled program holds none
+    import sympy as sp
 
 #: Working precision of the re-check [bits]; above float64 so it is never the looser one.
 ARB_PRECISION = 64
@@ -94,20 +98,28 @@ def _may_contain_floats(x: float, y: float, offset: float, period: float) -> boo
     )
 
 
+@cache
+def _arb_const(value: int | Fraction | str | sp.Expr) -> ArbInterval:
+    """The arb enclosure of a :func:`viscert.arithmetic.interval.plain_constant`."""
+    with ctx.workprec(128):
+        if isinstance(value, str):
+            if value == PI_CONSTANT:
+                return hull(arb.pi())
+        elif isinstance(value, int | Fraction) and not isinstance(value, bool):
+            exact = Fraction(value)
+            return hull(arb(exact.numerator) / arb(exact.denominator))
+    raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
+
+
 class ArbIntervals:
     """The :class:`viscert.arithmetic.interval_codegen.IntervalBackend` on exact-endpoint arb
     intervals."""
 
     @staticmethod
-    @cache
-    def const(value: sp.Expr) -> ArbInterval:
-        with ctx.workprec(128):
-            if value is sp.pi:
-                return hull(arb.pi())
-            if value.is_Rational or value.is_Float:
-                exact = cast(sp.Rational, sp.Rational(value))  # finite: Rational or Float
-                return hull(arb(int(exact.p)) / arb(int(exact.q)))
-        raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
+    def const(value: int | Fraction | str | sp.Expr) -> ArbInterval:
+        # memoised on the plain form: a sympy Float and a Fraction of equal hash must never
+        # meet in one cache (Fraction == Float raises)
+        return _arb_const(plain_constant(value))
 
     @staticmethod
     def add(a: ArbInterval, b: ArbInterval) -> ArbInterval:

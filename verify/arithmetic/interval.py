@@ -15,11 +15,13 @@ interface on python-flint arb balls, used to re-prove every box this one proves.
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import ClassVar, NamedTuple, cast
+from typing import TYPE_CHECKING, ClassVar, NamedTuple, cast
 
 import numpy as np
-import sympy as sp
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # sympy numbers are accepted, but a compiled program holds none
+    import sympy as sp
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -32,6 +34,9 @@ PERIOD_SLACK = 1e-9
 #: pi rounded down / up: float64 pi lies below the real pi.
 PI_LO = float(np.pi)
 PI_HI = float(np.nextafter(np.pi, np.inf))
+#: The constant pi in a compiled program (which holds no sympy object: its other constants
+#: are ints and Fractions, :func:`viscert.arithmetic.interval_codegen.exact_constant`).
+PI_CONSTANT = "pi"
 INF = float("inf")
 
 
@@ -93,23 +98,52 @@ def _may_contain(lo: FloatArray, hi: FloatArray, offset: float, period: float) -
     return ~(k_lo > k_hi)  # NaN (infinite ends) counts as "may contain"
 
 
-def interval_const(value: sp.Expr) -> Interval:
-    """An enclosure of a sympy number (Integer, Rational, Float or pi)."""
+def plain_constant(value: int | Fraction | str | sp.Expr) -> int | Fraction | str | sp.Expr:
+    """A number without sympy: an int (a sympy Integer), a Fraction (the exact value of a
+    Rational or Float), :data:`PI_CONSTANT` (pi); a plain one as it is, any other kept (the
+    backends refuse it). A compiled program holds its constants in this form, so that it
+    unpickles without sympy; each backend gives a number the same enclosure in either form
+    (ints are points up to 2**53, every other rational is widened from its nearest float)."""
+    if isinstance(value, int | Fraction | str):
+        return value
+    import sympy as sp
+
     if value is sp.pi:
-        return Interval(_scalar(PI_LO), _scalar(PI_HI))
-    if value.is_Integer and abs(int(value)) <= 2**53:
-        return point(float(int(value)))
+        return PI_CONSTANT
+    if value.is_Integer:
+        return int(value)
     if value.is_Rational or value.is_Float:
         exact = cast(sp.Rational, sp.Rational(value))  # finite: value is Rational or Float
-        nearest = _scalar(float(Fraction(int(exact.p), int(exact.q))))  # correctly rounded
-        return _outward(nearest, nearest)
+        return Fraction(int(exact.p), int(exact.q))
+    return value
+
+
+def interval_const(value: int | Fraction | str | sp.Expr) -> Interval:
+    """An enclosure of a number: a sympy Integer, Rational, Float or pi, or its
+    :func:`plain_constant` form; the same enclosure for a number in either form."""
+    value = plain_constant(value)
+    if isinstance(value, str):
+        if value == PI_CONSTANT:
+            return Interval(_scalar(PI_LO), _scalar(PI_HI))
+    elif isinstance(value, int) and not isinstance(value, bool):
+        return point(float(value)) if abs(value) <= 2**53 else _nearest(Fraction(value))
+    elif isinstance(value, Fraction):
+        return _nearest(value)
     raise NotImplementedError(f"constant: got {value!r}, expected a rational number or pi")
+
+
+def _nearest(exact: Fraction) -> Interval:
+    """The float nearest ``exact`` (correctly rounded), widened outward."""
+    nearest = _scalar(float(exact))
+    return _outward(nearest, nearest)
 
 
 class NumpyIntervals:
     """The interval backend on float64 arrays; every method returns a sound enclosure."""
 
-    const: ClassVar[staticmethod[[sp.Expr], Interval]] = staticmethod(interval_const)
+    const: ClassVar[staticmethod[[int | Fraction | str | sp.Expr], Interval]] = staticmethod(
+        interval_const
+    )
 
     @staticmethod
     def add(a: Interval, b: Interval) -> Interval:
