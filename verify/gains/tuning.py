@@ -228,8 +228,14 @@ def tune(
     u_FM: float | None = None,
     w_FM: float | None = None,
     progress: Callable[[str], None] | None = None,
+    finish: bool = True,
 ) -> TuneResult:
-    """Gains maximising the proved margin; raises ParameterError when none exist."""
+    """Gains maximising the proved margin; raises ParameterError when none exist.
+
+    ``finish=False`` leaves out the actuator and ultimate-set proofs of the chosen gains
+    (``actuators`` empty, ``ultimate`` None): for a caller that proves its own
+    (:mod:`viscert.gains.sampled_tuning`).
+    """
     from viscert.invariance.certify import certify
 
     for name, value in (("u_FM", u_FM), ("w_FM", w_FM)):
@@ -258,9 +264,12 @@ def tune(
         if cert.verdict is not Verdict.REFUTED or cx is None:
             break
         groups[key] = groups[key].extend(counterexample_cut(scenario, cx))
-    actuators = prove_actuator_limits(candidate, u_FM, w_FM, progress=say)
-    say("certifying the ultimate set")
-    ultimate = certify_ultimate(candidate)
+    actuators: tuple[FaceResult, ...] = ()
+    ultimate = None
+    if finish:
+        actuators = prove_actuator_limits(candidate, u_FM, w_FM, progress=say)
+        say("certifying the ultimate set")
+        ultimate = certify_ultimate(candidate)
     constraints = tuple(groups)
     return TuneResult(
         k1=k1,
