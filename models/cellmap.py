@@ -160,6 +160,19 @@ class CellMap:
     #: Optional stated bound Y [m] on F's lateral offset |y_F| in L's frame when L starts a
     #: corner turn (``plan.follower_offset_m``): an assumption the plan is certified under.
     follower_offset: float | None = None
+    #: Start poses of the followers behind F1 in a convoy (``[[convoy.start]]``): follower i+2
+    #: is entry i and follows follower i+1. Empty: today's two-robot mission.
+    convoy_starts: tuple[Pose, ...] = ()
+
+    @property
+    def followers(self) -> int:
+        """Number of followers (``[convoy] followers``; 1 without a convoy)."""
+        return 1 + len(self.convoy_starts)
+
+    @property
+    def start_poses(self) -> tuple[Pose, ...]:
+        """Every robot's start pose, the leader first, then F1, F2, ..."""
+        return (self.start_leader, self.start_follower, *self.convoy_starts)
 
     @property
     def r_0(self) -> float:
@@ -368,6 +381,42 @@ def _check_start(m: CellMap) -> None:
         raise ParameterError("start.follower", got, "a start in K (h1, h2, h3 <= 0): L in view")
     if m.line_of_sight_blocked(F.x, F.y, L.x, L.y):
         raise ParameterError("start.follower", (F.x, F.y), "a clear line of sight to L")
+    _check_convoy_start(m)
+
+
+def _check_convoy_start(m: CellMap) -> None:
+    """Each convoy follower F_{i+2} (``convoy.start[i]``) in free space, apart from every other
+    robot (centres >= 2 r_0 apart), its predecessor in view (in K) with a clear line of sight."""
+    from viscert.models.numeric import constraint_values, leader_frame, scenario_vector
+
+    poses = m.start_poses
+    for i, pose in enumerate(m.convoy_starts):
+        field, me = f"convoy.start[{i}]", i + 2
+        if not m.clearance(pose.x, pose.y) >= 0.0:
+            raise ParameterError(
+                field,
+                (pose.x, pose.y),
+                f"a position at least r_0 = {m.r_0:g} m inside the free cells",
+            )
+        for j, other in enumerate(poses[:me]):
+            gap = math.hypot(pose.x - other.x, pose.y - other.y)
+            if not gap >= 2.0 * m.r_0:
+                who = "the leader" if j == 0 else f"follower {j}"
+                raise ParameterError(
+                    field, f"{gap:.3g} m from {who}", f"robots apart: >= 2 r_0 = {2 * m.r_0:g} m"
+                )
+        ahead = poses[me - 1]
+        q = leader_frame()(ahead.x, ahead.y, ahead.theta, pose.x, pose.y, pose.theta)  # (2)
+        h = [float(v) for v in constraint_values()(*q, *scenario_vector(m.scenario))]
+        if not all(v <= 0.0 for v in h):
+            got = ", ".join(f"h{k + 1} = {v:.3g}" for k, v in enumerate(h))
+            raise ParameterError(
+                field, got, f"a start in K (h1, h2, h3 <= 0): follower {me - 1} in view"
+            )
+        if m.line_of_sight_blocked(pose.x, pose.y, ahead.x, ahead.y):
+            raise ParameterError(
+                field, (pose.x, pose.y), f"a clear line of sight to follower {me - 1}"
+            )
 
 
 @cache

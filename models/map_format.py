@@ -50,6 +50,8 @@ MAX_MAP_NUMBER = 1e6
 MAX_ACTUATOR = max(MAX_SPEED_MPS, MAX_RATE_RADPS)
 #: Most cells a map may have: the wall and line-of-sight checks are quadratic in the cells.
 MAX_CELLS = 64
+#: Most followers a convoy map may have (each costs a certificate per cell and a replay).
+MAX_FOLLOWERS = 16
 #: Largest map file [bytes] read.
 MAX_MAP_BYTES = 1_000_000
 
@@ -258,6 +260,7 @@ def parse_map(data: dict[str, Any]) -> CellMap:
         )
         pose.done()
     start.done()
+    convoy = _convoy(root)
     scenario, u_FM, w_FM = _scenario(root)
     root.done()
     cellmap = CellMap(
@@ -275,10 +278,39 @@ def parse_map(data: dict[str, Any]) -> CellMap:
         u_FM,
         w_FM,
         follower_offset,
+        convoy,
     )
     check_map(cellmap)
     _check_follower_offset(cellmap)
     return cellmap
+
+
+def _convoy(root: _Table) -> tuple[Pose, ...]:
+    """``[convoy] followers = N`` and the N - 1 ``[[convoy.start]]`` poses of F2 ... F_N
+    (F1 starts at ``[start.follower]``); no table: one follower, today's mission."""
+    convoy = root.table("convoy", optional=True)
+    if convoy is None:
+        return ()
+    n = convoy.get("followers")
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_FOLLOWERS:
+        raise ParameterError("convoy.followers", n, f"an integer in [1, {MAX_FOLLOWERS}]")
+    poses: list[Pose] = []
+    if n > 1:
+        items = convoy.table_list("start")
+        if len(items) != n - 1:
+            raise ParameterError(
+                "convoy.start",
+                f"{len(items)} poses",
+                f"{n - 1} poses (followers 2..{n}; follower 1 starts at [start.follower])",
+            )
+        for item in items:
+            theta = math.radians(item.number("theta_deg"))
+            poses.append(Pose(item.number("x_m"), item.number("y_m"), theta))
+            item.done()
+    elif convoy.get("start", optional=True) is not None:
+        raise ParameterError("convoy.start", "poses", "none with followers = 1")
+    convoy.done()
+    return tuple(poses)
 
 
 def _check_follower_offset(cellmap: CellMap) -> None:

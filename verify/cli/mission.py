@@ -15,6 +15,7 @@ from viscert.cli.exit_codes import exit_code
 from viscert.cli.output_paths import check_output_dir, check_output_file
 from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
 from viscert.invariance.certificate import Verdict
+from viscert.mission.convoy import convoy_mission
 from viscert.mission.plan import MissionPlan, plan_json
 from viscert.mission.tune import check_mission, tune_mission
 from viscert.mission.turns import corners
@@ -118,6 +119,9 @@ def run_map(args: object) -> int:
         map_digest=digest,
         progress=_progress(args, "tune"),
     )
+    plan = convoy_mission(
+        cellmap, plan, tune=True, k_max=(k1_max, k2_max), progress=_progress(args, "tune")
+    )
     return _emit(plan, cellmap, args, "tune", outputs)
 
 
@@ -146,6 +150,7 @@ def run_check(args: object) -> int:
         map_digest=digest,
         progress=_progress(args, "check-mission"),
     )
+    plan = convoy_mission(cellmap, plan, progress=_progress(args, "check-mission"))
     return _emit(plan, cellmap, args, "check-mission", outputs)
 
 

@@ -144,6 +144,17 @@ def _gains_for(
     return None, GainsSource.TUNED, f"tuning found no certified gains: {last}"
 
 
+def tune_link_gains(
+    scenario: Scenario,
+    k_max: tuple[float, float] = (20.0, 20.0),
+    progress: Callable[[str], None] | None = None,
+) -> Gains | None:
+    """Certified gains for one link with ``scenario``'s leader box, tuned as ``--tune`` does
+    (:func:`_gains_for`); None when none is found."""
+    chosen, _, _ = _gains_for(scenario, True, k_max, progress or (lambda _msg: None))
+    return chosen
+
+
 def certify_chain(
     scenario: Scenario,
     n: int,

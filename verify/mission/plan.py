@@ -20,6 +20,7 @@ from typing import Any
 from viscert.gains.region import GainRegion
 from viscert.invariance.certificate import Certificate, FaceResult, Verdict
 from viscert.mission.clearance import ClearanceProof
+from viscert.mission.convoy_plan import ConvoyPlan
 from viscert.mission.follower_tube import Reach
 from viscert.mission.leader_tube import LeaderTube
 from viscert.mission.simulation import MissionTrace
@@ -150,6 +151,8 @@ class MissionPlan:
     limits: tuple[tuple[str, tuple[tuple[float, float], ...]], ...] = field(
         default=(), repr=False, compare=False
     )
+    #: The convoy behind F1 (``[convoy] followers > 1``; None: today's two-robot mission).
+    convoy: ConvoyPlan | None = field(default=None, compare=False)
 
     @property
     def R_L(self) -> dict[int, float]:
@@ -230,7 +233,7 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
     from viscert.invariance.certificate import package_version
 
     sc = plan.scenario
-    return {
+    out = {
         "schema_version": SCHEMA_VERSION,
         "format_version": FORMAT_VERSION,
         "version": package_version(),
@@ -270,3 +273,6 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
             for a in plan.actuators
         ],
     }
+    if plan.convoy is not None:  # only for a convoy: a two-robot plan's JSON is unchanged
+        out["convoy"] = plan.convoy.to_json()
+    return out

@@ -24,6 +24,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from viscert.mission.convoy_turns import convoy_radius
 from viscert.mission.follower_tube import SCHEDULE_WINDOW, Reach, leader_schedule, reach
 from viscert.mission.leader_tube import LeaderTube
 from viscert.mission.plan import TurnPlan
@@ -167,7 +168,8 @@ def plan_turns(
     proved: Mapping[int, OffsetProof] | None = None,
 ) -> list[TurnPlan]:
     """Each corner's interval for its Y (module docstring) and its R_L (``given``, else the
-    midpoint of the interval)."""
+    midpoint of the interval; for a convoy, of the interval every follower shares,
+    :func:`viscert.mission.convoy_turns.convoy_radius`)."""
     stated, stated_source = stated_offset(cellmap, follower_offset)
     proved = proved or {}
     turns = []
@@ -180,7 +182,7 @@ def plan_turns(
         else:
             offset, source = None, SOURCE_NONE
         interval = turn_interval(corner_geometry(cellmap, k, offset))
-        R_L = midpoint(interval) if given is None else given[k]
+        R_L = convoy_radius(interval, cellmap.followers) if given is None else given[k]
         names = (cellmap.plan_cells[k].name, cellmap.plan_cells[k + 1].name)
         turns.append(
             TurnPlan(

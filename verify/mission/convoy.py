@@ -1,0 +1,285 @@
+"""Convoy missions L -> F1 -> ... -> F_N on a corridor map (issue 14, ``[convoy] followers``).
+
+Link 1 (F1 behind L) is today's mission, computed unchanged by :mod:`viscert.mission.tune`;
+this module extends its plan to the whole convoy:
+
+* **Links per cell.** Follower i's "leader" is follower i-1. In cell j, link i is certified
+  (interval method) for the leader box that link i-1 *proves* for its follower in that cell
+  (:func:`viscert.convoy.bounds.hand_down`: |u_F|, |w_F| over K for link i-1's own box), the
+  compositional argument of :mod:`viscert.convoy.chain`, cell by cell: the per-cell boxes of
+  link 1 are those of the mission (u_LM, w_LM(cell)). Gains: ``check-mission``'s given ones
+  for every link; ``tune --map`` tunes link i's for its worst cell's box
+  (:func:`viscert.convoy.chain.tune_link_gains`) and certifies them in every cell.
+* **Turns.** R_L of each corner was chosen in the interval every follower shares
+  (:mod:`viscert.mission.convoy_turns`); each link's interval is reported, and one that does
+  not hold R_L makes the convoy UNKNOWN (the trailer model is a design aid).
+* **Actuators.** Follower i >= 2's inputs stay within the bounds its link hands down, proved
+  over K: the map's u_FM, w_FM hold for it if those bounds are below them.
+* **Replay.** :func:`viscert.mission.convoy_replay.replay_convoy` integrates every follower
+  behind its predecessor and checks h_k of every link, walls, the sight line of every link and
+  the separation of every pair.
+
+The convoy is CERTIFIED only if link 1's plan is and all of the above holds *and* walls, sight
+and separation of followers 2..N are proved over the whole mission. That last proof (a box
+tube per link, follower i's tube as link i+1's leader tube) is not implemented: a convoy of
+two or more followers is at best UNKNOWN, and says so. A refuted link i >= 2 only refutes the
+proved *outer* box of its leader, so it makes the convoy UNKNOWN, never REFUTED.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+
+from viscert.convoy.bounds import hand_down
+from viscert.convoy.chain import DEFAULT_MAX_BOXES, tune_link_gains
+from viscert.invariance.certificate import Certificate, Verdict
+from viscert.mission.convoy_plan import ConvoyLink, ConvoyPlan, ConvoyTurn, LinkCell
+from viscert.mission.convoy_replay import replay_convoy
+from viscert.mission.convoy_turns import link_interval
+from viscert.mission.plan import MissionPlan, MissionProof
+from viscert.models.cellmap import CellMap
+from viscert.models.parameters import Gains, LeaderBounds, Scenario
+
+Progress = Callable[[str], None]
+
+#: Status of the whole-mission tube proof of followers 2..N (not implemented).
+TUBES_MISSING = (
+    "walls, sight lines and pairwise separation of followers 2..N are checked by the replay"
+    " only: no tube proof for links >= 2 yet"
+)
+
+
+def _certify(scenario: Scenario, cache: dict[Scenario, Certificate]) -> Certificate:
+    from viscert.invariance.certify import certify
+
+    if scenario not in cache:
+        cache[scenario] = certify(scenario, method="interval", max_boxes=DEFAULT_MAX_BOXES)
+    return cache[scenario]
+
+
+def _why_not(cert: Certificate) -> str:
+    face = next((f for f in cert.faces if f.verdict is not Verdict.CERTIFIED), None)
+    where = "" if face is None else f" on face {face.name}"
+    return f"{cert.verdict.value}{where}: {cert.reason}"
+
+
+def convoy_links(
+    cellmap: CellMap,
+    plan: MissionPlan,
+    *,
+    gains: Sequence[Gains] | None = None,
+    tune: bool = False,
+    k_max: tuple[float, float] = (20.0, 20.0),
+    progress: Progress | None = None,
+) -> tuple[ConvoyLink, ...]:
+    """Every link of the convoy in every cell (module docstring).
+
+    ``gains``: one pair per follower 2..N (default: link 1's for every link); ``tune``: link
+    i's gains tuned for its worst cell's leader box instead.
+    """
+    say = progress or (lambda _msg: None)
+    n = cellmap.followers
+    certs: dict[Scenario, Certificate] = {}
+    downs: dict[Scenario, object] = {}
+    first = []
+    boxes: list[LeaderBounds | None] = []
+    for c in plan.cells:
+        scenario = c.certificate.scenario
+        certs[scenario] = c.certificate
+        down = None
+        if c.verdict is Verdict.CERTIFIED:
+            say(f"link 1, cell '{c.name}': proving F1's input bounds")
+            down = downs[scenario] = hand_down(scenario, max_boxes=DEFAULT_MAX_BOXES)
+        first.append(
+            LinkCell(c.index, c.name, scenario.leader, c.certificate, down, c.certificate.reason)
+        )
+        boxes.append(_next_box(down))
+    links = [ConvoyLink(1, Gains(plan.k1, plan.k2), "mission (link 1)", tuple(first))]
+    base = plan.scenario
+    for index in range(2, n + 1):
+        given = None if gains is None else gains[index - 2]
+        chosen, source = _link_gains(base, boxes, given or Gains(plan.k1, plan.k2), tune, k_max)
+        if tune and chosen is None:
+            say(f"link {index}: tuning found no certified gains")
+        cells, next_boxes = [], []
+        for c, box in zip(plan.cells, boxes, strict=True):
+            if box is None or chosen is None:
+                why = "no gains" if chosen is None else f"link {index - 1} not certified here"
+                cells.append(LinkCell(c.index, c.name, box, None, None, why))
+                next_boxes.append(None)
+                continue
+            scenario = dataclasses.replace(base, leader=box, gains=chosen)
+            say(f"link {index}, cell '{c.name}': |u| <= {box.u_LM:.4g}, |w| <= {box.w_LM:.4g}")
+            cert = _certify(scenario, certs)
+            down = None
+            if cert.verdict is Verdict.CERTIFIED:
+                if scenario not in downs:
+                    downs[scenario] = hand_down(scenario, max_boxes=DEFAULT_MAX_BOXES)
+                down = downs[scenario]
+            reason = cert.reason if cert.verdict is Verdict.CERTIFIED else _why_not(cert)
+            cells.append(LinkCell(c.index, c.name, box, cert, down, reason))  # type: ignore[arg-type]
+            next_boxes.append(_next_box(down))  # type: ignore[arg-type]
+        links.append(ConvoyLink(index, chosen, source, tuple(cells)))
+        boxes = next_boxes
+    return tuple(links)
+
+
+def _next_box(down: object) -> LeaderBounds | None:
+    """The leader box a link hands to the next one (None: its bounds are not proved)."""
+    from viscert.convoy.bounds import HandedDown
+
+    if not isinstance(down, HandedDown) or not down.proved:
+        return None
+    return down.leader_bounds()
+
+
+def _link_gains(
+    base: Scenario,
+    boxes: Sequence[LeaderBounds | None],
+    given: Gains,
+    tune: bool,
+    k_max: tuple[float, float],
+) -> tuple[Gains | None, str]:
+    """Link i's gains: ``given``, or tuned for the largest of its leader boxes."""
+    if not tune:
+        return given, "given"
+    known = [b for b in boxes if b is not None]
+    if not known:
+        return None, "tuned (no leader box)"
+    worst = max(known, key=lambda b: (b.w_LM, b.u_LM, not b.forward_only))
+    return tune_link_gains(dataclasses.replace(base, leader=worst), k_max), "tuned (worst cell)"
+
+
+def convoy_turns(cellmap: CellMap, plan: MissionPlan) -> tuple[ConvoyTurn, ...]:
+    """Each corner's R_L against every follower's trailer-model interval."""
+    out = []
+    for t in plan.turns:
+        geom = t.interval.geometry
+        ivs = tuple(link_interval(geom, i) for i in range(1, cellmap.followers + 1))
+        out.append(ConvoyTurn(t.index, t.R_L, ivs))
+    return tuple(out)
+
+
+def _actuator_check(cellmap: CellMap, links: Sequence[ConvoyLink]) -> list[str]:
+    """Followers 2..N whose proved input bounds exceed the map's u_FM, w_FM (or are missing)."""
+    bad = []
+    for link in links[1:]:
+        for c in link.cells:
+            down = c.handed_down
+            if down is None or not down.proved:
+                if cellmap.u_FM is not None or cellmap.w_FM is not None:
+                    bad.append(f"follower {link.index}, cell '{c.name}': input bounds not proved")
+                continue
+            u = max(down.u_max or 0.0, -(down.u_min or 0.0))
+            w = down.w_max or 0.0
+            if cellmap.u_FM is not None and u > cellmap.u_FM:
+                bad.append(
+                    f"follower {link.index}, cell '{c.name}': |u_F| <= {u:.4g} proved,"
+                    f" above u_FM = {cellmap.u_FM:g}"
+                )
+            if cellmap.w_FM is not None and w > cellmap.w_FM:
+                bad.append(
+                    f"follower {link.index}, cell '{c.name}': |w_F| <= {w:.4g} proved,"
+                    f" above w_FM = {cellmap.w_FM:g}"
+                )
+    return bad
+
+
+def convoy_mission(
+    cellmap: CellMap,
+    plan: MissionPlan,
+    *,
+    gains: Sequence[Gains] | None = None,
+    tune: bool = False,
+    k_max: tuple[float, float] = (20.0, 20.0),
+    progress: Progress | None = None,
+) -> MissionPlan:
+    """Link 1's ``plan`` extended to the map's convoy; ``plan`` itself when there is none.
+
+    The returned plan keeps every field of link 1 and carries the :class:`ConvoyPlan` in
+    ``convoy``; its verdict is the worse of link 1's and the convoy's (module docstring).
+    """
+    if cellmap.followers == 1:
+        return plan
+    say = progress or (lambda _msg: None)
+    links = convoy_links(cellmap, plan, gains=gains, tune=tune, k_max=k_max, progress=say)
+    turns = convoy_turns(cellmap, plan)
+    say("replaying the whole convoy")
+    replay = replay_convoy(cellmap, plan.trace, links)
+    convoy = _verdict(cellmap, links, turns, replay)
+    return _combined(plan, convoy)
+
+
+def _verdict(
+    cellmap: CellMap,
+    links: Sequence[ConvoyLink],
+    turns: Sequence[ConvoyTurn],
+    replay: object,
+) -> ConvoyPlan:
+    """The convoy's proofs and verdict (links >= 2, turns, actuators, replay, tubes)."""
+    from viscert.mission.convoy_plan import ConvoyReplay
+
+    assert isinstance(replay, ConvoyReplay)
+    proofs: list[tuple[str, str, str]] = []
+    bad_cells = [
+        (link, c) for link in links[1:] for c in link.cells if c.verdict is not Verdict.CERTIFIED
+    ]
+    if bad_cells:
+        link, c = bad_cells[0]
+        detail = f"link {link.index} in cell '{c.name}': {c.reason}"
+        if c.leader is not None:
+            detail += f" (leader box |u| <= {c.leader.u_LM:.4g}, |w| <= {c.leader.w_LM:.4g})"
+        proofs.append(("convoy_links", Verdict.UNKNOWN.value, detail))
+    else:
+        proofs.append(
+            (
+                "convoy_links",
+                Verdict.CERTIFIED.value,
+                f"links 2..{len(links)} certified in every cell",
+            )
+        )
+    failing = [(t, t.failing_link()) for t in turns if t.failing_link() is not None]
+    if failing:
+        t, link = failing[0]
+        iv = t.intervals[(link or 1) - 1]
+        got = "no safe R_L" if not iv.feasible else f"[{iv.R_L_min:.4g}, {iv.R_L_max:.4g}]"
+        detail = (
+            f"turn {t.index}: R_L = {t.R_L} m not safe for follower {link} ({got}, trailer model)"
+        )
+        proofs.append(("convoy_turns", Verdict.UNKNOWN.value, detail))
+    else:
+        proofs.append(
+            ("convoy_turns", Verdict.CERTIFIED.value, "every R_L inside every follower's interval")
+        )
+    limits = _actuator_check(cellmap, links)
+    if cellmap.u_FM is None and cellmap.w_FM is None:
+        proofs.append(("convoy_actuators", "not required", "no actuator limits in the map"))
+    elif limits:
+        proofs.append(("convoy_actuators", Verdict.UNKNOWN.value, "; ".join(limits)))
+    else:
+        proofs.append(
+            ("convoy_actuators", Verdict.CERTIFIED.value, "proved input bounds below the limits")
+        )
+    if replay.problems:
+        proofs.append(("convoy_replay", Verdict.UNKNOWN.value, "; ".join(replay.problems)))
+    else:
+        proofs.append(("convoy_replay", Verdict.CERTIFIED.value, replay.note))
+    proofs.append(("convoy_tubes", Verdict.UNKNOWN.value, TUBES_MISSING))
+    first_bad = next((p for p in proofs if p[1] == Verdict.UNKNOWN.value), None)
+    assert first_bad is not None  # the tube proof is always missing
+    verdict, reason = Verdict.UNKNOWN, f"convoy of {cellmap.followers} followers: {first_bad[2]}"
+    return ConvoyPlan(
+        cellmap.followers, tuple(links), tuple(turns), replay, tuple(proofs), verdict, reason
+    )
+
+
+def _combined(plan: MissionPlan, convoy: ConvoyPlan) -> MissionPlan:
+    """Link 1's plan with the convoy: the worse verdict, link 1's reason first if it fails."""
+    order = (Verdict.CERTIFIED, Verdict.UNKNOWN, Verdict.REFUTED)
+    worst = max(plan.verdict, convoy.verdict, key=order.index)
+    reason = plan.reason if plan.verdict is worst else convoy.reason
+    if plan.verdict is Verdict.CERTIFIED and worst is not Verdict.CERTIFIED:
+        reason = f"link 1 (leader -> F1) certified; {convoy.reason}"
+    proofs = plan.proofs + tuple(MissionProof(n, s, d) for n, s, d in convoy.proofs)
+    return dataclasses.replace(plan, verdict=worst, reason=reason, proofs=proofs, convoy=convoy)
