@@ -107,7 +107,11 @@ def check_robots(n: object) -> int:
 
 
 def _gains_for(
-    scenario: Scenario, tune: bool, k_max: tuple[float, float], say: Callable[[str], None]
+    scenario: Scenario,
+    tune: bool,
+    k_max: tuple[float, float],
+    say: Callable[[str], None],
+    caps: tuple[float | None, float | None] = (None, None),
 ) -> tuple[Gains | None, GainsSource, str]:
     """The link's gains: the scenario's, or tuned for its leader box ("" or why not).
 
@@ -115,7 +119,8 @@ def _gains_for(
     :func:`viscert.gains.tuning.tune` alone would end the chain early. Each link asks
     ``tune`` for gains under the turn-rate limit |w_F| <= TUNE_W_FACTORS[j] * w_LM (and its
     speed limit TUNE_U_FACTOR * u_LM), the smallest factor first: the first certified result
-    is the link's gains, with a small handed-down turn rate.
+    is the link's gains, with a small handed-down turn rate. ``caps`` (u_FM, w_FM): the
+    robot's own actuator limits, never exceeded by those trial limits.
     """
     if not tune:
         return scenario.gains, GainsSource.GIVEN, ""
@@ -123,15 +128,20 @@ def _gains_for(
 
     leader, last = scenario.leader, ""
     w_ref = leader.w_LM if leader.w_LM > 0.0 else 1.0
+    u_cap = (
+        TUNE_U_FACTOR * leader.u_LM
+        if caps[0] is None
+        else min(caps[0], TUNE_U_FACTOR * leader.u_LM)
+    )
     for factor in TUNE_W_FACTORS:
-        w_cap = factor * w_ref
+        w_cap = factor * w_ref if caps[1] is None else min(caps[1], factor * w_ref)
         say(f"tuning under |w_F| <= {w_cap:.6g}")
         try:
             result = tune_gains(
                 scenario,
                 k1_max=k_max[0],
                 k2_max=k_max[1],
-                u_FM=TUNE_U_FACTOR * leader.u_LM,
+                u_FM=u_cap,
                 w_FM=w_cap,
                 progress=say,
             )
@@ -148,11 +158,14 @@ def tune_link_gains(
     scenario: Scenario,
     k_max: tuple[float, float] = (20.0, 20.0),
     progress: Callable[[str], None] | None = None,
-) -> Gains | None:
+    *,
+    caps: tuple[float | None, float | None] = (None, None),
+) -> tuple[Gains | None, str]:
     """Certified gains for one link with ``scenario``'s leader box, tuned as ``--tune`` does
-    (:func:`_gains_for`); None when none is found."""
-    chosen, _, _ = _gains_for(scenario, True, k_max, progress or (lambda _msg: None))
-    return chosen
+    (:func:`_gains_for`) under the actuator limits ``caps`` (u_FM, w_FM; None: none), or
+    None and why not."""
+    chosen, _, why = _gains_for(scenario, True, k_max, progress or (lambda _msg: None), caps)
+    return chosen, why
 
 
 def certify_chain(

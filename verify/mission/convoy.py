@@ -99,13 +99,16 @@ def convoy_links(
     base = plan.scenario
     for index in range(2, n + 1):
         given = None if gains is None else gains[index - 2]
-        chosen, source = _link_gains(base, boxes, given or Gains(plan.k1, plan.k2), tune, k_max)
+        caps = (cellmap.u_FM, cellmap.w_FM)
+        chosen, source = _link_gains(
+            base, boxes, given or Gains(plan.k1, plan.k2), tune, k_max, caps
+        )
         if tune and chosen is None:
             say(f"link {index}: tuning found no certified gains")
         cells, next_boxes = [], []
         for c, box in zip(plan.cells, boxes, strict=True):
             if box is None or chosen is None:
-                why = "no gains" if chosen is None else f"link {index - 1} not certified here"
+                why = source if chosen is None else f"link {index - 1} not certified here"
                 cells.append(LinkCell(c.index, c.name, box, None, None, why))
                 next_boxes.append(None)
                 continue
@@ -140,15 +143,18 @@ def _link_gains(
     given: Gains,
     tune: bool,
     k_max: tuple[float, float],
+    caps: tuple[float | None, float | None],
 ) -> tuple[Gains | None, str]:
-    """Link i's gains: ``given``, or tuned for the largest of its leader boxes."""
+    """Link i's gains: ``given``, or tuned for the largest of its leader boxes under the
+    map's actuator limits ``caps``."""
     if not tune:
         return given, "given"
     known = [b for b in boxes if b is not None]
     if not known:
         return None, "tuned (no leader box)"
     worst = max(known, key=lambda b: (b.w_LM, b.u_LM, not b.forward_only))
-    return tune_link_gains(dataclasses.replace(base, leader=worst), k_max), "tuned (worst cell)"
+    chosen, why = tune_link_gains(dataclasses.replace(base, leader=worst), k_max, caps=caps)
+    return chosen, "tuned (worst cell)" if chosen is not None else f"tuned: {why}"
 
 
 def convoy_turns(cellmap: CellMap, plan: MissionPlan) -> tuple[ConvoyTurn, ...]:
