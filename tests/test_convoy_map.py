@@ -44,7 +44,7 @@ def error_of(data: dict) -> ParameterError:
 def test_the_example_convoy_map_has_three_robots() -> None:
     m = parse_map(convoy())
     assert m.followers == 2 and len(m.start_poses) == 3
-    assert m.convoy_starts == (Pose(0.75, 0.8, 0.0),)
+    assert m.convoy_starts == (Pose(2.25, 0.7, 0.0),)
 
 
 def test_followers_one_or_no_convoy_is_todays_map() -> None:
@@ -86,7 +86,7 @@ def test_bad_convoy_table_names_the_field(data: dict, field: str, expected: str)
     ("pose", "expected"),
     [
         ({"x_m": 0.1}, "inside the free cells"),  # in the inflated west wall
-        ({"x_m": 3.9, "y_m": 0.7}, "robots apart"),  # on top of F1 (3.75, 0.7)
+        ({"x_m": 3.5, "y_m": 0.7}, "robots apart"),  # on top of F1 (3.75, 0.7)
         ({"theta_deg": 180.0}, "in view"),  # facing away: F1 not in F2's view
         ({"x_m": -5.0}, "inside the free cells"),
         ({"theta_rad": 0.0}, "theta"),
@@ -119,7 +119,7 @@ def test_cli_bad_convoy_map_exits_2_and_writes_nothing(tmp_path: Path, capsys) -
     text = CONVOY_MAP.read_text("utf-8")
     head, tail = text.rsplit("[[convoy.start]]", 1)
     path = tmp_path / "m.toml"
-    path.write_text(head + "[[convoy.start]]" + tail.replace("x_m = 0.75", "x_m = 0.1"))
+    path.write_text(head + "[[convoy.start]]" + tail.replace("x_m = 2.25", "x_m = 0.1"))
     argv = ["--map", str(path), "--k1", "1", "--k2", "2", "--R-L", "3", "--out", str(tmp_path)]
     code = cli.main(["check-mission", *argv])
     out, err = capsys.readouterr()

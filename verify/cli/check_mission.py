@@ -31,8 +31,23 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
         metavar="FILE",
         help="TOML map (default: the built-in corridor)",
     )
-    add("--k1", type=number("--k1"), required=True, help="speed gain k1 of (12a) [1/s]")
-    add("--k2", type=number("--k2"), required=True, help="heading gain k2 of (12b) [1/s]")
+    add(
+        "--k1",
+        type=number("--k1"),
+        nargs="+",
+        required=True,
+        metavar="K1",
+        help="speed gain k1 of (12a) [1/s]; for a convoy map one for every follower, or one per"
+        " follower in order",
+    )
+    add(
+        "--k2",
+        type=number("--k2"),
+        nargs="+",
+        required=True,
+        metavar="K2",
+        help="heading gain k2 of (12b) [1/s]; one for every follower, or one per follower",
+    )
     add(
         "--R-L",
         dest="R_L",

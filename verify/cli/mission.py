@@ -127,12 +127,12 @@ def run_map(args: object) -> int:
 
 def run_check(args: object) -> int:
     """``viscert check-mission``: certify the given gains and radii; same output as run_map."""
-    # Gains validates its input: a missing value (None) raises ParameterError.
-    k1, k2 = cast(float, getattr(args, "k1", None)), cast(float, getattr(args, "k2", None))
-    gains = Gains(k1, k2)  # ParameterError
+    k1s, k2s = _gain_lists(args)
+    gains = Gains(k1s[0], k2s[0])  # ParameterError
     offset = _offset_option(args)
     outputs = _outputs(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
+    convoy_gains = _convoy_gains(k1s, k2s, cellmap.followers)
     _continuous_map(cellmap)
     check_follower_offset(cellmap, offset, "--follower-offset")
     radii = list(getattr(args, "R_L", []) or [])
@@ -150,8 +150,33 @@ def run_check(args: object) -> int:
         map_digest=digest,
         progress=_progress(args, "check-mission"),
     )
-    plan = convoy_mission(cellmap, plan, progress=_progress(args, "check-mission"))
+    plan = convoy_mission(
+        cellmap, plan, gains=convoy_gains, progress=_progress(args, "check-mission")
+    )
     return _emit(plan, cellmap, args, "check-mission", outputs)
+
+
+def _gain_lists(args: object) -> tuple[list[float], list[float]]:
+    """``--k1``, ``--k2`` as lists (one value, or one per follower); ParameterError if absent."""
+    out = []
+    for flag in ("k1", "k2"):
+        value = getattr(args, flag, None)
+        values = value if isinstance(value, list) else [value]
+        if not values:
+            raise ParameterError(f"--{flag}", values, "a gain [1/s]")
+        out.append(cast(list[float], values))
+    return out[0], out[1]
+
+
+def _convoy_gains(k1s: list[float], k2s: list[float], followers: int) -> list[Gains]:
+    """The gains of followers 2..N: one value for every follower, or one per follower."""
+    for flag, values in (("--k1", k1s), ("--k2", k2s)):
+        if len(values) not in (1, followers):
+            raise ParameterError(
+                flag, values, f"one value, or one per follower ({followers} in this map)"
+            )
+    pick = [(k1s[min(i, len(k1s) - 1)], k2s[min(i, len(k2s) - 1)]) for i in range(followers)]
+    return [Gains(a, b) for a, b in pick[1:]]  # ParameterError names a bad gain
 
 
 def _offset_option(args: object) -> float | None:

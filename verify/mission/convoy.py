@@ -153,8 +153,15 @@ def _link_gains(
     if not known:
         return None, "tuned (no leader box)"
     worst = max(known, key=lambda b: (b.w_LM, b.u_LM, not b.forward_only))
-    chosen, why = tune_link_gains(dataclasses.replace(base, leader=worst), k_max, caps=caps)
-    return chosen, "tuned (worst cell)" if chosen is not None else f"tuned: {why}"
+    scenario = dataclasses.replace(base, leader=worst)
+    chosen, why = tune_link_gains(scenario, k_max, caps=caps)
+    if chosen is not None:
+        return chosen, "tuned (worst cell)"
+    if caps != (None, None):  # certified for visibility at least; the limits proof names it
+        chosen, _ = tune_link_gains(scenario, k_max)
+        if chosen is not None:
+            return chosen, "tuned (worst cell; no certified gains within the actuator limits)"
+    return None, f"tuned: {why}"
 
 
 def convoy_turns(cellmap: CellMap, plan: MissionPlan) -> tuple[ConvoyTurn, ...]:

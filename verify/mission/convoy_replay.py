@@ -17,6 +17,7 @@ line of every link through the un-inflated cells, the separation of every pair o
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Sequence
@@ -46,8 +47,6 @@ def _phases(cellmap: CellMap, leader: FloatArray) -> list[int]:
 
 def _link_scenarios(links: Sequence[ConvoyLink], base: Scenario) -> list[list[Scenario]] | str:
     """Per follower 2..N and cell: the scenario of its law, or why it cannot be replayed."""
-    import dataclasses
-
     out = []
     for link in links[1:]:
         row = []
@@ -70,7 +69,9 @@ def replay_convoy(
     inputs: list[FloatArray] = [trace.leader_inputs, trace.follower_inputs]
     note = "followers 2..N integrated by explicit Euler (a witness, not a proof)"
     if isinstance(scenarios, str):
-        return _checks(cellmap, t, poses, inputs, [], f"{note}; not replayed: {scenarios}")
+        replay = _checks(cellmap, t, poses, inputs, [], note)
+        problem = f"followers 2..N not replayed: {scenarios}"
+        return dataclasses.replace(replay, problems=(*replay.problems, problem))
     phases = _phases(cellmap, trace.leader)
     vectors = [[scenario_vector(sc) for sc in row] for row in scenarios]
     laws = [follower_inputs(row[0].law.kind) for row in scenarios]

@@ -190,6 +190,22 @@ def text_tables(plan: MissionPlan) -> str:
         out += ["proofs (the plan is certified only if none is unknown or refuted)"]
         out += [*_fixed(proof_table(plan)), ""]
     out += summary_lines(plan)
+    if plan.convoy is not None:  # a two-robot plan prints exactly what it printed before
+        from viscert.report.convoy_report import link_table, turn_table
+        from viscert.report.convoy_report import summary_lines as convoy_lines
+
+        out += [
+            "",
+            "convoy links (link i: follower i behind robot i-1)",
+            *_fixed(link_table(plan.convoy)),
+        ]
+        if plan.convoy.turns:
+            out += [
+                "",
+                "convoy turns (trailer model per follower)",
+                *_fixed(turn_table(plan.convoy)),
+            ]
+        out += ["", *convoy_lines(plan.convoy)]
     return "\n".join(out) + "\n"
 
 
@@ -227,6 +243,44 @@ def write_report(plan: MissionPlan, cellmap: CellMap, out_dir: str | Path) -> li
     from viscert.report.atomic_files import build_directory
 
     return build_directory(Path(out_dir), lambda tmp: _write_report(plan, cellmap, tmp))
+
+
+def _convoy_markdown(
+    plan: MissionPlan, cellmap: CellMap, out: Path, written: list[Path]
+) -> list[str]:
+    """The convoy section: links, turns, Fig. 6 with N robots, every link's constraints."""
+    from viscert.report.convoy_report import (
+        CONSTRAINTS_STEM,
+        PATHS_STEM,
+        convoy_figures,
+        link_table,
+        turn_table,
+    )
+    from viscert.report.convoy_report import summary_lines as convoy_lines
+
+    assert plan.convoy is not None
+    written += convoy_figures(plan, cellmap, out)
+    md = ["## Convoy", "", *[f"- {line}" for line in convoy_lines(plan.convoy)], ""]
+    md += [
+        "### Links (link i: follower i behind robot i-1)",
+        "",
+        *_markdown(link_table(plan.convoy)),
+    ]
+    if plan.convoy.turns:
+        md += [
+            "",
+            "### Turns (trailer model per follower)",
+            "",
+            *_markdown(turn_table(plan.convoy)),
+        ]
+    md += [
+        "",
+        f"![convoy paths]({PATHS_STEM}.png)",
+        "",
+        f"![convoy constraints]({CONSTRAINTS_STEM}.png)",
+        "",
+    ]
+    return md
 
 
 def _write_report(plan: MissionPlan, cellmap: CellMap, out: Path) -> list[Path]:
@@ -278,6 +332,8 @@ def _write_report(plan: MissionPlan, cellmap: CellMap, out: Path) -> list[Path]:
             f"![gain region]({REGION_STEM}.png)",
             "",
         ]
+    if plan.convoy is not None:
+        md += _convoy_markdown(plan, cellmap, out, written)
     md += ["## Replay events", ""] + [f"- {e}" for e in plan.trace.events] + [""]
     report = out / REPORT_NAME
     report.write_text("\n".join(md), encoding="utf-8")

@@ -39,7 +39,7 @@ def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
         for f, value in zip(SCENARIO_FIELDS, plan.scenario.to_dict().values(), strict=True)
         if f.kind is float and f.name not in ("k1", "k2")
     }
-    return {
+    out = {
         "certified": plan.verdict.value == "certified",
         "verdict": plan.verdict.value,
         "map_name": plan.map_name,
@@ -55,6 +55,13 @@ def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
         "cell_w_LM": [float(c.w_LM) for c in plan.cells],
         "cell_verdict": [c.verdict.value for c in plan.cells],
     }
+    if plan.convoy is not None:  # per follower 1..N, in order (a two-robot plan: unchanged)
+        gains = [link.gains for link in plan.convoy.links]
+        out["convoy_followers"] = plan.convoy.followers
+        if all(g is not None for g in gains):  # a link without gains: no arrays (no NaN)
+            out["convoy_k1"] = [float(g.k1) for g in gains if g is not None]
+            out["convoy_k2"] = [float(g.k2) for g in gains if g is not None]
+    return out
 
 
 def _yaml_scalar(value: object) -> str:
