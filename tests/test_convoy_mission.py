@@ -79,6 +79,7 @@ def test_every_link_is_certified_with_the_bounds_handed_down(plan: MissionPlan) 
         assert c1.handed_down is not None and c1.handed_down.proved
         assert c2.leader == c1.handed_down.leader_bounds()  # exactly what link 1 proves
         assert c2.certificate is not None and c2.certificate.scenario.gains == GAINS[1]
+        assert c1.leader is not None and c2.leader is not None
         assert c2.leader.u_LM > c1.leader.u_LM  # the bounds grow down the chain
     data = plan_json(plan)
     assert [link["index"] for link in data["convoy"]["links"]] == [1, 2]

@@ -108,11 +108,13 @@ def convoy_figures(plan: MissionPlan, cellmap: CellMap, out_dir: Path) -> list[P
         return []
     rep = convoy.replay
     plt = _pyplot()
+    from matplotlib.patches import Rectangle
+
     fig, ax = plt.subplots(figsize=(7, 7))
     ws = cellmap.workspace
     for cell in cellmap.cells:
         ax.add_patch(
-            plt.Rectangle(
+            Rectangle(
                 (cell.x_min, cell.y_min),
                 cell.x_max - cell.x_min,
                 cell.y_max - cell.y_min,
