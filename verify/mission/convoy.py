@@ -32,7 +32,12 @@ import dataclasses
 from collections.abc import Callable, Sequence
 
 from viscert.convoy.bounds import hand_down
-from viscert.convoy.chain import DEFAULT_MAX_BOXES, tune_link_gains
+from viscert.convoy.chain import (
+    DEFAULT_MAX_BOXES,
+    TUNE_U_FACTOR,
+    TUNE_W_FACTORS,
+    tune_link_gains,
+)
 from viscert.invariance.certificate import Certificate, Verdict
 from viscert.mission.convoy_plan import ConvoyLink, ConvoyPlan, ConvoyTurn, LinkCell
 from viscert.mission.convoy_replay import replay_convoy
@@ -154,7 +159,15 @@ def _link_gains(
         return None, "tuned (no leader box)"
     worst = max(known, key=lambda b: (b.w_LM, b.u_LM, not b.forward_only))
     scenario = dataclasses.replace(base, leader=worst)
-    chosen, why = tune_link_gains(scenario, k_max, caps=caps)
+    # (12a) carries -sgn(p . r1) u_LM: max |u_F| over K is at least the box's u_LM, so no
+    # gains meet u_FM <= u_LM -- skip that search (it proves nothing either way).
+    hopeless = caps[0] is not None and worst.u_LM >= caps[0]
+    chosen, why = (None, f"u_LM = {worst.u_LM:.4g} >= u_FM") if hopeless else (None, "")
+    if not hopeless and caps != (None, None):
+        why = _no_gains_under(scenario, k_max, caps)
+        hopeless = why is not None
+    if not hopeless:
+        chosen, why = tune_link_gains(scenario, k_max, caps=caps)
     if chosen is not None:
         return chosen, "tuned (worst cell)"
     if caps != (None, None):  # certified for visibility at least; the limits proof names it
@@ -162,6 +175,31 @@ def _link_gains(
         if chosen is not None:
             return chosen, "tuned (worst cell; no certified gains within the actuator limits)"
     return None, f"tuned: {why}"
+
+
+def _no_gains_under(
+    scenario: Scenario, k_max: tuple[float, float], caps: tuple[float | None, float | None]
+) -> str | None:
+    """Why no gains in the box meet the limits ``caps`` even at the loosest trial limits of
+    :func:`viscert.convoy.chain.tune_link_gains` (a tighter limit only shrinks the gain set,
+    so its smaller trials would fail too); None when some do."""
+    from viscert.gains.tuning import tune
+    from viscert.models.errors import ParameterError
+
+    leader = scenario.leader
+    w_ref = leader.w_LM if leader.w_LM > 0.0 else 1.0
+    u_cap = (
+        TUNE_U_FACTOR * leader.u_LM
+        if caps[0] is None
+        else min(caps[0], TUNE_U_FACTOR * leader.u_LM)
+    )
+    w_cap = max(TUNE_W_FACTORS) * w_ref
+    w_cap = w_cap if caps[1] is None else min(caps[1], w_cap)
+    try:
+        tune(scenario, k1_max=k_max[0], k2_max=k_max[1], u_FM=u_cap, w_FM=w_cap)
+    except ParameterError as err:
+        return str(err)
+    return None
 
 
 def convoy_turns(cellmap: CellMap, plan: MissionPlan) -> tuple[ConvoyTurn, ...]:
