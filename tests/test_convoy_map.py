@@ -159,3 +159,27 @@ def test_convoy_radius_is_safe_for_every_follower_and_todays_for_one() -> None:
     # today's map: plan_turns picks the middle of link 1's interval, as before
     (turn,) = plan_turns(default_map(), 0.05)
     assert 0.5 * (turn.interval.R_L_min + turn.interval.R_L_max) == turn.R_L  # type: ignore[operator]
+
+
+def test_nested_trailer_circles_by_simulation() -> None:
+    """Independent oracle of link_geometry's r_d -> sqrt(i) r_d: a chain of kinematic trailers
+    (each moves along the rod to its predecessor, the rod length kept) behind a leader on a
+    circle of radius R settles on the circles sqrt(R^2 - i r_d^2)."""
+    import numpy as np
+
+    R, rd, dt, steps = 4.0, 1.5, 4e-3, 15_000
+    omega = 1.0 / R  # leader speed 1 m/s
+    chain = [np.array([R, 0.0]), np.array([R, -rd]), np.array([R, -2 * rd])]
+    for k in range(steps):
+        t = (k + 1) * dt
+        previous = chain[0]
+        chain[0] = np.array([R * math.cos(omega * t), R * math.sin(omega * t)])
+        velocity = (chain[0] - previous) / dt
+        for i in (1, 2):
+            rod = chain[i - 1] - chain[i]
+            e = rod / np.linalg.norm(rod)
+            moved = float(velocity @ e) * e
+            chain[i] = chain[i] + moved * dt
+            velocity = moved
+    for i in (1, 2):
+        assert np.linalg.norm(chain[i]) == pytest.approx(math.sqrt(R**2 - i * rd**2), abs=2e-2)
