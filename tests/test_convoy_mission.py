@@ -210,3 +210,21 @@ def test_toml_writer_round_trips() -> None:
 
     assert tomllib.loads(_toml(straight_map())) == straight_map()
     assert dataclasses.is_dataclass(parse_map(tomllib.loads(_toml(straight_map()))))
+
+
+def test_report_draws_every_robot_and_every_link(
+    cellmap: CellMap, plan: MissionPlan, tmp_path: Path
+) -> None:
+    from viscert.report.convoy_report import link_constraints
+    from viscert.report.mission_report import text_tables, write_report
+
+    written = {p.name for p in write_report(plan, cellmap, tmp_path / "r")}
+    assert {"convoy_paths.png", "convoy_constraints.png", "report.md"} <= written
+    md = (tmp_path / "r" / "report.md").read_text(encoding="utf-8")
+    assert "## Convoy" in md and "![convoy paths](convoy_paths.png)" in md
+    text = text_tables(plan)
+    rows = [line.split() for line in text.splitlines() if line.startswith(("1 ", "2 "))]
+    assert [r[0] for r in rows if r[1] == "hall"] == ["1", "2"]  # one row per link and cell
+    curves = link_constraints(plan, cellmap)
+    assert plan.convoy is not None and plan.convoy.replay is not None
+    assert [float(c.max()) for c in curves] == pytest.approx(list(plan.convoy.replay.max_h))

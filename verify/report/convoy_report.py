@@ -14,7 +14,7 @@ from viscert.mission.convoy_plan import ConvoyPlan
 from viscert.mission.plan import MissionPlan
 from viscert.models.cellmap import CellMap
 from viscert.models.numeric import constraint_values, leader_frame, scenario_vector
-from viscert.report.figures import _pyplot, _save
+from viscert.report.figures import CONTOUR_STEP, _pyplot, _save
 
 PATHS_STEM = "convoy_paths"
 CONSTRAINTS_STEM = "convoy_constraints"
@@ -123,17 +123,25 @@ def convoy_figures(plan: MissionPlan, cellmap: CellMap, out_dir: Path) -> list[P
             )
         )
     ax.set_facecolor("0.6")
-    colors = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, len(rep.poses)))
+    gx = np.arange(ws.x_min, ws.x_max + CONTOUR_STEP, CONTOUR_STEP)
+    gy = np.arange(ws.y_min, ws.y_max + CONTOUR_STEP, CONTOUR_STEP)
+    xx, yy = np.meshgrid(gx, gy)
+    inflated = cellmap.clearance(xx, yy)
+    ax.contourf(xx, yy, inflated, levels=[-cellmap.r_0, 0.0], colors=["0.85"], zorder=1.5)
+    colors = [plt.get_cmap("tab10")(i % 10) for i in range(len(rep.poses))]
     for i, (pose, color) in enumerate(zip(rep.poses, colors, strict=True)):
         label = "leader L" if i == 0 else f"follower F{i}"
-        ax.plot(pose[:, 0], pose[:, 1], color=color, label=label)
-        ax.plot(*pose[0, :2], "o", color=color)
+        ax.plot(pose[:, 0], pose[:, 1], color=color, label=label, zorder=3)
+        ax.plot(*pose[0, :2], "o", color=color, zorder=4)
     ax.set_xlim(ws.x_min, ws.x_max)
     ax.set_ylim(ws.y_min, ws.y_max)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{cellmap.name}: the paths of all {len(rep.poses)} robots (Fig. 6)")
+    ax.set_title(
+        f"{cellmap.name}: the paths of all {len(rep.poses)} robots (Fig. 6);"
+        " light grey = walls inflated by r_0"
+    )
     ax.legend(loc="lower left", fontsize=8)
     written = _save(fig, out_dir, PATHS_STEM)
     plt.close(fig)
