@@ -183,3 +183,19 @@ def test_nested_trailer_circles_by_simulation() -> None:
             velocity = moved
     for i in (1, 2):
         assert np.linalg.norm(chain[i]) == pytest.approx(math.sqrt(R**2 - i * rd**2), abs=2e-2)
+
+
+def test_a_radius_unsafe_for_the_second_follower_is_named() -> None:
+    from viscert.mission.convoy_plan import ConvoyTurn
+
+    m = parse_map(convoy())
+    (k,) = corners(m)
+    geom = corner_geometry(m, k, 0.05)
+    ivs = (link_interval(geom, 1), link_interval(geom, 2))
+    lo2 = ivs[1].R_L_min
+    assert lo2 is not None and ivs[0].R_L_min is not None and ivs[0].R_L_min < lo2
+    tight = 0.5 * (ivs[0].R_L_min + lo2)  # safe for F1, too tight for F2
+    assert ConvoyTurn(k, tight, ivs).failing_link() == 2
+    assert ConvoyTurn(k, convoy_radius(ivs[0], 2), ivs).failing_link() is None
+    data = ConvoyTurn(k, tight, ivs).to_json()
+    assert data["safe_for_every_robot"] is False and len(data["links"]) == 2

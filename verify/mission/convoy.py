@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 
-from viscert.convoy.bounds import hand_down
+from viscert.convoy.bounds import HandedDown, hand_down
 from viscert.convoy.chain import (
     DEFAULT_MAX_BOXES,
     TUNE_U_FACTOR,
@@ -39,7 +39,13 @@ from viscert.convoy.chain import (
     tune_link_gains,
 )
 from viscert.invariance.certificate import Certificate, Verdict
-from viscert.mission.convoy_plan import ConvoyLink, ConvoyPlan, ConvoyTurn, LinkCell
+from viscert.mission.convoy_plan import (
+    ConvoyLink,
+    ConvoyPlan,
+    ConvoyReplay,
+    ConvoyTurn,
+    LinkCell,
+)
 from viscert.mission.convoy_replay import replay_convoy
 from viscert.mission.convoy_turns import link_interval
 from viscert.mission.plan import MissionPlan, MissionProof
@@ -86,7 +92,7 @@ def convoy_links(
     say = progress or (lambda _msg: None)
     n = cellmap.followers
     certs: dict[Scenario, Certificate] = {}
-    downs: dict[Scenario, object] = {}
+    downs: dict[Scenario, HandedDown] = {}
     first = []
     boxes: list[LeaderBounds | None] = []
     for c in plan.cells:
@@ -126,18 +132,16 @@ def convoy_links(
                     downs[scenario] = hand_down(scenario, max_boxes=DEFAULT_MAX_BOXES)
                 down = downs[scenario]
             reason = cert.reason if cert.verdict is Verdict.CERTIFIED else _why_not(cert)
-            cells.append(LinkCell(c.index, c.name, box, cert, down, reason))  # type: ignore[arg-type]
-            next_boxes.append(_next_box(down))  # type: ignore[arg-type]
+            cells.append(LinkCell(c.index, c.name, box, cert, down, reason))
+            next_boxes.append(_next_box(down))
         links.append(ConvoyLink(index, chosen, source, tuple(cells)))
         boxes = next_boxes
     return tuple(links)
 
 
-def _next_box(down: object) -> LeaderBounds | None:
+def _next_box(down: HandedDown | None) -> LeaderBounds | None:
     """The leader box a link hands to the next one (None: its bounds are not proved)."""
-    from viscert.convoy.bounds import HandedDown
-
-    if not isinstance(down, HandedDown) or not down.proved:
+    if down is None or not down.proved:
         return None
     return down.leader_bounds()
 
@@ -266,12 +270,9 @@ def _verdict(
     cellmap: CellMap,
     links: Sequence[ConvoyLink],
     turns: Sequence[ConvoyTurn],
-    replay: object,
+    replay: ConvoyReplay,
 ) -> ConvoyPlan:
     """The convoy's proofs and verdict (links >= 2, turns, actuators, replay, tubes)."""
-    from viscert.mission.convoy_plan import ConvoyReplay
-
-    assert isinstance(replay, ConvoyReplay)
     proofs: list[tuple[str, str, str]] = []
     bad_cells = [
         (link, c) for link in links[1:] for c in link.cells if c.verdict is not Verdict.CERTIFIED
@@ -292,11 +293,11 @@ def _verdict(
         )
     failing = [(t, t.failing_link()) for t in turns if t.failing_link() is not None]
     if failing:
-        t, link = failing[0]
-        iv = t.intervals[(link or 1) - 1]
+        t, who = failing[0]
+        iv = t.intervals[(who or 1) - 1]
         got = "no safe R_L" if not iv.feasible else f"[{iv.R_L_min:.4g}, {iv.R_L_max:.4g}]"
         detail = (
-            f"turn {t.index}: R_L = {t.R_L} m not safe for follower {link} ({got}, trailer model)"
+            f"turn {t.index}: R_L = {t.R_L} m not safe for follower {who} ({got}, trailer model)"
         )
         proofs.append(("convoy_turns", Verdict.UNKNOWN.value, detail))
     else:
