@@ -6,6 +6,7 @@ argparse values, loads the map, writes ``certified_params.*`` (and the report) a
 
 from __future__ import annotations
 
+import argparse
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -15,6 +16,7 @@ from viscert.cli.exit_codes import exit_code
 from viscert.cli.output_paths import check_output_dir, check_output_file
 from viscert.gains.region import DEFAULT_K1_MAX, DEFAULT_K2_MAX
 from viscert.invariance.certificate import Verdict
+from viscert.mission.convoy import convoy_mission
 from viscert.mission.plan import MissionPlan, plan_json
 from viscert.mission.tune import check_mission, tune_mission
 from viscert.mission.turns import corners
@@ -68,7 +70,12 @@ def _map_overrides(args: object, cellmap: CellMap) -> CellMap:
     from viscert.models.map_format import with_overrides
     from viscert.models.parameters import SCENARIO_FIELDS, user_value
 
-    flags = given_flags(args)  # type: ignore[arg-type]
+    # check-mission's --k1/--k2 are lists (one value per convoy follower), passed as gains
+    # of their own: not scenario flags here
+    view = argparse.Namespace(
+        **{k: v for k, v in vars(args).items() if not (k in ("k1", "k2") and isinstance(v, list))}
+    )
+    flags = given_flags(view)
     scenario = None
     if flags:
         model = cellmap.scenario.to_dict()
@@ -80,6 +87,17 @@ def _map_overrides(args: object, cellmap: CellMap) -> CellMap:
         u_FM=_actuator("--u-fm", getattr(args, "u_fm", None)),
         w_FM=_actuator("--w-fm", getattr(args, "w_fm", None)),
     )
+
+
+def _continuous_convoy(cellmap: CellMap) -> None:
+    """A convoy's links 2..N are certified in continuous time only: refuse a time model."""
+    if cellmap.followers > 1 and not cellmap.scenario.time.continuous:
+        raise ParameterError(
+            "convoy.followers",
+            cellmap.followers,
+            "1 with a sampled follower (sample_period_s, latency_s or noise): the links of a"
+            " convoy are certified in continuous time only",
+        )
 
 
 def _actuator(flag: str, value: float | None) -> float | None:
@@ -101,6 +119,7 @@ def run_map(args: object) -> int:
     outputs = _outputs(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
     cellmap = _map_overrides(args, cellmap)
+    _continuous_convoy(cellmap)
     check_follower_offset(cellmap, offset, "--follower-offset")
     plan = tune_mission(
         cellmap,
@@ -110,18 +129,22 @@ def run_map(args: object) -> int:
         map_digest=digest,
         progress=_progress(args, "tune"),
     )
+    plan = convoy_mission(
+        cellmap, plan, tune=True, k_max=(k1_max, k2_max), progress=_progress(args, "tune")
+    )
     return _emit(plan, cellmap, args, "tune", outputs)
 
 
 def run_check(args: object) -> int:
     """``viscert check-mission``: certify the given gains and radii; same output as run_map."""
-    # Gains validates its input: a missing value (None) raises ParameterError.
-    k1, k2 = cast(float, getattr(args, "k1", None)), cast(float, getattr(args, "k2", None))
-    gains = Gains(k1, k2)  # ParameterError
+    k1s, k2s = _gain_lists(args)
+    gains = Gains(k1s[0], k2s[0])  # ParameterError
     offset = _offset_option(args)
     outputs = _outputs(args)
     cellmap, digest = _load(args.map)  # type: ignore[attr-defined]
     cellmap = _map_overrides(args, cellmap)  # the time-model flags
+    convoy_gains = _convoy_gains(k1s, k2s, cellmap.followers)
+    _continuous_convoy(cellmap)
     check_follower_offset(cellmap, offset, "--follower-offset")
     radii = list(getattr(args, "R_L", []) or [])
     at = corners(cellmap)
@@ -138,7 +161,33 @@ def run_check(args: object) -> int:
         map_digest=digest,
         progress=_progress(args, "check-mission"),
     )
+    plan = convoy_mission(
+        cellmap, plan, gains=convoy_gains, progress=_progress(args, "check-mission")
+    )
     return _emit(plan, cellmap, args, "check-mission", outputs)
+
+
+def _gain_lists(args: object) -> tuple[list[float], list[float]]:
+    """``--k1``, ``--k2`` as lists (one value, or one per follower); ParameterError if absent."""
+    out = []
+    for flag in ("k1", "k2"):
+        value = getattr(args, flag, None)
+        values = value if isinstance(value, list) else [value]
+        if not values:
+            raise ParameterError(f"--{flag}", values, "a gain [1/s]")
+        out.append(cast(list[float], values))
+    return out[0], out[1]
+
+
+def _convoy_gains(k1s: list[float], k2s: list[float], followers: int) -> list[Gains]:
+    """The gains of followers 2..N: one value for every follower, or one per follower."""
+    for flag, values in (("--k1", k1s), ("--k2", k2s)):
+        if len(values) not in (1, followers):
+            raise ParameterError(
+                flag, values, f"one value, or one per follower ({followers} in this map)"
+            )
+    pick = [(k1s[min(i, len(k1s) - 1)], k2s[min(i, len(k2s) - 1)]) for i in range(followers)]
+    return [Gains(a, b) for a, b in pick[1:]]  # ParameterError names a bad gain
 
 
 def _offset_option(args: object) -> float | None:
