@@ -286,4 +286,6 @@ def scenario_face_models(scenario: Scenario) -> tuple[FaceModel, ...]:
         return face_models(scenario.law.kind, scenario.include_collision)
     from viscert.models.numeric import footprint_face_models
 
-    return footprint_face_models(scenario.law.kind, scenario.footprint, scenario.collision_mode)
+    models = footprint_face_models(scenario.law.kind, scenario.footprint, scenario.collision_mode)
+    # cast: pyright sees this module under two names (models.… and viscert.…)
+    return cast(tuple[FaceModel, ...], models)

@@ -333,7 +333,7 @@ def test_faces_lie_on_the_boundary_and_cover_every_edge(fp: Footprint, collision
     from viscert.models.footprint import collision_mode
     from viscert.models.footprint_faces import footprint_faces
     from viscert.models.lie import AffineSplit
-    from viscert.models.numeric import FaceModel
+    from viscert.models.numeric import split_model
 
     r_0 = 0.05
     try:
@@ -351,7 +351,7 @@ def test_faces_lie_on_the_boundary_and_cover_every_edge(fp: Footprint, collision
     for face in footprint_faces(fp, mode):
         # Only the face's bounds and points: no Lie derivative is derived (seconds a face).
         zero = sp.Integer(0)
-        model = FaceModel(face, AffineSplit(zero, zero, zero, zero, zero), (), lambda: ())
+        model = split_model(face, AffineSplit(zero, zero, zero, zero, zero))
         bounds = model.bounds(sc)
         grid = [np.linspace(lo, hi, 5) for lo, hi in bounds]
         pts = []

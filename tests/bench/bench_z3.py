@@ -70,7 +70,7 @@ def front_face(
     Every answer "unsat" proves the front face; "sat" or "unknown" proves nothing (the
     polynomial is an upper enclosure). The conditions are derived (and cached) first.
     """
-    import z3
+    import z3  # pyright: ignore[reportMissingImports]  (optional: the benchmark's own venv)
 
     k1, k2 = Fraction(scenario.gains.k1), Fraction(scenario.gains.k2)
     conditions = [c for c in sos_conditions(scenario, degree=degree) if c.face == FACE]
