@@ -76,17 +76,13 @@ class SosRun:
 
 
 def refuse_footprint(scenario: Scenario) -> None:
-    """ParameterError "footprint" for a footprint scenario: the SOS conditions are built from
-    the paper's triangle (viscert.invariance.sos.polynomial), not from a footprint's edges."""
+    """ParameterError "footprint" for a footprint with an edge the SOS method does not
+    polynomialise (:func:`viscert.invariance.sos.polynomial.refuse_footprint_forms`: bearing
+    edges and edges at a constant x are covered); nothing for any other scenario."""
     if scenario.footprint is not None:
-        from viscert.models.errors import ParameterError
+        from viscert.invariance.sos.polynomial import refuse_footprint_forms
 
-        raise ParameterError(
-            "footprint",
-            scenario.footprint.to_json(),
-            "no footprint with the SOS method (its polynomial faces are the paper's triangle "
-            "only): use --method interval",
-        )
+        refuse_footprint_forms(scenario.footprint)
 
 
 def sos_conditions(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> list[Condition]:

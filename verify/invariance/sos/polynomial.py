@@ -50,6 +50,7 @@ from flint import arb, ctx, fmpq
 from viscert.invariance.methods import SOS_LAWS
 from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
+from viscert.models.footprint import Footprint
 from viscert.models.lie import face_split
 from viscert.models.parameters import LawKind, Scenario
 from viscert.models.visibility import Face, boundary_faces
@@ -136,11 +137,19 @@ def arb_eval(expr: sp.Expr, values: dict[sp.Symbol, arb]) -> arb:
             return b**n if n >= 0 else 1 / b ** (-n)
         if exp == sp.Rational(1, 2):
             return arb_eval(base, values).sqrt()
-    funcs = {sp.cos: arb.cos, sp.sin: arb.sin, sp.tan: arb.tan}
+        if exp.is_Rational:  # a footprint's constants: cos(atan(y / x)) = x / sqrt(x^2 + y^2)
+            b = arb_eval(base, values)
+            if not b > 0:
+                raise ParameterError("expression", expr, "a rational power of a positive base")
+            return b ** arb_eval(exp, values)
+    funcs = {sp.cos: arb.cos, sp.sin: arb.sin, sp.tan: arb.tan, sp.atan: arb.atan}
     if expr.func in funcs:
         return funcs[expr.func](arb_eval(cast(sp.Expr, expr.args[0]), values))
+    if expr.func is sp.atan2:  # a footprint vertex's bearing
+        y, x = (arb_eval(cast(sp.Expr, a), values) for a in expr.args)
+        return arb.atan2(y, x)
     raise ParameterError(
-        "expression", expr, "a constant of +, *, integer powers, pi, cos, sin, tan"
+        "expression", expr, "a constant of +, *, rational powers, pi, cos, sin, tan, atan"
     )
 
 
@@ -155,10 +164,23 @@ class Bounds:
     degree: int
 
 
+def half_angle(scenario: Scenario) -> arb:
+    """An arb ball of the largest |phi| on K: alpha, or a footprint's largest |vertex
+    bearing| (a convex polygon with every vertex but F at x > 0 lies within it, < pi / 2)."""
+    if scenario.footprint is None:
+        return to_arb(Fraction(scenario.sensor.alpha))
+    bearings = [abs(arb.atan2(to_arb(y), to_arb(x))) for x, y in scenario.footprint.exact if x or y]
+    # The ball with the largest upper end U: every bearing is <= U, and U lies in that ball,
+    # so a lower bound of cos over it is <= cos of every bearing.
+    return max(bearings, key=lambda b: fraction_of(b.upper()))
+
+
 def enclosure_bounds(scenario: Scenario, degree: int) -> Bounds:
-    """cos_lo <= cos(alpha) (rounded down), s_max2 = 1 - cos_lo^2 >= sin(alpha)^2, and R."""
+    """cos_lo <= cos(alpha) (rounded down), s_max2 = 1 - cos_lo^2 >= sin(alpha)^2, and R;
+    alpha is :func:`half_angle` (a footprint's widest bearing): every face where phi varies
+    lies in |phi| <= alpha, so c >= cos_lo and c^2 + s^2 = 1 describe a superset of it."""
     with ctx.workprec(ARB_BITS):
-        alpha = to_arb(Fraction(scenario.sensor.alpha))
+        alpha = half_angle(scenario)
         cos_lo = lower(alpha.cos())
         s_max2 = 1 - cos_lo**2
         x = to_arb(s_max2).sqrt()
@@ -245,8 +267,10 @@ def _ball_values(
     return balls
 
 
-def _to_variables(expr: sp.Expr) -> sp.Expr:
-    expr = expr.subs(sp.tan(s.phi), sp.sin(s.phi) / sp.cos(s.phi)).subs(s.rho, s.L_s * T)
+def _to_variables(expr: sp.Expr, scale: sp.Expr = s.L_s) -> sp.Expr:
+    """cos/sin of phi and theta as slots, and rho = scale t (``scale``: the face's largest
+    rho, :func:`range_scale`)."""
+    expr = expr.subs(sp.tan(s.phi), sp.sin(s.phi) / sp.cos(s.phi)).subs(s.rho, scale * T)
     return expr.subs({sp.cos(s.phi): C, sp.sin(s.phi): S, sp.cos(s.theta): CT, sp.sin(s.theta): ST})
 
 
@@ -266,6 +290,7 @@ def _decide_signs(
     consts: dict[sp.Symbol, arb],
     balls: dict[sp.Symbol, arb],
     forced: dict[sp.Expr, int] | None = None,
+    scale: sp.Expr = s.L_s,
 ) -> sp.Expr:
     """Replace every sign(arg) by the sign of arg, proved over the face (arb), or by its
     value in ``forced`` (the sign a piece of :func:`range_pieces` gives it)."""
@@ -274,7 +299,8 @@ def _decide_signs(
     for atom in sorted(expr.atoms(sp.sign), key=str):
         value = forced.get(cast(sp.Expr, atom))
         if value is None:
-            value = _sign_value(arb_eval(_to_variables(cast(sp.Expr, atom.args[0])), values))
+            arg = _to_variables(cast(sp.Expr, atom.args[0]), scale)
+            value = _sign_value(arb_eval(arg, values))
         if value is None:
             raise ParameterError("sign", atom, "a sign that is constant on the face")
         expr = expr.subs(atom, value)
@@ -304,10 +330,9 @@ def range_pieces(
     if not rho_bounds:
         return (RangePiece(face.name, (Fraction(0), Fraction(1)), {}),)
     lo_expr, hi_expr = rho_bounds[0]
-    if hi_expr != s.L_s:
-        raise ParameterError("face", face.name, "a rho face reaching up to L_s")
+    scale = range_scale(face)
     with ctx.workprec(ARB_BITS):
-        t_lo = max(Fraction(0), lower(arb_eval(lo_expr / s.L_s, consts)))
+        t_lo = max(Fraction(0), lower(arb_eval(lo_expr / hi_expr, consts)))
         whole = (t_lo, Fraction(1))
         values = {**consts, **_ball_values(bounds, whole)}
         atoms = {a for p in parts for a in p.atoms(sp.sign)}
@@ -315,7 +340,8 @@ def range_pieces(
             (
                 a
                 for a in atoms
-                if _sign_value(arb_eval(_to_variables(cast(sp.Expr, a.args[0])), values)) is None
+                if _sign_value(arb_eval(_to_variables(cast(sp.Expr, a.args[0]), scale), values))
+                is None
             ),
             key=str,
         )
@@ -336,7 +362,7 @@ def range_pieces(
         if slope_sign is None or slope_sign == 0:
             raise ParameterError("sign", atom, "a sign whose argument has a slope of known sign")
         root_expr = -offset / slope
-        root = arb_eval(root_expr / s.L_s, consts)
+        root = arb_eval(root_expr / scale, consts)
         below = -slope_sign
         # Clipped to the face: a root at (or, within arb's radius, beyond) an end of the range
         # leaves one piece a single point or the whole face, which the covering still needs.
@@ -346,6 +372,16 @@ def range_pieces(
         RangePiece(f"{face.name}[rho<={root_expr}]", (t_lo, split_hi), {atom: below}),
         RangePiece(f"{face.name}[rho>={root_expr}]", (split_lo, Fraction(1)), {atom: -below}),
     )
+
+
+def range_scale(face: Face) -> sp.Expr:
+    """The largest rho of a face where rho varies (L_s on the paper's side faces, the far
+    vertex's range on a footprint's bearing edge): t = rho / scale lies in [t_lo, 1], so
+    clearing t^n keeps |weight| <= 1 (L_s elsewhere: rho is fixed there, t unused)."""
+    for v, _, hi in face.free:
+        if v == s.rho:
+            return hi
+    return s.L_s
 
 
 def _denominator_powers(expr: sp.Expr) -> tuple[int, int]:
@@ -406,6 +442,48 @@ def _symbolic_faces(kind: LawKind, include_collision: bool) -> tuple[tuple[Face,
     return tuple((f, face_split(kind, f).parts()) for f in boundary_faces(include_collision))
 
 
+@cache
+def _footprint_faces(
+    kind: LawKind, footprint: Footprint, mode: str
+) -> tuple[tuple[Face, tuple], ...]:
+    from viscert.models.footprint_faces import footprint_faces
+
+    return tuple((f, face_split(kind, f).parts()) for f in footprint_faces(footprint, mode))
+
+
+def symbolic_faces(scenario: Scenario) -> tuple[tuple[Face, tuple], ...]:
+    """Every face of the scenario's dK (the paper's triangle or its footprint's) with the
+    symbolic parts of hdot on it (:func:`viscert.models.lie.face_split`)."""
+    if scenario.footprint is None:
+        return _symbolic_faces(scenario.law.kind, scenario.include_collision)
+    refuse_footprint_forms(scenario.footprint)
+    return _footprint_faces(scenario.law.kind, scenario.footprint, scenario.collision_mode)
+
+
+def refuse_footprint_forms(footprint: Footprint) -> None:
+    """ParameterError "footprint" unless every edge is polynomial here: a bearing edge (its
+    line through F: phi fixed, rho free) or a range edge at a constant x (n = (n_x, 0):
+    rho = c / (n_x cos phi), a power of cos phi in the denominator, and phi enters hdot as
+    phi sin(phi) / cos(phi)^k as on the paper's front face). A slanted range edge puts
+    phi cos(phi) (phi odd in sin phi: no polynomial enclosure on both sides of phi = 0)
+    and (n . u(phi))^k denominators in hdot; a distance edge puts sqrt(rho^2 - d^2) or the
+    edge parameter in it: neither is polynomialised yet."""
+    from viscert.models.footprint_faces import edge_forms
+
+    for i, (form, ((_, ny), _)) in enumerate(
+        zip(edge_forms(footprint), footprint.edges(), strict=True)
+    ):
+        if form == "bearing" or (form == "range" and ny == 0):
+            continue
+        shape = "a slanted range" if form == "range" else f"a {form}"
+        raise ParameterError(
+            "footprint",
+            footprint.to_json(),
+            f"edges the SOS method polynomialises (edge {i} is {shape} edge: only edges on "
+            "lines through F or at a constant x are covered): use --method interval",
+        )
+
+
 def face_polynomials(scenario: Scenario, *, degree: int = 4) -> tuple[FacePolynomials, ...]:
     """The polynomial form of hdot on every face (or piece of a face) of dK for ``scenario``
     (laws of :data:`COVERED_LAWS`)."""
@@ -418,14 +496,16 @@ def face_polynomials(scenario: Scenario, *, degree: int = 4) -> tuple[FacePolyno
     with ctx.workprec(ARB_BITS):
         consts = {k: to_arb(v) for k, v in scenario_rationals(scenario).items()}
     out = []
-    for face, symbolic in _symbolic_faces(scenario.law.kind, scenario.include_collision):
+    for face, symbolic in symbolic_faces(scenario):
         ranged = any(v == s.rho for v, _, _ in face.free)
+        scale = range_scale(face)
         for piece in range_pieces(face, symbolic, consts, bounds):
             t_range = piece.interval if ranged else None
             with ctx.workprec(ARB_BITS):
                 balls = _ball_values(bounds, t_range)
                 parts = [
-                    _to_variables(_decide_signs(p, consts, balls, piece.forced)) for p in symbolic
+                    _to_variables(_decide_signs(p, consts, balls, piece.forced, scale), scale)
+                    for p in symbolic
                 ]
             if any(p.has(s.rho) or (ranged and p.has(C, S)) for p in parts):
                 raise ParameterError("face", face.name, "parts in (cos phi, sin phi) or in rho")

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from fractions import Fraction
-from functools import cache, lru_cache
+from functools import lru_cache
 
 from viscert.invariance.sos.exact import ExactCertificate, check, round_solution
 from viscert.invariance.sos.identity import ByObject
@@ -27,11 +27,12 @@ from viscert.invariance.sos.polynomial import (
     COVERED_LAWS,
     Poly,
     face_polynomials,
+    symbolic_faces,
     vertices,
 )
 from viscert.invariance.sos.putinar import Condition, Solution, condition
 from viscert.models import symbols as s
-from viscert.models.parameters import Gains, LawKind, Scenario
+from viscert.models.parameters import Gains, Scenario
 
 #: Scenarios (without gains) whose conditions are kept per process, per degree.
 CACHED_SCENARIOS = 64
@@ -52,20 +53,7 @@ def gain_free(scenario: Scenario) -> bool:
     """True iff no symbolic part of hdot on any face of ``scenario`` contains k1 or k2."""
     if scenario.law.kind not in COVERED_LAWS:
         return False  # face_polynomials refuses it anyway; do not derive its parts here
-    return _gain_free(scenario.law.kind, scenario.include_collision)
-
-
-@cache
-def _gain_free(law: LawKind, include_collision: bool) -> bool:
-    """:func:`gain_free` for a law and face set (the symbolic parts depend on nothing else)."""
-    from viscert.models.lie import face_split
-    from viscert.models.visibility import boundary_faces
-
-    return not any(
-        part.has(s.k1, s.k2)
-        for face in boundary_faces(include_collision)
-        for part in face_split(law, face).parts()
-    )
+    return not any(part.has(s.k1, s.k2) for _, parts in symbolic_faces(scenario) for part in parts)
 
 
 def search_conditions(scenario: Scenario, *, degree: int) -> list[Condition]:
