@@ -80,7 +80,7 @@ def refuse_footprint(scenario: Scenario) -> None:
     polynomialise (:func:`viscert.invariance.sos.polynomial.refuse_footprint_forms`: bearing
     edges and edges at a constant x are covered); nothing for any other scenario."""
     if scenario.footprint is not None:
-        from viscert.invariance.sos.polynomial import refuse_footprint_forms
+        from viscert.invariance.sos.faces import refuse_footprint_forms
 
         refuse_footprint_forms(scenario.footprint)
 

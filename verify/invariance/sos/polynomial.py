@@ -32,9 +32,13 @@ x = t = rho / L_s in [rho_lo / L_s, 1] and slot 1 is unused (:data:`RANGE_VARIAB
 
 Covered (:data:`COVERED_LAWS`): the line-of-sight law with feed-forward (``los``) and
 without it (``los-measured``, rational in rho on the side faces, whose sgn(r_d - rho) splits
-them); every face, corner and the collision face. The fixed law (atan2 of the dipolar
-field, rho-dependent denominators that vanish at its field centre) is *not* covered;
-:func:`face_polynomials` raises ParameterError("law", ...) for it.
+them); every face, corner and the collision face, of the paper's triangle or of a convex
+footprint (issue 14: its faces from :mod:`viscert.models.footprint_faces`, bearing edges as
+rho faces with t = rho / (far vertex range), edges at a constant x as phi faces in
+|phi| <= the widest vertex bearing; other edges refused by
+:func:`viscert.invariance.sos.faces.refuse_footprint_forms`). The fixed law (atan2 of the
+dipolar field, rho-dependent denominators that vanish at its field centre) is *not*
+covered; :func:`face_polynomials` raises ParameterError("law", ...) for it.
 """
 
 from __future__ import annotations
@@ -42,18 +46,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import cache
 from typing import cast
 
 import sympy as sp
 from flint import arb, ctx, fmpq
 from viscert.invariance.methods import SOS_LAWS
+from viscert.invariance.sos.faces import symbolic_faces
 from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
-from viscert.models.footprint import Footprint
-from viscert.models.lie import face_split
 from viscert.models.parameters import LawKind, Scenario
-from viscert.models.visibility import Face, boundary_faces
+from viscert.models.visibility import Face
 
 Monomial = tuple[int, int, int, int]
 Poly = dict[Monomial, Fraction]
@@ -435,53 +437,6 @@ def _part_polynomial(
             add(upper_p, q, rest, big)
             error += err * PHI_BOUND
     return PartPolynomial(lower_p, upper_p, error)
-
-
-@cache
-def _symbolic_faces(kind: LawKind, include_collision: bool) -> tuple[tuple[Face, tuple], ...]:
-    return tuple((f, face_split(kind, f).parts()) for f in boundary_faces(include_collision))
-
-
-@cache
-def _footprint_faces(
-    kind: LawKind, footprint: Footprint, mode: str
-) -> tuple[tuple[Face, tuple], ...]:
-    from viscert.models.footprint_faces import footprint_faces
-
-    return tuple((f, face_split(kind, f).parts()) for f in footprint_faces(footprint, mode))
-
-
-def symbolic_faces(scenario: Scenario) -> tuple[tuple[Face, tuple], ...]:
-    """Every face of the scenario's dK (the paper's triangle or its footprint's) with the
-    symbolic parts of hdot on it (:func:`viscert.models.lie.face_split`)."""
-    if scenario.footprint is None:
-        return _symbolic_faces(scenario.law.kind, scenario.include_collision)
-    refuse_footprint_forms(scenario.footprint)
-    return _footprint_faces(scenario.law.kind, scenario.footprint, scenario.collision_mode)
-
-
-def refuse_footprint_forms(footprint: Footprint) -> None:
-    """ParameterError "footprint" unless every edge is polynomial here: a bearing edge (its
-    line through F: phi fixed, rho free) or a range edge at a constant x (n = (n_x, 0):
-    rho = c / (n_x cos phi), a power of cos phi in the denominator, and phi enters hdot as
-    phi sin(phi) / cos(phi)^k as on the paper's front face). A slanted range edge puts
-    phi cos(phi) (phi odd in sin phi: no polynomial enclosure on both sides of phi = 0)
-    and (n . u(phi))^k denominators in hdot; a distance edge puts sqrt(rho^2 - d^2) or the
-    edge parameter in it: neither is polynomialised yet."""
-    from viscert.models.footprint_faces import edge_forms
-
-    for i, (form, ((_, ny), _)) in enumerate(
-        zip(edge_forms(footprint), footprint.edges(), strict=True)
-    ):
-        if form == "bearing" or (form == "range" and ny == 0):
-            continue
-        shape = "a slanted range" if form == "range" else f"a {form}"
-        raise ParameterError(
-            "footprint",
-            footprint.to_json(),
-            f"edges the SOS method polynomialises (edge {i} is {shape} edge: only edges on "
-            "lines through F or at a constant x are covered): use --method interval",
-        )
 
 
 def face_polynomials(scenario: Scenario, *, degree: int = 4) -> tuple[FacePolynomials, ...]:

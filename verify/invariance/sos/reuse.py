@@ -22,12 +22,12 @@ from fractions import Fraction
 from functools import lru_cache
 
 from viscert.invariance.sos.exact import ExactCertificate, check, round_solution
+from viscert.invariance.sos.faces import symbolic_faces
 from viscert.invariance.sos.identity import ByObject
 from viscert.invariance.sos.polynomial import (
     COVERED_LAWS,
     Poly,
     face_polynomials,
-    symbolic_faces,
     vertices,
 )
 from viscert.invariance.sos.putinar import Condition, Solution, condition
