@@ -26,7 +26,7 @@ from viscert.invariance.certify import certify
 from viscert.invariance.sos import sos_search
 from viscert.invariance.sos.certificate_file import dumps, verify_text
 from viscert.models.errors import ParameterError
-from viscert.models.footprint import paper_triangle
+from viscert.models.footprint import Footprint, paper_triangle
 from viscert.models.footprint_faces import edge_forms
 from viscert.models.parameters import FollowerLaw, Gains, LawKind, Scenario, default_scenario
 
@@ -34,6 +34,9 @@ from viscert.models.parameters import FollowerLaw, Gains, LawKind, Scenario, def
 #: vertices are rounded floats) stop at slightly different interior points: their checked
 #: margins agree to the solver's accuracy, not to the ulp.
 SOS_TRIANGLE_ATOL = 1e-6
+#: Without the collision face, dense edge points nearer F than this are skipped (F itself,
+#: where the laws are singular; the next dense point is ~1 cm away) [m].
+OFF_F_M = 1e-9
 
 
 def scenario(law: str, k1: float | None = None, k2: float | None = None, **kw: object) -> Scenario:
@@ -57,7 +60,7 @@ def dense_maximum(sc: Scenario, cert: Certificate | None) -> float:
     vertices = np.array(fp.vertices)
     # Without the collision face the edges from F reach rho = 0, outside the state space
     # (the laws are singular at F): every other point of the edge is evaluated.
-    rho_lo = 2.0 * sc.formation.r_0 if sc.collision_mode == "apex" else float(np.nextafter(0, 1))
+    rho_lo = 2.0 * sc.formation.r_0 if sc.collision_mode == "apex" else OFF_F_M
     top = -np.inf
     for i, form in enumerate(edge_forms(fp)):
         a, b = vertices[i], vertices[(i + 1) % len(vertices)]
@@ -122,6 +125,39 @@ def test_a_refuted_trapezoid_is_not_certified(law: str, k1: float, k2: float) ->
     cert = certify(sc, method="sos")
     assert cert.verdict is Verdict.UNKNOWN  # SOS never refutes, and must not certify
     assert cert.margin == np.inf
+
+
+#: Asymmetric footprints: the constant-x edge's arc is not centred on phi = 0 (the method
+#: proves it on |phi| <= the widest bearing, a superset); with F, without it, and without
+#: the collision face (the edges from F down to rho = 0).
+ASYMMETRIC = [
+    (((0.0, 0.0), (3.0, -0.75), (3.0, 2.25)), True),
+    (((0.75, -0.1875), (2.5, -0.625), (2.5, 1.875), (0.75, 0.5625)), True),
+    (((0.0, 0.0), (2.5, -1.25), (2.5, 0.625)), False),
+]
+ASYMMETRIC_CASES = [
+    (0, "los", Verdict.UNKNOWN),  # refuted: w_LM beats k2 |phi| on the narrow side
+    (0, "los-measured", Verdict.CERTIFIED),
+    (1, "los", Verdict.UNKNOWN),
+    (1, "los-measured", Verdict.CERTIFIED),
+    (2, "los", Verdict.CERTIFIED),
+    (2, "los-measured", Verdict.CERTIFIED),
+]
+
+
+@pytest.mark.parametrize(("index", "law", "verdict"), ASYMMETRIC_CASES)
+def test_asymmetric_footprints_against_the_dense_oracle_and_the_interval_method(
+    index: int, law: str, verdict: Verdict
+) -> None:
+    vertices, collision = ASYMMETRIC[index]
+    sc = scenario(law, footprint=Footprint(vertices), include_collision=collision)
+    cert = certify(sc, method="sos")
+    assert cert.verdict is verdict, cert.reason
+    if verdict is Verdict.CERTIFIED:
+        assert dense_maximum(sc, cert) <= cert.margin + DENSE_ATOL
+    else:  # never certified where the interval method and the dense oracle refute
+        assert certify(sc, method="interval").verdict is Verdict.REFUTED
+        assert dense_maximum(sc, None) > 0.0
 
 
 TRIANGLE_CASES = [
