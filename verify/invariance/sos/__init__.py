@@ -12,9 +12,11 @@ CERTIFIED
   certificate files (:mod:`viscert.invariance.sos.certificate_file`) and the notebook.
 
 Covers the line-of-sight laws, with and without feed-forward (every face, corner and the
-collision face; see :mod:`viscert.invariance.sos.polynomial`); the fixed law raises
-ParameterError("law", ...). The implementation lives here (the package's driver) because
-the module list of issue 5 has no separate driver module.
+collision face; see :mod:`viscert.invariance.sos.polynomial`), on the paper's triangle or a
+convex footprint whose edges lie on lines through F or at a constant x
+(:mod:`viscert.invariance.sos.faces`; other edges: ParameterError "footprint"); the fixed
+law raises ParameterError("law", ...). The implementation lives here (the package's driver)
+because the module list of issue 5 has no separate driver module.
 """
 
 from __future__ import annotations

@@ -91,8 +91,9 @@ def to_json(scenario: Scenario, degree: int, certs: tuple[ExactCertificate, ...]
     return {
         "format": FORMAT,
         "schema_version": SCHEMA_VERSION,
-        # Slot 0 is rho / L_s on the faces where rho varies (phi fixed), see polynomial.py.
-        "variables": ["cos(phi) or rho/L_s", "sin(phi)", "cos(theta)", "sin(theta)"],
+        # Slot 0 is rho / rho_max on the faces where rho varies (phi fixed): rho_max is L_s, or
+        # a footprint bearing edge's far vertex range (polynomial.range_scale).
+        "variables": ["cos(phi) or rho/rho_max", "sin(phi)", "cos(theta)", "sin(theta)"],
         "statement": "for each condition: -c^m t^n hdot_upper(vertex) - delta = sigma_0 + "
         "sum sigma_i g_i + sum lambda_j e_j, all Gram matrices positive definite",
         "scenario": inputs,
