@@ -231,6 +231,9 @@ def test_certificate_file_carries_the_footprint_and_check_sos_rederives_it(tmp_p
         ok, messages = verify_text(json.dumps(data))
         assert not ok, vertices
         assert messages
+    data["scenario"]["footprint"] = [list(v) for v in example("sector_offset").vertices]
+    path.write_text(json.dumps(data))
+    assert check_sos.run(argparse.Namespace(file=str(path))) == 2  # no SOS faces: refused
     del data["scenario"]["footprint"]  # the paper's triangle: other faces entirely
     path.write_text(json.dumps(data))
     assert check_sos.run(argparse.Namespace(file=str(path))) == 1
