@@ -12,9 +12,11 @@ CERTIFIED
   certificate files (:mod:`viscert.invariance.sos.certificate_file`) and the notebook.
 
 Covers the line-of-sight laws, with and without feed-forward (every face, corner and the
-collision face; see :mod:`viscert.invariance.sos.polynomial`); the fixed law raises
-ParameterError("law", ...). The implementation lives here (the package's driver) because
-the module list of issue 5 has no separate driver module.
+collision face; see :mod:`viscert.invariance.sos.polynomial`), on the paper's triangle or a
+convex footprint whose edges lie on lines through F or at a constant x
+(:mod:`viscert.invariance.sos.faces`; other edges: ParameterError "footprint"); the fixed
+law raises ParameterError("law", ...). The implementation lives here (the package's driver)
+because the module list of issue 5 has no separate driver module.
 """
 
 from __future__ import annotations
@@ -76,17 +78,13 @@ class SosRun:
 
 
 def refuse_footprint(scenario: Scenario) -> None:
-    """ParameterError "footprint" for a footprint scenario: the SOS conditions are built from
-    the paper's triangle (viscert.invariance.sos.polynomial), not from a footprint's edges."""
+    """ParameterError "footprint" for a footprint with an edge the SOS method does not
+    polynomialise (:func:`viscert.invariance.sos.polynomial.refuse_footprint_forms`: bearing
+    edges and edges at a constant x are covered); nothing for any other scenario."""
     if scenario.footprint is not None:
-        from viscert.models.errors import ParameterError
+        from viscert.invariance.sos.faces import refuse_footprint_forms
 
-        raise ParameterError(
-            "footprint",
-            scenario.footprint.to_json(),
-            "no footprint with the SOS method (its polynomial faces are the paper's triangle "
-            "only): use --method interval",
-        )
+        refuse_footprint_forms(scenario.footprint)
 
 
 def sos_conditions(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> list[Condition]:
