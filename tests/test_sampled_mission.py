@@ -19,7 +19,6 @@ from viscert.invariance.certificate import Verdict
 from viscert.mission.sampled_replay import NOISE_SEED, SampledMission
 from viscert.mission.simulation import simulate_mission
 from viscert.mission.tune import check_mission
-from viscert.mission.turns import SAMPLED_TUBE_FAILURE
 from viscert.models.cellmap import CellMap
 from viscert.models.map_format import default_map_text
 from viscert.models.numeric import leader_frame

@@ -144,7 +144,7 @@ class Reach:
         return float(max(abs(float(y.lo)), abs(float(y.hi))))
 
 
-def _in_domain(lo: FloatArray, hi: FloatArray) -> bool:
+def in_polar_domain(lo: FloatArray, hi: FloatArray) -> bool:
     """rho > 0 and |phi| < pi/2 on the whole box (lo, hi are linear between steps, so the
     ends of a step bound it)."""
     return bool(lo[0] > 0.0 and max(abs(lo[2]), abs(hi[2])) < 0.5 * np.pi)
@@ -172,7 +172,9 @@ def reach(
     program = polar_program(kind)
     lo, hi = (np.asarray(b, dtype=np.float64) for b in start)
     times, los, his = [0.0], [lo], [hi]
-    failure = None if _in_domain(lo, hi) else "the start box is outside the polar model's domain"
+    failure = (
+        None if in_polar_domain(lo, hi) else "the start box is outside the polar model's domain"
+    )
     t, n = 0.0, 0
     meter = Meter(budget)
     while failure is None and t < t_end:
@@ -193,7 +195,7 @@ def reach(
             break
         lo, hi = nxt
         t, n = t + h, n + 1
-        if not _in_domain(lo, hi):
+        if not in_polar_domain(lo, hi):
             failure = f"left the polar model's domain at t = {t:.3f} s"
             break
         times.append(t)

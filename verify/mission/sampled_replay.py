@@ -61,13 +61,23 @@ class SampledMission(_Mission):
     """The mission with a held, delayed command from noisy samples (module docstring)."""
 
     def __init__(
-        self, cellmap: CellMap, scenario: Scenario, plan: LeaderPlan, *, seed: int = NOISE_SEED
+        self,
+        cellmap: CellMap,
+        scenario: Scenario,
+        plan: LeaderPlan,
+        *,
+        seed: int = NOISE_SEED,
+        first_gap: float | None = None,
     ) -> None:
         super().__init__(cellmap, scenario, plan)
         t = scenario.time
         self.stand_in = t.sample_period == 0.0
         self.period = CONTINUOUS_PERIOD if self.stand_in else t.sample_period
         self.seed = seed
+        #: Time from the sample at t = 0 to the next one (default T_S): the sampling's phase.
+        self.first_gap = self.period if first_gap is None else first_gap
+        if not 0.0 < self.first_gap <= self.period:
+            raise ValueError(f"first_gap: got {first_gap}, expected in (0, {self.period}]")
         self.latency = t.latency
         self.noise = (t.range_noise, t.bearing_noise)
         self.command_law = measured_law(scenario.law.kind)
@@ -104,16 +114,20 @@ class SampledMission(_Mission):
         else:
             self.pending.append((t + self.latency, command))
 
+    def sample_time(self, k: int) -> float:
+        """t_k: 0, then first_gap + (k - 1) T_S (any phase of the sampling after t = 0)."""
+        return 0.0 if k == 0 else self.first_gap + (k - 1) * self.period
+
     def next_tick(self, t: float) -> float:
         """The next instant after ``t`` at which a sample is taken or a command applied."""
-        due = [self.next_sample * self.period, *(at for at, _ in self.pending[:1])]
+        due = [self.sample_time(self.next_sample), *(at for at, _ in self.pending[:1])]
         return min(max(at, t + TICK_ATOL) for at in due)
 
     def tick(self, t: float, z: FloatArray, mode: _Mode) -> None:
         """Apply the commands due at ``t``, then take the sample due at ``t``."""
         while self.pending and self.pending[0][0] <= t + TICK_ATOL:
             self.history.append((t, self.pending.pop(0)[1]))
-        if self.next_sample * self.period <= t + TICK_ATOL:
+        if self.sample_time(self.next_sample) <= t + TICK_ATOL:
             self._queue(t, self._measure(z, mode))
 
     def held(self, t: float) -> tuple[float, float]:

@@ -24,9 +24,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from viscert.mission.follower_tube import SCHEDULE_WINDOW, Reach, leader_schedule, reach
+from viscert.mission.follower_tube import SCHEDULE_WINDOW, Reach, leader_schedule
 from viscert.mission.leader_tube import LeaderTube
 from viscert.mission.plan import TurnPlan
+from viscert.mission.sampled_tube import sampled_reach
 from viscert.mission.simulation import MissionTrace
 from viscert.models.cellmap import CellMap
 from viscert.models.codegen import FloatArray
@@ -262,31 +263,16 @@ def follower_tube(
         )
     if schedule is None:
         return FollowerTube(None, events, how)
-    if not scenario.time.continuous:
-        return FollowerTube(_no_sampled_tube(start_box(cellmap)), events, how)
-    tube = reach(
+    tube = sampled_reach(
         scenario.law.kind,
         scenario_vector(scenario),
+        scenario.time,
         start_box(cellmap),
         schedule,
         t_end,
         progress=progress,
     )
     return FollowerTube(tube, events, how)
-
-
-#: Why a sampled follower has no box tube (the reason the offset and clearance proofs give).
-SAMPLED_TUBE_FAILURE = (
-    "not built for a sampled follower: the box tube integrates the continuous-time law "
-    "(12) at the current state, while the robot holds a command computed from an old, noisy "
-    "measurement (period, latency, noise); no tube of the held command set is proved"
-)
-
-
-def _no_sampled_tube(start: tuple[FloatArray, FloatArray]) -> Reach:
-    """An empty tube (the start box at t = 0 only) whose ``failure`` says why."""
-    lo, hi = start
-    return Reach(np.zeros(1), np.atleast_2d(lo), np.atleast_2d(hi), failure=SAMPLED_TUBE_FAILURE)
 
 
 def start_box(cellmap: CellMap) -> tuple[FloatArray, FloatArray]:

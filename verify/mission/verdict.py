@@ -33,11 +33,6 @@ from viscert.mission.turns import SOURCE_NONE, SOURCE_PROVED
 
 def tube_help(clearance: ClearanceProof) -> str:
     """What would let the whole-mission tube proof succeed, from what it failed on."""
-    if "not built for a sampled follower" in clearance.reason:  # turns.SAMPLED_TUBE_FAILURE
-        return (
-            "a follower tube of the held, delayed, noisy command set (not implemented); the "
-            "per-cell sampled-data certificates hold"
-        )
     hints = []
     walls = (clearance.leader_clearance, clearance.follower_clearance)
     if any(math.isnan(v) for v in walls):
