@@ -80,7 +80,8 @@ def test_the_replay_noise_is_bounded_seeded_and_deterministic() -> None:
     assert SampledMission  # the class the replay uses for a non-zero time model
 
 
-def test_check_mission_with_a_time_model_is_unknown_for_the_tubes_only() -> None:
+def test_check_mission_with_a_slow_time_model_is_unknown_for_the_tubes_only() -> None:
+    """T_S = 0.05 s, TAU = 0.02 s: the sampled tube is built but too wide for the walls."""
     cellmap = sampled_hall(sample_period=T_S, latency=TAU, bearing_noise=0.5 * DEG)
     plan = check_mission(cellmap, gains=Gains(0.95, 1.9), R_L={})
     proofs = {p.name: p for p in plan.proofs}
@@ -88,8 +89,9 @@ def test_check_mission_with_a_time_model_is_unknown_for_the_tubes_only() -> None
     assert all("sampled_data" in c.certificate.extra for c in plan.cells)  # sampled proofs
     assert proofs["actuators"].status == "certified"  # over the noisy measured states
     assert proofs["replay"].status == "certified"
-    assert plan.verdict is Verdict.UNKNOWN and SAMPLED_TUBE_FAILURE in plan.reason
-    assert "held, delayed, noisy command set" in plan.reason  # what would help
+    assert plan.verdict is Verdict.UNKNOWN and proofs["tubes"].status == "unknown"
+    assert "not proved by the tubes" in proofs["tubes"].detail
+    assert "follower wall clearance" in proofs["tubes"].detail
     assert "over K + noise" in proofs["actuators"].detail
     params = ros_parameters(plan)
     assert params["sample_period_s"] == T_S and params["latency_s"] == TAU
@@ -129,9 +131,24 @@ def test_tune_map_with_a_time_model_chooses_sampled_certified_gains() -> None:
     assert all(c.verdict is Verdict.CERTIFIED for c in plan.cells)
     assert all(c.certificate.scenario.time == cellmap.scenario.time for c in plan.cells)
     assert all(c.region is None for c in plan.cells)  # no convex region for a sampled cell
-    assert plan.verdict is Verdict.UNKNOWN and SAMPLED_TUBE_FAILURE in plan.reason
+    tubes = next(p for p in plan.proofs if p.name == "tubes")
+    # The gains tune chooses keep the sampled tube narrow enough: the plan is certified.
+    assert plan.verdict is Verdict.CERTIFIED and tubes.status == "certified", plan.reason
     assert "sampled follower" in plan.eps_r_reason and plan.eps_r is None
     assert plan.replay["reached_goal"] is True and plan.trace.max_h < 0.0
+
+
+def test_check_mission_with_a_fast_time_model_is_certified_by_the_sampled_tube() -> None:
+    """T_S = 0.02 s, TAU = 0.01 s and noise: every proof holds, the tubes' too (the follower
+    tube of :mod:`viscert.mission.sampled_tube`), and the replay stays inside it."""
+    time = {"sample_period": 0.02, "latency": 0.01, "range_noise": 0.01}
+    cellmap = sampled_hall(**time, bearing_noise=0.25 * DEG)
+    plan = check_mission(cellmap, gains=Gains(0.95, 1.9), R_L={})
+    proofs = {p.name: p for p in plan.proofs}
+    assert plan.verdict is Verdict.CERTIFIED, plan.reason
+    assert proofs["tubes"].status == "certified"
+    assert all("sampled_data" in c.certificate.extra for c in plan.cells)
+    assert plan.trace.max_h < 0.0
 
 
 # ------------------------------------------------------------------ the commands that refuse it
