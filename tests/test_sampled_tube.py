@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pytest
@@ -63,13 +63,10 @@ def _tube(time: TimeModel, t_end: float | None = None) -> Reach:
     cellmap, lt = _mission(time)
     end = lt.spans[-1].end[1] if t_end is None else t_end
     scenario = cellmap.scenario
+    schedule = lt.schedule(lt.spans[-1].end[1], SCHEDULE_WINDOW)
+    assert schedule is not None
     return sampled_reach(
-        scenario.law.kind,
-        scenario_vector(scenario),
-        time,
-        start_box(cellmap),
-        lt.schedule(lt.spans[-1].end[1], SCHEDULE_WINDOW),
-        end,
+        scenario.law.kind, scenario_vector(scenario), time, start_box(cellmap), schedule, end
     )
 
 
@@ -77,6 +74,7 @@ def test_a_zero_time_model_gives_exactly_the_continuous_tube() -> None:
     cellmap, lt = _mission(TimeModel())
     scenario = cellmap.scenario
     schedule = lt.schedule(lt.spans[-1].end[1], SCHEDULE_WINDOW)
+    assert schedule is not None
     today = reach(scenario.law.kind, scenario_vector(scenario), start_box(cellmap), schedule, 2.0)
     tube = _tube(TimeModel(), 2.0)
     assert today.failure is None and tube.failure is None
@@ -88,8 +86,11 @@ def test_a_zero_time_model_gives_exactly_the_continuous_tube() -> None:
 def test_without_disturbance_the_rates_are_the_closed_loops(kind: LawKind) -> None:
     split = law_split(kind)
     zero = {d_u: 0, d_w: 0, **{d: 0 for d in split.delta}}
-    for mine, theirs in zip(split.rates, polar_closed_loop(kind).rates, strict=True):
+    closed = polar_closed_loop(kind).rates
+    for i, mine in enumerate(split.rates):
+        theirs = cast(sp.Expr, closed[i])
         assert sp.simplify(mine.xreplace(zero) - theirs) == 0
+    assert len(split.rates) == closed.rows
 
 
 def test_the_disturbance_bounds_hold_against_a_dense_evaluation() -> None:
@@ -156,6 +157,27 @@ def _replay(monkeypatch: pytest.MonkeyPatch, seed: int, first_gap: float, corner
     return simulate_mission(cellmap, cellmap.scenario, R_L={}, sample_dt=0.01)
 
 
+def _escapes(tube: Reach, trace: Any) -> tuple[int, int]:
+    """(recorded states outside their tube box, states checked) of a replay."""
+    L, F = trace.leader, trace.follower
+    x, y, beta = (np.asarray(c) for c in leader_frame()(*L.T, *F.T))
+    rho = np.hypot(x, y)
+    theta = np.arctan2(y, x)
+    phi = np.angle(np.exp(1j * (np.arctan2(-y, -x) - beta)))
+    outside, checked = 0, 0
+    for k, t in enumerate(trace.t):
+        box = tube.hull(float(t), float(t))
+        if box is None:  # past the tube's end (the leader stopped)
+            continue
+        lo, hi = box
+        centre = 0.5 * (lo[1] + hi[1])
+        th = theta[k] + 2.0 * np.pi * np.round((centre - theta[k]) / (2.0 * np.pi))
+        q = np.array([rho[k], th, phi[k]])
+        outside += int(np.any(q < lo - REPLAY_ATOL) or np.any(q > hi + REPLAY_ATOL))
+        checked += 1
+    return outside, checked
+
+
 @pytest.mark.parametrize(
     ("seed", "gap", "corners"),
     [(0, 1.0, False), (1, 0.3, False), (2, 0.7, True), (3, 0.05, True), (4, 1.0, True)],
@@ -167,20 +189,15 @@ def test_the_tube_encloses_the_sampled_replay(
     assert tube.failure is None
     trace = _replay(monkeypatch, seed, gap * TIME.sample_period, corners)
     assert any(f"seed {seed}" in e for e in trace.events)
-    L, F = trace.leader, trace.follower
-    x, y, beta = (np.asarray(c) for c in leader_frame()(*L.T, *F.T))
-    rho = np.hypot(x, y)
-    theta = np.arctan2(y, x)
-    phi = np.angle(np.exp(1j * (np.arctan2(-y, -x) - beta)))
-    inside = 0
-    for k, t in enumerate(trace.t):
-        box = tube.hull(float(t), float(t))
-        if box is None:  # past the tube's end (the leader stopped)
-            continue
-        lo, hi = box
-        centre = 0.5 * (lo[1] + hi[1])
-        th = theta[k] + 2.0 * np.pi * np.round((centre - theta[k]) / (2.0 * np.pi))
-        q = np.array([rho[k], th, phi[k]])
-        assert np.all(q >= lo - REPLAY_ATOL) and np.all(q <= hi + REPLAY_ATOL), (t, q, lo, hi)
-        inside += 1
-    assert inside > 0.9 * trace.t.size
+    outside, checked = _escapes(tube, trace)
+    assert outside == 0 and checked > 0.9 * trace.t.size
+
+
+def test_the_continuous_tube_does_not_enclose_the_sampled_replay(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The check above can fail: the tube of the continuous law is left by the sampled loop."""
+    ct = _tube(TimeModel())
+    assert ct.failure is None
+    outside, checked = _escapes(ct, _replay(monkeypatch, 2, 0.7 * TIME.sample_period, True))
+    assert checked > 0 and outside > 0
