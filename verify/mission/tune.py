@@ -23,9 +23,9 @@ What is certified, and from what:
   :func:`viscert.gains.sampled_tuning.tune_sampled` and every cell is certified by the
   sampled-data argument (:mod:`viscert.invariance.sampled_data`); the actuator limits are
   proved for every held command (noise included); no convex gain region is reported per
-  cell; the follower tube (box reachability of the continuous-time loop) does not cover a
-  held, noisy command, so the offset proofs and the whole-mission tube proof are not made
-  (UNKNOWN, with that reason; a stated ``--follower-offset`` still plans the turns); the
+  cell; the follower tube is that of the held, delayed, noisy command
+  (:mod:`viscert.mission.sampled_tube`), which proves the offsets and the whole-mission
+  clearance as in continuous time (its boxes grow with TAU + T_S and the noise); the
   replay runs the follower as the robot would (:mod:`viscert.mission.sampled_replay`).
 * **Plan**: CERTIFIED iff every cell is, every turn is feasible, the actuator limits are
   proved over K and the whole-mission tube proof (:mod:`viscert.mission.clearance`) holds

@@ -238,7 +238,8 @@ def follower_tube(
     leader: LeaderTube | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> FollowerTube:
-    """One box tube (:func:`viscert.mission.follower_tube.reach`) of F from the map's start poses.
+    """One box tube of F from the map's start poses: :func:`viscert.mission.follower_tube.reach`,
+    or for a sampled follower :func:`viscert.mission.sampled_tube.sampled_reach`.
 
     The leader's inputs and the exit events t* come from the proved ``leader`` tube when it
     enclosed the whole plan (the tube then runs to the end of the mission); otherwise from
