@@ -264,6 +264,8 @@ def follower_tube(
         )
     if schedule is None:
         return FollowerTube(None, events, how)
+    if not scenario.time.continuous:
+        how += "; sampled follower: held, delayed, noisy command bounded as a disturbance"
     tube = sampled_reach(
         scenario.law.kind,
         scenario_vector(scenario),
