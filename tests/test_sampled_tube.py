@@ -37,7 +37,7 @@ from viscert.mission.turns import start_box
 from viscert.models.cellmap import CellMap
 from viscert.models.closed_loop import polar_closed_loop
 from viscert.models.numeric import leader_frame, scenario_vector
-from viscert.models.parameters import DEG, Gains, LawKind, TimeModel
+from viscert.models.parameters import DEG, FollowerLaw, Gains, LawKind, TimeModel
 
 #: A short hall (its mission takes about 10 s): tube and replays in seconds.
 HALL = 8.0
@@ -51,16 +51,19 @@ DENSE = 200_000
 
 
 @functools.cache
-def _mission(time: TimeModel) -> tuple[CellMap, LeaderTube]:
+def _mission(time: TimeModel, kind: LawKind = LawKind.LOS_MEASURED) -> tuple[CellMap, LeaderTube]:
     cellmap = hall_map(HALL)
-    scenario = dataclasses.replace(cellmap.scenario, gains=GAINS, time=time)
+    law = FollowerLaw(kind)
+    scenario = dataclasses.replace(cellmap.scenario, gains=GAINS, time=time, law=law)
     cellmap = dataclasses.replace(cellmap, scenario=scenario)
     return cellmap, leader_tube(cellmap, {})
 
 
 @functools.cache
-def _tube(time: TimeModel, t_end: float | None = None) -> Reach:
-    cellmap, lt = _mission(time)
+def _tube(
+    time: TimeModel, t_end: float | None = None, kind: LawKind = LawKind.LOS_MEASURED
+) -> Reach:
+    cellmap, lt = _mission(time, kind)
     end = lt.spans[-1].end[1] if t_end is None else t_end
     scenario = cellmap.scenario
     schedule = lt.schedule(lt.spans[-1].end[1], SCHEDULE_WINDOW)
@@ -144,8 +147,14 @@ class _Corners:
         return a if self.rng.random() < 0.5 else b
 
 
-def _replay(monkeypatch: pytest.MonkeyPatch, seed: int, first_gap: float, corners: bool) -> Any:
-    cellmap, _ = _mission(TIME)
+def _replay(
+    monkeypatch: pytest.MonkeyPatch,
+    seed: int,
+    first_gap: float,
+    corners: bool,
+    kind: LawKind = LawKind.LOS_MEASURED,
+) -> Any:
+    cellmap, _ = _mission(TIME, kind)
 
     class Replay(sampled_replay.SampledMission):
         def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -189,6 +198,17 @@ def test_the_tube_encloses_the_sampled_replay(
     assert tube.failure is None
     trace = _replay(monkeypatch, seed, gap * TIME.sample_period, corners)
     assert any(f"seed {seed}" in e for e in trace.events)
+    outside, checked = _escapes(tube, trace)
+    assert outside == 0 and checked > 0.9 * trace.t.size
+
+
+def test_the_tube_of_the_feed_forward_law_encloses_its_replay(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """``los``: the feed-forward also takes theta and v_L at the sample (their spread counts)."""
+    tube = _tube(TIME, None, LawKind.LOS)
+    assert tube.failure is None
+    trace = _replay(monkeypatch, 5, 0.5 * TIME.sample_period, True, LawKind.LOS)
     outside, checked = _escapes(tube, trace)
     assert outside == 0 and checked > 0.9 * trace.t.size
 
