@@ -349,7 +349,7 @@ def _check_plan(m: CellMap) -> None:
 
 def _check_start(m: CellMap) -> None:
     """Both robots in free space, L in the first cell, the start in K with a clear view."""
-    from viscert.models.numeric import constraint_values, leader_frame, scenario_vector
+    from viscert.models.numeric import leader_frame, view_values
 
     L, F = m.start_leader, m.start_follower
     for who, pose in (("leader", L), ("follower", F)):
@@ -362,10 +362,16 @@ def _check_start(m: CellMap) -> None:
     if not m.plan_cells[0].contains(L.x, L.y):
         raise ParameterError("start.leader", (L.x, L.y), f"a position in '{m.plan_cells[0].name}'")
     q = leader_frame()(L.x, L.y, L.theta, F.x, F.y, F.theta)  # (2)
-    h = [float(v) for v in constraint_values()(*q, *scenario_vector(m.scenario))]
-    if not all(v <= 0.0 for v in h):
-        got = ", ".join(f"h{k + 1} = {v:.3g}" for k, v in enumerate(h))
-        raise ParameterError("start.follower", got, "a start in K (h1, h2, h3 <= 0): L in view")
+    h1, h2, h3, edges = view_values(m.scenario, *q)
+    if edges is None:
+        h = {f"h{k + 1}": float(v) for k, v in enumerate((h1, h2, h3))}
+        expected = "a start in K (h1, h2, h3 <= 0): L in view"
+    else:  # the footprint's polygon test (its edges), not the triangle's
+        h = {f"edge{k}": float(v) for k, v in enumerate(edges)} | {"h3": float(h3)}
+        expected = "a start in K (L inside the footprint: every edge <= 0 m, h3 <= 0)"
+    if not all(v <= 0.0 for v in h.values()):  # NaN fails
+        got = ", ".join(f"{k} = {v:.3g}" for k, v in h.items())
+        raise ParameterError("start.follower", got, expected)
     if m.line_of_sight_blocked(F.x, F.y, L.x, L.y):
         raise ParameterError("start.follower", (F.x, F.y), "a clear line of sight to L")
 

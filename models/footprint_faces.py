@@ -190,13 +190,38 @@ def edge_h(footprint: Footprint, index: int) -> sp.Expr:
     return _edges(footprint, sp.Integer(0))[index].h
 
 
+def _outside(footprint: Footprint, index: int, px: sp.Expr, py: sp.Expr) -> sp.Expr:
+    """(n . p - c) / |n| of edge ``index``: metres of p outside the edge's line (<= 0 on the
+    polygon's side), for p = (px, py), L's position in F's camera frame."""
+    (nx, ny), c = footprint.edges()[index]
+    scale = sp.sqrt(_rational(nx * nx + ny * ny))
+    return cast(sp.Expr, (_rational(nx) * px + _rational(ny) * py - _rational(c)) / scale)
+
+
 def cartesian_edge(footprint: Footprint, index: int) -> sp.Expr:
     """n . p - c of edge ``index`` with p, L's position in F's frame, in (x, y, beta)."""
-    (nx, ny), c = footprint.edges()[index]
-    scale = sp.sqrt(_rational(nx * nx + ny * ny))  # metres outside the edge's line
     px = -s.x * sp.cos(s.beta) - s.y * sp.sin(s.beta)
     py = s.x * sp.sin(s.beta) - s.y * sp.cos(s.beta)
-    return cast(sp.Expr, (_rational(nx) * px + _rational(ny) * py - _rational(c)) / scale)
+    return _outside(footprint, index, cast(sp.Expr, px), cast(sp.Expr, py))
+
+
+def polar_edge(footprint: Footprint, index: int) -> sp.Expr:
+    """:func:`cartesian_edge` in the polar state: p = rho (cos phi, sin phi) (module
+    docstring of :mod:`viscert.models.footprint`); no division, so interval arithmetic over
+    a box of (rho, phi) stays finite wherever the box is."""
+    px, py = s.rho * sp.cos(s.phi), s.rho * sp.sin(s.phi)
+    return _outside(footprint, index, cast(sp.Expr, px), cast(sp.Expr, py))
+
+
+def cartesian_edges(footprint: Footprint) -> tuple[sp.Expr, ...]:
+    """Every edge's :func:`cartesian_edge`: L is in the polygon iff all are <= 0 (the
+    point-in-polygon test of the replays and the start check)."""
+    return tuple(cartesian_edge(footprint, i) for i in range(len(footprint.vertices)))
+
+
+def polar_edges(footprint: Footprint) -> tuple[sp.Expr, ...]:
+    """Every edge's :func:`polar_edge` (the polygon test over the mission's follower boxes)."""
+    return tuple(polar_edge(footprint, i) for i in range(len(footprint.vertices)))
 
 
 def polar_box(footprint: Footprint, rho_lo: float) -> Face:

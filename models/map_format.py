@@ -165,6 +165,26 @@ class _Table:
 SCENARIO_KEYS: dict[str, str] = {f.name: f.map_key for f in SCENARIO_FIELDS if f.map_key}
 #: The tables of the scenario keys, in the order they are read.
 SCENARIO_TABLES: tuple[str, ...] = ("robot", "sensor", "formation", "leader", "follower")
+#: The map key of a convex camera footprint (:mod:`viscert.models.footprint`): its vertices
+#: inline, in metres in F's camera frame, counter-clockwise. Inline rather than a path to a
+#: footprint file, so that the map's digest covers the K its plan was certified for.
+FOOTPRINT_KEY = "follower.footprint_vertices_m"
+
+
+def _footprint(follower: _Table) -> tuple[tuple[float, float], ...] | None:
+    """The validated vertices of ``follower.footprint_vertices_m``, or None when absent;
+    ParameterError naming the key (and the vertex) for anything a footprint refuses."""
+    from viscert.models.footprint import Footprint
+
+    raw = follower.get(FOOTPRINT_KEY.split(".")[1], optional=True)
+    if raw is None:
+        return None
+    try:
+        return Footprint(raw).vertices  # type: ignore[arg-type]  # checked there
+    except ParameterError as err:
+        field = FOOTPRINT_KEY + err.field.removeprefix("footprint").replace(" vertex ", "[")
+        field += "]" if field != FOOTPRINT_KEY else ""
+        raise ParameterError(field, err.got, err.expected) from err
 
 
 def _scenario(root: _Table) -> tuple[Scenario, float | None, float | None]:
@@ -188,12 +208,18 @@ def _scenario(root: _Table) -> tuple[Scenario, float | None, float | None]:
         given[f.name] = value
     u_FM = tables["follower"].number("u_FM_mps", optional=True)
     w_FM = tables["follower"].number("w_FM_radps", optional=True)
+    footprint = _footprint(tables["follower"])
     for table in tables.values():
         table.done()
-    values = {f.name: model_value(f.name, given.get(f.name, f.default)) for f in SCENARIO_FIELDS}
+    values: dict[str, object] = {
+        f.name: model_value(f.name, given.get(f.name, f.default)) for f in SCENARIO_FIELDS
+    }
+    values["footprint"] = footprint
     try:
         scenario = Scenario.from_dict(values)
     except ParameterError as err:
+        if err.field == "footprint":  # r_d outside it, or a collision circle it refuses
+            raise ParameterError(FOOTPRINT_KEY, err.got, err.expected) from err
         raise ParameterError(SCENARIO_KEYS[err.field], given[err.field], err.expected) from err
     for key, limit in (("follower.u_FM_mps", u_FM), ("follower.w_FM_radps", w_FM)):
         if limit is not None and not 0.0 < limit <= MAX_ACTUATOR:

@@ -196,6 +196,40 @@ def constraint_values() -> Callable[..., tuple[FloatArray, ...]]:
 
 
 @cache
+def footprint_edge_values(footprint: Footprint) -> Callable[..., tuple[FloatArray, ...]]:
+    """Every edge's metres outside its line
+    (:func:`viscert.models.footprint_faces.cartesian_edges`) as f(x, y, beta, *scenario)."""
+    from viscert.models.footprint_faces import cartesian_edges
+
+    return to_numpy(list(cartesian_edges(footprint)), (*s.CARTESIAN_STATE, *s.SCENARIO))
+
+
+def view_values(
+    scenario: Scenario, x: Any, y: Any, beta: Any
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
+    """(h1, h2, h3, edges) of F's states (x, y, beta) against the scenario's K.
+
+    The paper's triangle: (9) and h3, ``edges`` None. A footprint: ``edges`` holds every
+    edge's metres outside its line (one column per edge), h1 = h2 = their maximum (<= 0 iff
+    L is in the polygon, metres, not the paper's h1/h2) and h3 = 2 r_0 - rho (kept whatever
+    the collision mode: the robots must not touch). The one place the replays and the start
+    check ask "is L in view", so no caller can test the triangle for a footprint.
+    """
+    consts = scenario_vector(scenario)
+    h1, h2, h3 = (np.asarray(v, dtype=np.float64) for v in constraint_values()(x, y, beta, *consts))
+    if scenario.footprint is None:
+        return h1, h2, h3, None
+    shape = np.broadcast(np.asarray(x), np.asarray(y), np.asarray(beta)).shape
+    columns = [
+        np.broadcast_to(np.asarray(v, dtype=np.float64), shape)
+        for v in footprint_edge_values(scenario.footprint)(x, y, beta, *consts)
+    ]
+    edges = np.stack(columns, axis=-1)
+    worst = edges.max(axis=-1)
+    return worst, worst.copy(), h3, edges
+
+
+@cache
 def leader_frame() -> Callable[..., tuple[FloatArray, ...]]:
     """(2), (6): F's state (x, y, beta) in L's frame from the two global poses.
 

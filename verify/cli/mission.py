@@ -59,21 +59,27 @@ def _outputs(args: object) -> tuple[Path, Path | None]:
 
 
 def _map_overrides(args: object, cellmap: CellMap) -> CellMap:
-    """The map with the scenario flags and --u-fm/--w-fm given on the command line applied.
+    """The map with the scenario flags, --footprint and --u-fm/--w-fm given on the command
+    line applied (``--footprint FILE`` replaces the map's ``follower.footprint_vertices_m``).
 
     A flag that applies overrides the map's value and is held to the same checks (the field
     table's range, then every map check); an absent flag leaves the map's value.
     """
-    from viscert.cli.certify import build_scenario, given_flags
+    from viscert.cli.certify import build_scenario, given_flags, read_footprint
     from viscert.models.map_format import with_overrides
     from viscert.models.parameters import SCENARIO_FIELDS, user_value
 
     flags = given_flags(args)  # type: ignore[arg-type]
+    footprint_file = getattr(args, "footprint", None)
     scenario = None
-    if flags:
+    if flags or footprint_file is not None:
         model = cellmap.scenario.to_dict()
         values = {f.key: user_value(f.name, model[f.name]) for f in SCENARIO_FIELDS}
-        scenario = build_scenario({**values, **flags})
+        # the map's footprint stays unless --footprint replaces it (to_dict leaves it out)
+        footprint = cellmap.scenario.footprint
+        if footprint_file is not None:
+            footprint = read_footprint(footprint_file)
+        scenario = build_scenario({**values, **flags, "footprint": footprint})
     return with_overrides(
         cellmap,
         scenario,

@@ -16,7 +16,9 @@ radius on a box):
   max(radius_F, radius_L) of the segment between the centres, which is checked at points
   spaced at most ``SIGHT_SPACING`` apart: d(q) > max radius + spacing / 2;
 * separation and view: h1, h2, h3 (:func:`viscert.models.visibility.polar_constraints`) <= 0 over
-  every follower box (interval arithmetic).
+  every follower box (interval arithmetic); with a camera footprint, every edge's metres
+  outside its line (:func:`viscert.models.footprint_faces.polar_edges`, L inside the polygon)
+  and h3 instead of the triangle's h1, h2.
 
 The check covers the mission up to the latest possible goal time; it needs both tubes to
 cover it. Anything unproved is reported as such (UNKNOWN), never as a collision.
@@ -39,6 +41,8 @@ from viscert.mission.follower_tube import Reach
 from viscert.mission.leader_tube import LeaderTube
 from viscert.models import symbols as s
 from viscert.models.cellmap import CellMap
+from viscert.models.footprint import Footprint
+from viscert.models.footprint_faces import polar_edges
 from viscert.models.kinematics import follower_offset_global
 from viscert.models.numeric import scenario_vector
 from viscert.models.parameters import Scenario
@@ -92,9 +96,14 @@ def _follower_program() -> Program:
 
 
 @cache
-def _constraint_program() -> Program:
+def _constraint_program(footprint: Footprint | None) -> Program:
+    """The view and contact constraints over boxes of the polar state: (9) and h3 for the
+    paper's triangle, the footprint's edges and h3 for a footprint."""
     h = polar_constraints()
-    exprs = [h[c] for c in (Constraint.H1, Constraint.H2, Constraint.H3)]
+    if footprint is None:
+        exprs = [h[c] for c in (Constraint.H1, Constraint.H2, Constraint.H3)]
+    else:
+        exprs = [*polar_edges(footprint), h[Constraint.H3]]
     return compile_program(exprs, (*s.POLAR_STATE, *s.SCENARIO))
 
 
@@ -158,7 +167,7 @@ def prove_clearance(
     )
     consts = [scalar_interval(np.float64(c), np.float64(c)) for c in scenario_vector(scenario)]
     state = [Interval(f_lo[:, j], f_hi[:, j]) for j in range(3)]
-    h, _ = run(_constraint_program(), NumpyIntervals, [*state, *consts])
+    h, _ = run(_constraint_program(scenario.footprint), NumpyIntervals, [*state, *consts])
     h_max = float(max(float(np.max(v.hi)) for v in h))
     result = (
         float(leader_d.min() - r_0),

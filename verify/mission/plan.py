@@ -250,6 +250,8 @@ def plan_json(plan: MissionPlan) -> dict[str, Any]:
         "r_d": sc.formation.r_d,
         "alpha": sc.sensor.alpha,
         "L_s": sc.sensor.L_s,
+        # the convex camera footprint in place of (alpha, L_s)'s triangle; None: the triangle
+        "footprint": None if sc.footprint is None else sc.footprint.to_json(),
         "u_LM": sc.leader.u_LM,
         "w_LM": sc.leader.w_LM,
         "forward_only": sc.leader.forward_only,

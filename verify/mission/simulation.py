@@ -48,7 +48,7 @@ from viscert.models.closed_loop import cartesian_closed_loop
 from viscert.models.codegen import FloatArray
 from viscert.models.kinematics import relative_dynamics
 from viscert.models.leader_plan import EXIT_CAPTURE, LeaderPlan, corner_turn_rate, leader_plan
-from viscert.models.numeric import constraint_values, leader_frame, scenario_vector
+from viscert.models.numeric import leader_frame, scenario_vector, view_values
 from viscert.models.parameters import LawKind, Scenario
 
 RTOL = 1e-8
@@ -153,6 +153,9 @@ class MissionTrace:
     Clearances are distances to the walls inflated by r_0 (>= 0: no wall contact);
     ``occlusion`` marks samples whose segment F-L leaves the un-inflated free cells.
     ``max_h`` is the largest of h1, h2, h3 over the samples (<= 0: L in view, no contact).
+    With a camera footprint (``scenario.footprint``) ``edge_h`` holds every edge's metres
+    outside its line per sample and h1 = h2 = their maximum (the polygon test of
+    :func:`viscert.models.numeric.view_values`, not the triangle's (9)); else ``edge_h`` is None.
     ``outcome`` says how the replay ended and ``outcome_reason`` why (the budget it used up,
     the horizon it reached); ``horizon`` is the one derived from the map (or given).
     """
@@ -175,6 +178,7 @@ class MissionTrace:
     outcome_reason: str = "the leader reached the goal"
     horizon: float = math.inf
     steps: int = 0
+    edge_h: FloatArray | None = None
 
     @property
     def cut_short(self) -> bool:
@@ -592,7 +596,7 @@ def _trace(
         v_F.append(b)
         rel.append(sim.relative(zz))
     x, y, beta = np.array(rel).T
-    h1, h2, h3 = constraint_values()(x, y, beta, *scenario_vector(scenario))
+    h1, h2, h3, edges = view_values(scenario, x, y, beta)
     cm = sim.map
     return MissionTrace(
         t=t,
@@ -613,4 +617,5 @@ def _trace(
         outcome_reason=ending[1],
         horizon=ending[2],
         steps=ending[3],
+        edge_h=edges,
     )

@@ -98,13 +98,20 @@ def plot_paths(
     sensor = scenario.sensor
     for i in np.linspace(0, len(trace.t) - 1, CONES).astype(int):
         xf, yf, th = trace.follower[i]
-        tip = [
-            (xf + sensor.L_s * math.cos(th + a), yf + sensor.L_s * math.sin(th + a))
-            for a in (sensor.alpha, -sensor.alpha)
-        ]
+        if scenario.footprint is None:
+            tip = [
+                (xf + sensor.L_s * math.cos(th + a), yf + sensor.L_s * math.sin(th + a))
+                for a in (sensor.alpha, -sensor.alpha)
+            ]
+            outline = [(xf, yf), *tip]
+        else:  # the footprint's polygon, from F's camera frame to the map's
+            c, s = math.cos(th), math.sin(th)
+            outline = [
+                (xf + c * u - s * v, yf + s * u + c * v) for u, v in scenario.footprint.vertices
+            ]
         ax.add_patch(
             Polygon(
-                [(xf, yf), *tip],
+                outline,
                 closed=True,
                 facecolor="tab:green",
                 alpha=0.12,
@@ -136,11 +143,16 @@ def plot_paths(
 def plot_constraints(
     trace: MissionTrace, out_dir: str | Path, *, stem: str = "mission_constraints"
 ) -> list[Path]:
-    """Fig. 7: the visibility constraints h1, h2 over time (<= 0: L in view)."""
+    """Fig. 7: the visibility constraints h1, h2 over time (<= 0: L in view); with a camera
+    footprint, every edge's metres outside its line instead (<= 0 for all: L in the polygon)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.plot(trace.t, trace.h1, label="h1 = |phi| - alpha")
-    ax.plot(trace.t, trace.h2, label="h2 = r - L_s cos(alpha)/cos(phi)")
+    if trace.edge_h is None:
+        ax.plot(trace.t, trace.h1, label="h1 = |phi| - alpha")
+        ax.plot(trace.t, trace.h2, label="h2 = r - L_s cos(alpha)/cos(phi)")
+    else:
+        for k in range(trace.edge_h.shape[1]):
+            ax.plot(trace.t, trace.edge_h[:, k], label=f"edge {k}: m outside its line")
     ax.axhline(0.0, color="k", linewidth=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("h_k")

@@ -157,6 +157,17 @@ def _margin_lines(plan: MissionPlan) -> list[str]:
     ]
 
 
+def _footprint_lines(plan: MissionPlan) -> list[str]:
+    """The camera footprint K is certified for, when it is not the paper's triangle."""
+    footprint = plan.scenario.footprint
+    if footprint is None:
+        return []
+    return [
+        f"footprint: {footprint.to_json()} (F's camera frame, m): K of every cell, the start"
+        " check, the replay and the tubes (h_k: metres outside its edges)"
+    ]
+
+
 def summary_lines(plan: MissionPlan) -> list[str]:
     """The plan verdict, the gains, eps_r and the replay, one fact a line."""
     rep = cast("Mapping[str, float]", plan.replay)  # the numeric entries (MissionTrace.summary)
@@ -168,6 +179,7 @@ def summary_lines(plan: MissionPlan) -> list[str]:
         f" worst cell w_LM = {plan.scenario.leader.w_LM:.4g} rad/s; weakest cell's margin"
         f" {_f(plan.margin)}",
         f"eps_r: {eps}",
+        *_footprint_lines(plan),
         *_margin_lines(plan),
         *_tube_lines(plan),
         f"replay: max h_k = {_f(rep['max_h'])}, wall clearance {_f(rep['min_wall_clearance'])} m,"
