@@ -143,6 +143,9 @@ def test_replay_and_tubes_check_the_polygon_not_the_triangle() -> None:
     assert oracle.max() > 0.0 and oracle[0].max() < 0.0  # L leaves THIN after the start
     assert trace.max_h == pytest.approx(oracle.max(), abs=1e-12)
     assert proof.verdict is Verdict.UNKNOWN and proof.h_max >= oracle.max()
+    # NaN fails closed: one NaN sample of the in-view triangle's trace is not "in view".
+    nan_h3 = np.where(np.arange(tri_trace.h3.size) == 3, np.nan, tri_trace.h3)
+    assert dataclasses.replace(tri_trace, h3=nan_h3).max_h == math.inf
 
 
 def test_a_plan_whose_replay_leaves_the_polygon_is_not_certified() -> None:

@@ -187,7 +187,9 @@ class MissionTrace:
 
     @property
     def max_h(self) -> float:
-        return float(max(self.h1.max(), self.h2.max(), self.h3.max()))
+        """The largest h_k over the samples; a NaN h_k fails closed (inf: not in view)."""
+        tops = np.array([self.h1.max(), self.h2.max(), self.h3.max()])
+        return math.inf if np.isnan(tops).any() else float(tops.max())
 
     @property
     def min_wall_clearance(self) -> float:
