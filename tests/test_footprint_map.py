@@ -148,11 +148,17 @@ def test_replay_and_tubes_check_the_polygon_not_the_triangle() -> None:
     assert dataclasses.replace(tri_trace, h3=nan_h3).max_h == math.inf
 
 
-def test_a_plan_whose_replay_leaves_the_polygon_is_not_certified() -> None:
-    plan = check_mission(_map(THIN), gains=GAINS, R_L={})
+def test_a_plan_whose_replay_leaves_the_polygon_is_not_certified(tmp_path: Path) -> None:
+    from viscert.report.mission_report import write_report
+
+    cellmap = _map(THIN)
+    plan = check_mission(cellmap, gains=GAINS, R_L={})
     assert plan.verdict is not Verdict.CERTIFIED
     assert any("max h_k" in p for p in plan.replay_problems)
     assert plan.clearance is not None and plan.clearance.h_max > 0.0
+    names = {p.name for p in write_report(plan, cellmap, tmp_path)}  # the polygon's figures
+    assert {"mission_paths.png", "mission_constraints.png"} <= names
+    assert f"footprint: {THIN}" in (tmp_path / "report.md").read_text(encoding="utf-8")
 
 
 #: A bad footprint key -> the word the one-line error must contain.
