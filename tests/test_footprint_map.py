@@ -150,6 +150,7 @@ def test_replay_and_tubes_check_the_polygon_not_the_triangle() -> None:
 
 def test_a_plan_whose_replay_leaves_the_polygon_is_not_certified(tmp_path: Path) -> None:
     from viscert.report.mission_report import write_report
+    from viscert.report.params_files import dumps_ros_yaml, ros_parameters
 
     cellmap = _map(THIN)
     plan = check_mission(cellmap, gains=GAINS, R_L={})
@@ -159,6 +160,12 @@ def test_a_plan_whose_replay_leaves_the_polygon_is_not_certified(tmp_path: Path)
     names = {p.name for p in write_report(plan, cellmap, tmp_path)}  # the polygon's figures
     assert {"mission_paths.png", "mission_constraints.png"} <= names
     assert f"footprint: {THIN}" in (tmp_path / "report.md").read_text(encoding="utf-8")
+    ros = ros_parameters(plan)  # the robot's K: the polygon, beside the unused alpha, L_s
+    assert [[x, y] for x, y in zip(ros["footprint_x_m"], ros["footprint_y_m"], strict=True)] == THIN
+    triangle = dataclasses.replace(
+        plan, scenario=dataclasses.replace(plan.scenario, footprint=None)
+    )
+    assert "footprint" not in dumps_ros_yaml(ros_parameters(triangle))  # empty: left out
 
 
 #: A bad footprint key -> the word the one-line error must contain.

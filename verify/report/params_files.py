@@ -39,6 +39,9 @@ def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
         for f, value in zip(SCENARIO_FIELDS, plan.scenario.to_dict().values(), strict=True)
         if f.kind is float and f.name not in ("k1", "k2", *TIME_FIELDS)
     }
+    # A camera footprint replaces (alpha, L_s) as K: its vertices as two flat arrays (a ROS 2
+    # parameter cannot be a list of pairs); empty, so left out, for the paper's triangle.
+    vertices = () if plan.scenario.footprint is None else plan.scenario.footprint.vertices
     return {
         "certified": plan.verdict.value == "certified",
         "verdict": plan.verdict.value,
@@ -55,6 +58,8 @@ def ros_parameters(plan: MissionPlan) -> dict[str, Any]:
         "cell_names": [c.name for c in plan.cells],
         "cell_w_LM": [float(c.w_LM) for c in plan.cells],
         "cell_verdict": [c.verdict.value for c in plan.cells],
+        "footprint_x_m": [float(x) for x, _ in vertices],
+        "footprint_y_m": [float(y) for _, y in vertices],
     }
 
 
