@@ -130,10 +130,12 @@ def test_a_point_that_keeps_killing_its_worker_is_unknown_with_the_error(
     assert rows["2.0"]["verdict"] == "unknown"
     assert rows["2.0"]["error"].startswith("KilledWorker: ")
     # a point that was on the worker when it died may share the fate (no death is allowed
-    # here); it is then unknown with the same error, never missing, never a wrong answer
+    # here): its task fails too (KilledWorker) or its result is lost with the worker (Lost);
+    # it is then unknown with that error, never missing, never a wrong answer
     for row in result.rows:
-        assert (row["verdict"], row["error"][:13]) in {
+        assert (row["verdict"], row["error"].split(":")[0]) in {
             ("certified", ""),
-            ("unknown", "KilledWorker:"),
+            ("unknown", "KilledWorker"),
+            ("unknown", "Lost"),
         }
     assert result.failed == sum(r["verdict"] == "unknown" for r in result.rows)

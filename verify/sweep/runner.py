@@ -55,7 +55,11 @@ class SweepResult:
     failed: int
 
 
-def _error_text(err: BaseException) -> str:
+def _error_text(err: BaseException | None, status: str) -> str:
+    """The row's error: the task's exception, or (none recorded: a task whose worker was lost
+    with its result) the future's status."""
+    if err is None:
+        return f"Lost: the task ended {status} without a result or an error (its worker died)"
     first = str(err).strip().splitlines()[0] if str(err).strip() else ""
     return f"{type(err).__name__}: {first}" if first else type(err).__name__
 
@@ -106,7 +110,7 @@ def run_sweep(
             if future.status == "finished":
                 row = _row(spec, point, future.result())
             else:
-                row = failed_row(spec, point, _error_text(future.exception()))
+                row = failed_row(spec, point, _error_text(future.exception(), future.status))
             failed += bool(row["error"])
             done[point.index] = row
             if progress is not None:
