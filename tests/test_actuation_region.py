@@ -79,3 +79,21 @@ def test_noisy_turn_rate_limits_cover_a_footprint_wider_than_the_cone() -> None:
     assert np.abs(w_F).max() > limit  # the law at a measured state exceeds the limit
     results = prove_sampled_actuator_limits(scenario, None, limit)
     assert results and all(f.verdict is not Verdict.CERTIFIED for f in results if "+" in f.name)
+
+
+@pytest.mark.parametrize("change", ["no collision", "footprint"])
+def test_the_ultimate_set_is_not_claimed_outside_the_k_its_shells_cover(change: str) -> None:
+    """The attraction shells fill the paper's K with its collision face: without the face
+    (K reaches rho = 0) or with a footprint (another K) the ultimate set is not certified."""
+    from viscert.invariance.ultimate import certify_ultimate
+    from viscert.models.footprint import Footprint
+
+    base = MEASURED
+    assert certify_ultimate(base).verdict is Verdict.CERTIFIED  # the case the shells cover
+    if change == "no collision":
+        other = dataclasses.replace(base, include_collision=False)
+    else:
+        square = ((0.5, -0.4), (3.0, -1.2), (3.0, 1.2), (0.5, 0.4))
+        other = dataclasses.replace(base, footprint=Footprint(square))
+    result = certify_ultimate(other)
+    assert result.verdict is Verdict.UNKNOWN and "collision face only" in result.reason

@@ -153,6 +153,14 @@ def certify_ultimate(
     if scenario.law.kind not in SUPPORTED:
         reason = f"law {scenario.law.kind.value}: no ultimate-set template (only los, los-measured)"
         return UltimateSet(Verdict.UNKNOWN, None, None, None, eps_paper, (), reason)
+    if not scenario.include_collision or scenario.footprint is not None:
+        # The attraction shells fill the paper's K with its collision face (2 r_0 <= rho <=
+        # D / cos(phi), |phi| <= alpha): they say nothing about states outside it.
+        reason = (
+            "the attraction proof covers the paper's K with the collision face only "
+            "(2 r_0 <= rho <= L_s cos(alpha) / cos(phi)), not this K"
+        )
+        return UltimateSet(Verdict.UNKNOWN, None, None, None, eps_paper, (), reason)
     found = candidate(scenario)
     if found is None:
         return UltimateSet(
