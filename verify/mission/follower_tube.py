@@ -170,6 +170,43 @@ def reach(
     if kind not in (LawKind.LOS, LawKind.LOS_MEASURED):
         return Reach(np.zeros(1), *(np.atleast_2d(b) for b in start), failure=f"law {kind.value}")
     program = polar_program(kind)
+
+    def advance(t: float, h: float, history: History) -> tuple[FloatArray, FloatArray] | str:
+        try:
+            u, w = schedule.at(t, t + h)
+        except ValueError:
+            return schedule_ended(schedule)
+        nxt = lift(program, history[1][-1], history[2][-1], h, [u, w, *((p, p) for p in params)])
+        return f"no consistent slab at t = {t:.3f} s" if nxt is None else nxt
+
+    return march(start, t_end, advance, step=step, budget=budget, progress=progress)
+
+
+def schedule_ended(schedule: LeaderSchedule) -> str:
+    """The failure of a tube that outlives its leader schedule."""
+    return f"the leader schedule ends at t = {schedule.edges[-1]:.3f} s"
+
+
+#: The tube so far: (times, lower corners, upper corners), one entry per accepted step.
+History = tuple[list[float], list[FloatArray], list[FloatArray]]
+#: One step from t of length h: the next box, or why there is none.
+Advance = Callable[[float, float, History], "tuple[FloatArray, FloatArray] | str"]
+
+
+def march(
+    start: tuple[FloatArray, FloatArray],
+    t_end: float,
+    advance: Advance,
+    *,
+    step: float,
+    budget: Budget,
+    progress: Progress | None,
+    label: str = "offset reach",
+) -> Reach:
+    """The box tube from ``start`` to ``t_end`` by ``advance``, shared by the continuous-time
+    and the sampled follower: steps of ``step`` (the last ends at t_end exactly), a stop when
+    the budget runs out, ``advance`` returns a failure (no next box, the leader schedule ends)
+    or the box leaves the polar model's domain."""
     lo, hi = (np.asarray(b, dtype=np.float64) for b in start)
     times, los, his = [0.0], [lo], [hi]
     failure = (
@@ -184,14 +221,9 @@ def reach(
             failure = f"{stop.outcome.value} ({stop.reason}) at t = {t:.3f} s"
             break
         h = min(step, t_end - t)  # the last step ends at t_end exactly
-        try:
-            u, w = schedule.at(t, t + h)
-        except ValueError:
-            failure = f"the leader schedule ends at t = {schedule.edges[-1]:.3f} s"
-            break
-        nxt = lift(program, lo, hi, h, [u, w, *((p, p) for p in params)])
-        if nxt is None:
-            failure = f"no consistent slab at t = {t:.3f} s"
+        nxt = advance(t, h, (times, los, his))
+        if isinstance(nxt, str):
+            failure = nxt
             break
         lo, hi = nxt
         t, n = t + h, n + 1
@@ -202,5 +234,5 @@ def reach(
         los.append(lo)
         his.append(hi)
         if progress is not None and n % 500 == 0:
-            progress(f"offset reach: t = {t:.1f} / {t_end:.1f} s")
+            progress(f"{label}: t = {t:.1f} / {t_end:.1f} s")
     return Reach(np.array(times), np.array(los), np.array(his), failure)

@@ -64,16 +64,19 @@ import sympy as sp
 from viscert.arithmetic.face_lifting import lift
 from viscert.arithmetic.interval import Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import Program, compile_program, run
-from viscert.invariance.budget import Budget, IntegrationStopped, Meter
+from viscert.invariance.budget import Budget
 from viscert.mission.follower_tube import (
     REACH_BUDGET,
     REACH_STEP,
     FloatArray,
+    History,
     LeaderSchedule,
     Progress,
     Reach,
     in_polar_domain,
+    march,
     reach,
+    schedule_ended,
 )
 from viscert.models import symbols as s
 from viscert.models.closed_loop import open_loop_polar_rates
@@ -277,7 +280,6 @@ def _hull(
     return np.min(los[first:], axis=0), np.max(his[first:], axis=0)
 
 
-History = tuple[list[float], list[FloatArray], list[FloatArray]]
 Range = tuple[float, float]
 
 
@@ -351,40 +353,24 @@ def sampled_reach(
     if kind not in (LawKind.LOS, LawKind.LOS_MEASURED):
         return Reach(np.zeros(1), *(np.atleast_2d(b) for b in start), failure=f"law {kind.value}")
     law = sampled_law(kind)
-    lo, hi = (np.asarray(b, dtype=np.float64) for b in start)
-    times, los, his = [0.0], [lo], [hi]
-    failure = (
-        None if in_polar_domain(lo, hi) else "the start box is outside the polar model's domain"
-    )
     guess = None
-    t, n = 0.0, 0
-    meter = Meter(budget)
-    while failure is None and t < t_end:
-        try:
-            meter.step()
-        except IntegrationStopped as stop:
-            failure = f"{stop.outcome.value} ({stop.reason}) at t = {t:.3f} s"
-            break
-        h = min(step, t_end - t)
+
+    def advance(t: float, h: float, history: History) -> tuple[FloatArray, FloatArray] | str:
+        nonlocal guess
         try:
             u, w = schedule.at(t, t + h)
             leader = schedule.at(max(t - 2.0 * time.horizon, 0.0), t + h)
         except ValueError:
-            failure = f"the leader schedule ends at t = {schedule.edges[-1]:.3f} s"
-            break
+            return schedule_ended(schedule)
+        nxt, guess = _step(law, params, time, history, t, h, (u, w), leader, guess)
+        return f"no consistent slab or disturbance bound at t = {t:.3f} s" if nxt is None else nxt
 
-        nxt, guess = _step(law, params, time, (times, los, his), t, h, (u, w), leader, guess)
-        if nxt is None:
-            failure = f"no consistent slab or disturbance bound at t = {t:.3f} s"
-            break
-        lo, hi = nxt
-        t, n = t + h, n + 1
-        if not in_polar_domain(lo, hi):
-            failure = f"left the polar model's domain at t = {t:.3f} s"
-            break
-        times.append(t)
-        los.append(lo)
-        his.append(hi)
-        if progress is not None and n % 500 == 0:
-            progress(f"sampled offset reach: t = {t:.1f} / {t_end:.1f} s")
-    return Reach(np.array(times), np.array(los), np.array(his), failure)
+    return march(
+        start,
+        t_end,
+        advance,
+        step=step,
+        budget=budget,
+        progress=progress,
+        label="sampled offset reach",
+    )
