@@ -23,7 +23,7 @@ import test_chain as chain_sim  # the chain simulation (a module: its tests are 
 import viscert.cli.main as cli
 from test_convoy_map import convoy
 from viscert.invariance.certificate import Verdict
-from viscert.mission.convoy import TUBES_MISSING, convoy_mission
+from viscert.mission.convoy import convoy_mission
 from viscert.mission.plan import MissionPlan, plan_json
 from viscert.mission.tune import check_mission
 from viscert.models.cellmap import CellMap

@@ -19,17 +19,25 @@ this module extends its plan to the whole convoy:
   behind its predecessor and checks h_k of every link, walls, the sight line of every link and
   the separation of every pair.
 
-The convoy is CERTIFIED only if link 1's plan is and all of the above holds *and* walls, sight
-and separation of followers 2..N are proved over the whole mission. That last proof (a box
-tube per link, follower i's tube as link i+1's leader tube) is not implemented: a convoy of
-two or more followers is at best UNKNOWN, and says so. A refuted link i >= 2 only refutes the
-proved *outer* box of its leader, so it makes the convoy UNKNOWN, never REFUTED.
+* **Tubes.** :mod:`viscert.mission.convoy_tubes` carries link 1's proved tubes down the
+  chain (follower i's inputs enclosed over its tube are link i+1's leader schedule) and proves
+  walls, sight lines, every pair's separation and h_k <= 0 for followers 2..N over the whole
+  mission; the inputs it encloses also prove the actuator limits of followers 2..N where the
+  bound over K a link hands down is too loose.
+
+The convoy is CERTIFIED only if link 1's plan is and all of the above holds: every link
+certified in every cell, every R_L in every follower's interval, the actuator limits proved
+(over K or along the tubes), the replay clean and the tube proof complete. A refuted link
+i >= 2 only refutes the proved *outer* box of its leader, so it makes the convoy UNKNOWN,
+never REFUTED.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
+
+import numpy as np
 
 from viscert.convoy.bounds import HandedDown, hand_down
 from viscert.convoy.chain import (
@@ -47,18 +55,14 @@ from viscert.mission.convoy_plan import (
     LinkCell,
 )
 from viscert.mission.convoy_replay import replay_convoy
+from viscert.mission.convoy_tubes import ConvoyTubes, LinkLaw, prove_convoy_tubes
 from viscert.mission.convoy_turns import link_interval
 from viscert.mission.plan import MissionPlan, MissionProof
 from viscert.models.cellmap import CellMap
+from viscert.models.numeric import scenario_vector
 from viscert.models.parameters import Gains, LeaderBounds, Scenario
 
 Progress = Callable[[str], None]
-
-#: Status of the whole-mission tube proof of followers 2..N (not implemented).
-TUBES_MISSING = (
-    "walls, sight lines and pairwise separation of followers 2..N are checked by the replay"
-    " only: no tube proof for links >= 2 yet"
-)
 
 
 def _certify(scenario: Scenario, cache: dict[Scenario, Certificate]) -> Certificate:
@@ -216,10 +220,17 @@ def convoy_turns(cellmap: CellMap, plan: MissionPlan) -> tuple[ConvoyTurn, ...]:
     return tuple(out)
 
 
-def _actuator_check(cellmap: CellMap, links: Sequence[ConvoyLink]) -> list[str]:
-    """Followers 2..N whose proved input bounds exceed the map's u_FM, w_FM (or are missing)."""
+def _actuator_check(
+    cellmap: CellMap, links: Sequence[ConvoyLink], tubes: ConvoyTubes | None = None
+) -> list[str]:
+    """Followers 2..N whose input bounds are proved neither over K (the bounds their link
+    hands down) nor along the mission (the tubes' enclosures) below the map's u_FM, w_FM."""
     bad = []
+    along = {} if tubes is None else dict(enumerate(tubes.inputs, start=2))
     for link in links[1:]:
+        proved = along.get(link.index)
+        if proved is not None and not _above(cellmap, *proved):
+            continue  # the whole mission's inputs are enclosed below the limits
         for c in link.cells:
             down = c.handed_down
             if down is None or not down.proved:
@@ -228,17 +239,24 @@ def _actuator_check(cellmap: CellMap, links: Sequence[ConvoyLink]) -> list[str]:
                 continue
             u = max(down.u_max or 0.0, -(down.u_min or 0.0))
             w = down.w_max or 0.0
-            if cellmap.u_FM is not None and u > cellmap.u_FM:
-                bad.append(
-                    f"follower {link.index}, cell '{c.name}': |u_F| <= {u:.4g} proved,"
-                    f" above u_FM = {cellmap.u_FM:g}"
-                )
-            if cellmap.w_FM is not None and w > cellmap.w_FM:
-                bad.append(
-                    f"follower {link.index}, cell '{c.name}': |w_F| <= {w:.4g} proved,"
-                    f" above w_FM = {cellmap.w_FM:g}"
-                )
+            bad += [
+                f"follower {link.index}, cell '{c.name}': {msg} over K"
+                for msg in _above(cellmap, u, w)
+            ]
+        if proved is not None and bad and bad[-1].startswith(f"follower {link.index},"):
+            tube_msgs = "; ".join(_above(cellmap, *proved))
+            bad.append(f"follower {link.index}: {tube_msgs} along the tubes")
     return bad
+
+
+def _above(cellmap: CellMap, u: float, w: float) -> list[str]:
+    """What of the proved bounds |u_F| <= u, |w_F| <= w exceeds the map's limits."""
+    out = []
+    if cellmap.u_FM is not None and u > cellmap.u_FM:
+        out.append(f"|u_F| <= {u:.4g} proved, above u_FM = {cellmap.u_FM:g}")
+    if cellmap.w_FM is not None and w > cellmap.w_FM:
+        out.append(f"|w_F| <= {w:.4g} proved, above w_FM = {cellmap.w_FM:g}")
+    return out
 
 
 def convoy_mission(
@@ -262,8 +280,55 @@ def convoy_mission(
     turns = convoy_turns(cellmap, plan)
     say("replaying the whole convoy")
     replay = replay_convoy(cellmap, plan.trace, links)
-    convoy = _verdict(cellmap, links, turns, replay)
+    tubes = convoy_tubes(cellmap, plan, links, progress=say)
+    convoy = _verdict(cellmap, links, turns, replay, tubes)
     return _combined(plan, convoy)
+
+
+def _law(scenarios: Sequence[Scenario]) -> LinkLaw:
+    """A link's law over its cells: the kind and the hull of each scenario constant."""
+    vectors = np.array([scenario_vector(sc) for sc in scenarios], dtype=np.float64)
+    params = tuple(zip(vectors.min(axis=0).tolist(), vectors.max(axis=0).tolist(), strict=True))
+    return LinkLaw(scenarios[0].law.kind, params)
+
+
+def convoy_tubes(
+    cellmap: CellMap,
+    plan: MissionPlan,
+    links: Sequence[ConvoyLink],
+    *,
+    progress: Progress | None = None,
+) -> ConvoyTubes:
+    """The tube proof of followers 2..N (:mod:`viscert.mission.convoy_tubes`) behind link 1's
+    tube, rebuilt as the mission built it (:func:`viscert.mission.turns.follower_tube`)."""
+    from viscert.mission.turns import follower_tube
+    from viscert.mission.tune import LEADER_MARGIN
+
+    say = progress or (lambda _msg: None)
+    missing = [
+        f"link {link.index}, cell '{c.name}'"
+        for link in links[1:]
+        for c in link.cells
+        if link.gains is None or c.certificate is None
+    ]
+    if missing:
+        return ConvoyTubes(Verdict.UNKNOWN, f"no law to enclose for {missing[0]} (not certified)")
+    leader = plan.leader_tube
+    if leader is None or leader.failure is not None:
+        why = "none" if leader is None else leader.failure
+        return ConvoyTubes(Verdict.UNKNOWN, f"no proved leader tube: {why}")
+    base = dataclasses.replace(cellmap.scenario, gains=Gains(plan.k1, plan.k2))
+    say("convoy tubes: link 1 (F1 behind the leader)")
+    first = follower_tube(cellmap, base, plan.trace, margin=LEADER_MARGIN, leader=leader)
+    if first.tube is None:
+        return ConvoyTubes(Verdict.UNKNOWN, f"no tube of link 1 ({first.how})")
+    laws = [_law([base, *(c.certificate.scenario for c in plan.cells)])]
+    laws += [
+        _law([c.certificate.scenario for c in link.cells if c.certificate is not None])
+        for link in links[1:]
+    ]
+    say("convoy tubes: proving walls, sight lines and separation of every robot")
+    return prove_convoy_tubes(cellmap, leader, first.tube, laws, progress=say)
 
 
 def _verdict(
@@ -271,6 +336,7 @@ def _verdict(
     links: Sequence[ConvoyLink],
     turns: Sequence[ConvoyTurn],
     replay: ConvoyReplay,
+    tubes: ConvoyTubes,
 ) -> ConvoyPlan:
     """The convoy's proofs and verdict (links >= 2, turns, actuators, replay, tubes)."""
     proofs: list[tuple[str, str, str]] = []
@@ -304,25 +370,38 @@ def _verdict(
         proofs.append(
             ("convoy_turns", Verdict.CERTIFIED.value, "every R_L inside every follower's interval")
         )
-    limits = _actuator_check(cellmap, links)
+    limits = _actuator_check(cellmap, links, tubes)
     if cellmap.u_FM is None and cellmap.w_FM is None:
         proofs.append(("convoy_actuators", "not required", "no actuator limits in the map"))
     elif limits:
         proofs.append(("convoy_actuators", Verdict.UNKNOWN.value, "; ".join(limits)))
     else:
+        how = (
+            "over K"
+            if not _actuator_check(cellmap, links)
+            else "along the tubes where over K is loose"
+        )
         proofs.append(
-            ("convoy_actuators", Verdict.CERTIFIED.value, "proved input bounds below the limits")
+            (
+                "convoy_actuators",
+                Verdict.CERTIFIED.value,
+                f"proved input bounds below the limits ({how})",
+            )
         )
     if replay.problems:
         proofs.append(("convoy_replay", Verdict.UNKNOWN.value, "; ".join(replay.problems)))
     else:
         proofs.append(("convoy_replay", Verdict.CERTIFIED.value, replay.note))
-    proofs.append(("convoy_tubes", Verdict.UNKNOWN.value, TUBES_MISSING))
+    proofs.append(("convoy_tubes", tubes.verdict.value, tubes.reason))
     first_bad = next((p for p in proofs if p[1] == Verdict.UNKNOWN.value), None)
-    assert first_bad is not None  # the tube proof is always missing
-    verdict, reason = Verdict.UNKNOWN, f"convoy of {cellmap.followers} followers: {first_bad[2]}"
+    if first_bad is None:
+        verdict = Verdict.CERTIFIED
+        reason = f"convoy of {cellmap.followers} followers certified: every link, turn and tube"
+    else:
+        verdict = Verdict.UNKNOWN
+        reason = f"convoy of {cellmap.followers} followers: {first_bad[0]}: {first_bad[2]}"
     return ConvoyPlan(
-        cellmap.followers, tuple(links), tuple(turns), replay, tuple(proofs), verdict, reason
+        cellmap.followers, tuple(links), tuple(turns), replay, tuple(proofs), verdict, reason, tubes
     )
 
 

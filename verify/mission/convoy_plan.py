@@ -10,7 +10,7 @@ convoy and the convoy's proofs. :mod:`viscert.mission.convoy` computes them.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +18,9 @@ from viscert.convoy.bounds import HandedDown
 from viscert.invariance.certificate import Certificate, Verdict
 from viscert.models.parameters import Gains, LeaderBounds
 from viscert.models.turning import TurnInterval
+
+if TYPE_CHECKING:  # the tube proof's module is heavy; only its value type is named here
+    from viscert.mission.convoy_tubes import ConvoyTubes
 
 FloatArray = NDArray[np.float64]
 
@@ -185,6 +188,8 @@ class ConvoyPlan:
     proofs: tuple[tuple[str, str, str], ...]
     verdict: Verdict
     reason: str
+    #: The tube proof of followers 2..N (None: not attempted).
+    tubes: ConvoyTubes | None = field(default=None, compare=False)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -196,4 +201,5 @@ class ConvoyPlan:
             "turns": [t.to_json() for t in self.turns],
             "replay": None if self.replay is None else self.replay.to_json(),
             "proofs": {n: {"status": s, "detail": d} for n, s, d in self.proofs},
+            "tubes": None if self.tubes is None else self.tubes.to_json(),
         }
