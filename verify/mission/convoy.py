@@ -38,7 +38,6 @@ import dataclasses
 from collections.abc import Callable, Sequence
 
 import numpy as np
-
 from viscert.convoy.bounds import HandedDown, hand_down
 from viscert.convoy.chain import (
     DEFAULT_MAX_BOXES,
@@ -301,8 +300,8 @@ def convoy_tubes(
 ) -> ConvoyTubes:
     """The tube proof of followers 2..N (:mod:`viscert.mission.convoy_tubes`) behind link 1's
     tube, rebuilt as the mission built it (:func:`viscert.mission.turns.follower_tube`)."""
-    from viscert.mission.turns import follower_tube
     from viscert.mission.tune import LEADER_MARGIN
+    from viscert.mission.turns import follower_tube
 
     say = progress or (lambda _msg: None)
     missing = [
