@@ -411,5 +411,7 @@ def _combined(plan: MissionPlan, convoy: ConvoyPlan) -> MissionPlan:
     reason = plan.reason if plan.verdict is worst else convoy.reason
     if plan.verdict is Verdict.CERTIFIED and worst is not Verdict.CERTIFIED:
         reason = f"link 1 (leader -> F1) certified; {convoy.reason}"
+    elif worst is Verdict.CERTIFIED:
+        reason = f"link 1 (leader -> F1): {plan.reason}; {convoy.reason}"
     proofs = plan.proofs + tuple(MissionProof(n, s, d) for n, s, d in convoy.proofs)
     return dataclasses.replace(plan, verdict=worst, reason=reason, proofs=proofs, convoy=convoy)
