@@ -89,9 +89,9 @@ def test_the_shipped_hall_convoy_is_certified(plan: MissionPlan) -> None:
 def test_world_composition_holds_every_sampled_pose() -> None:
     rng = np.random.default_rng(141)
     ahead_lo = np.array([[1.0, -0.5, 0.3]])
-    ahead = (ahead_lo, ahead_lo + [[0.2, 0.1, 0.15]])
+    ahead = (ahead_lo, ahead_lo + np.array([[0.2, 0.1, 0.15]]))
     polar_lo = np.array([[1.4, 2.9, -0.1]])
-    polar = (polar_lo, polar_lo + [[0.2, 0.4, 0.2]])
+    polar = (polar_lo, polar_lo + np.array([[0.2, 0.4, 0.2]]))
     lo, hi = compose(ahead, polar)
     p = ahead[0] + rng.random((DENSE, 3)) * (ahead[1] - ahead[0])
     q = polar[0] + rng.random((DENSE, 3)) * (polar[1] - polar[0])
