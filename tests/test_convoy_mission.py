@@ -9,7 +9,8 @@
   random and bang-bang leader inputs, never loses a link's view (the simulation of
   tests/test_chain.py), and the same simulation does see a link lost with gains that the
   convoy certification refuses;
-- the verdict is honest: without a tube proof for followers >= 2 the convoy is UNKNOWN.
+- the verdict rests on every proof: this convoy is CERTIFIED only with the tube proof of F2
+  (tests/test_convoy_tubes.py tries to break it).
 """
 
 from __future__ import annotations
@@ -97,12 +98,12 @@ def test_the_replay_checks_every_link_and_every_pair(plan: MissionPlan) -> None:
     assert rep.poses[2][-1, 0] > rep.poses[2][0, 0] + 1.0  # F2 moved along behind F1
 
 
-def test_the_verdict_is_honest_about_the_missing_tubes(plan: MissionPlan) -> None:
+def test_the_verdict_rests_on_every_proof(plan: MissionPlan) -> None:
     assert plan.convoy is not None
     status = {p.name: p.status for p in plan.proofs}
     assert status["convoy_links"] == status["convoy_replay"] == "certified"
-    assert status["convoy_tubes"] == "unknown"
-    assert plan.verdict is Verdict.UNKNOWN and TUBES_MISSING in plan.reason
+    assert status["convoy_tubes"] == status["convoy_turns"] == "certified"
+    assert plan.verdict is Verdict.CERTIFIED and "by the tubes of every robot" in plan.reason
 
 
 def test_the_chain_of_two_is_todays_mission(plan: MissionPlan) -> None:
@@ -164,7 +165,8 @@ def test_cli_check_mission_names_every_link(tmp_path: Path, capsys) -> None:
     assert not (tmp_path / "certified_params.json").exists()
     code = cli.main([*argv, "--k1", "1", "8", "--k2", "2", "16"])
     data = json.loads(capsys.readouterr().out)
-    assert code == 3 and data["verdict"] == "unknown"
+    assert code == 0 and data["verdict"] == "certified"
+    assert data["convoy"]["tubes"]["verdict"] == "certified"
     assert [link["gains"]["k1"] for link in data["convoy"]["links"]] == [1.0, 8.0]
     assert data == json.loads((tmp_path / "certified_params.json").read_text(encoding="utf-8"))
     yaml = (tmp_path / "certified_params.yaml").read_text(encoding="utf-8")

@@ -395,7 +395,10 @@ def _verdict(
     first_bad = next((p for p in proofs if p[1] == Verdict.UNKNOWN.value), None)
     if first_bad is None:
         verdict = Verdict.CERTIFIED
-        reason = f"convoy of {cellmap.followers} followers certified: every link, turn and tube"
+        reason = (
+            f"convoy of {cellmap.followers} followers certified: every link in every cell,"
+            f" every turn, the actuators and the replay; {tubes.reason}"
+        )
     else:
         verdict = Verdict.UNKNOWN
         reason = f"convoy of {cellmap.followers} followers: {first_bad[0]}: {first_bad[2]}"
