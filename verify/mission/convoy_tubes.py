@@ -139,17 +139,18 @@ def sliding_programs(kind: LawKind) -> dict[str, Program] | None:
     """
     loop = polar_closed_loop(kind)
     switch = sp.sign(s.r_d - s.rho)
-    signs = set().union(*(e.atoms(sp.sign) for e in (loop.u_F, loop.w_F, loop.rates[0])))
+    rate = cast(sp.Expr, loop.rates[0])
+    signs = set().union(*(e.atoms(sp.sign) for e in (loop.u_F, loop.w_F, rate)))
     if signs != {switch}:
         return None
     sigma = sp.Symbol("sigma", real=True)
-    rho_dot = sp.expand(cast(sp.Expr, loop.rates[0]).subs(switch, sigma))
+    rho_dot = sp.expand(rate.subs(switch, sigma))
     if sp.diff(rho_dot, sigma, 2) != 0:
         return None
-    a, b = rho_dot.subs(sigma, 0), sp.diff(rho_dot, sigma)
+    a, b = cast(sp.Expr, rho_dot.subs(sigma, 0)), sp.diff(rho_dot, sigma)
     equivalent = -a / b
     u_eq, w_eq = (
-        sp.simplify(cast(sp.Expr, e).subs(switch, sigma).subs(sigma, equivalent))
+        cast(sp.Expr, sp.simplify(e.subs(switch, sigma).subs(sigma, equivalent)))
         for e in (loop.u_F, loop.w_F)
     )
     args = (*s.POLAR_STATE, *s.LEADER_INPUT, *s.SCENARIO)
