@@ -163,6 +163,15 @@ class CellMap:
     #: Start poses of the followers behind F1 in a convoy (``[[convoy.start]]``): follower i+2
     #: is entry i and follows follower i+1. Empty: today's two-robot mission.
     convoy_starts: tuple[Pose, ...] = ()
+    #: Actuator limits (u_FM, w_FM) of followers 2..N (``[convoy] u_FM_mps``,
+    #: ``w_FM_radps``); empty: every follower has F1's limits ``u_FM``, ``w_FM``.
+    convoy_limits: tuple[tuple[float | None, float | None], ...] = ()
+
+    def follower_limits(self, follower: int) -> tuple[float | None, float | None]:
+        """(u_FM, w_FM) of follower ``follower`` (1: F1, the ``[follower]`` limits)."""
+        if follower == 1 or not self.convoy_limits:
+            return self.u_FM, self.w_FM
+        return self.convoy_limits[follower - 2]
 
     @property
     def followers(self) -> int:

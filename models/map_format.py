@@ -286,7 +286,7 @@ def parse_map(data: dict[str, Any]) -> CellMap:
         )
         pose.done()
     start.done()
-    convoy = _convoy(root)
+    convoy, convoy_limits = _convoy(root)
     scenario, u_FM, w_FM = _scenario(root)
     root.done()
     cellmap = CellMap(
@@ -305,22 +305,27 @@ def parse_map(data: dict[str, Any]) -> CellMap:
         w_FM,
         follower_offset,
         convoy,
+        convoy_limits,
     )
     check_map(cellmap)
     _check_follower_offset(cellmap)
     return cellmap
 
 
-def _convoy(root: _Table) -> tuple[Pose, ...]:
-    """``[convoy] followers = N`` and the N - 1 ``[[convoy.start]]`` poses of F2 ... F_N
-    (F1 starts at ``[start.follower]``); no table: one follower, today's mission."""
+def _convoy(
+    root: _Table,
+) -> tuple[tuple[Pose, ...], tuple[tuple[float | None, float | None], ...]]:
+    """``[convoy] followers = N``, the N - 1 ``[[convoy.start]]`` poses of F2 ... F_N (F1
+    starts at ``[start.follower]``) and their optional actuator limits ``u_FM_mps``,
+    ``w_FM_radps`` (lists of N - 1 positive numbers); no table: one follower, today's mission."""
     convoy = root.table("convoy", optional=True)
     if convoy is None:
-        return ()
+        return (), ()
     n = convoy.get("followers")
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_FOLLOWERS:
         raise ParameterError("convoy.followers", n, f"an integer in [1, {MAX_FOLLOWERS}]")
     poses: list[Pose] = []
+    limits: tuple[tuple[float | None, float | None], ...] = ()
     if n > 1:
         items = convoy.table_list("start")
         if len(items) != n - 1:
@@ -333,10 +338,38 @@ def _convoy(root: _Table) -> tuple[Pose, ...]:
             theta = math.radians(item.number("theta_deg"))
             poses.append(Pose(item.number("x_m"), item.number("y_m"), theta))
             item.done()
-    elif convoy.get("start", optional=True) is not None:
-        raise ParameterError("convoy.start", "poses", "none with followers = 1")
+        u = _limit_list(convoy, "u_FM_mps", n)
+        w = _limit_list(convoy, "w_FM_radps", n)
+        if u is not None or w is not None:
+            limits = tuple(zip(u or [None] * (n - 1), w or [None] * (n - 1), strict=True))
+    else:
+        for key in ("start", "u_FM_mps", "w_FM_radps"):
+            if convoy.get(key, optional=True) is not None:
+                raise ParameterError(f"convoy.{key}", convoy.data[key], "none with followers = 1")
     convoy.done()
-    return tuple(poses)
+    return tuple(poses), limits
+
+
+def _limit_list(convoy: _Table, key: str, n: int) -> list[float] | None:
+    """An optional list of the n - 1 actuator limits of followers 2..n, each > 0."""
+    value = convoy.get(key, optional=True)
+    if value is None:
+        return None
+    unit = UNITS[key[len(_stem(key)) :]]
+    expected = f"a list of {n - 1} numbers in (0, {MAX_ACTUATOR:g}] {unit} (followers 2..{n})"
+    if not isinstance(value, list) or len(value) != n - 1:
+        raise ParameterError(convoy.field(key), value, expected)
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ParameterError(convoy.field(key), value, expected)
+        if isinstance(v, int) and abs(v) > MAX_ACTUATOR:  # no float() overflow
+            raise ParameterError(convoy.field(key), value, expected)
+        x = float(v)
+        if not (math.isfinite(x) and 0.0 < x <= MAX_ACTUATOR):
+            raise ParameterError(convoy.field(key), value, expected)
+        out.append(x)
+    return out
 
 
 def _check_follower_offset(cellmap: CellMap) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 from importlib import resources
 from pathlib import Path
 
@@ -37,7 +38,8 @@ from viscert.mission.follower_tube import SCHEDULE_WINDOW
 from viscert.mission.plan import MissionPlan
 from viscert.mission.tune import check_mission
 from viscert.models.cellmap import CellMap
-from viscert.models.map_format import load_map
+from viscert.models.errors import ParameterError
+from viscert.models.map_format import load_map, parse_map
 from viscert.models.numeric import (
     cartesian_to_polar,
     constraint_values,
@@ -256,8 +258,56 @@ def test_actuator_limits_proved_along_the_tubes(plan: MissionPlan, cellmap: Cell
     assert plan.convoy is not None
     links, tubes = plan.convoy.links, _tubes(plan)
     u_tube = tubes.inputs[0][0]
-    loose = dataclasses.replace(cellmap, u_FM=4.0)
+    assert cellmap.follower_limits(2) == (6.0, 6.0) and cellmap.follower_limits(1) == (3.5, 3.0)
+    loose = dataclasses.replace(cellmap, convoy_limits=((4.0, 3.0),))
     assert _actuator_check(loose, links)  # over K alone: not proved
     assert u_tube < 4.0 and _actuator_check(loose, links, tubes) == []
-    tight = dataclasses.replace(cellmap, u_FM=3.5)
+    tight = dataclasses.replace(cellmap, convoy_limits=((3.5, 3.0),))
     assert u_tube > 3.5 and _actuator_check(tight, links, tubes)
+    assert any("along the tubes" in why for why in _actuator_check(tight, links, tubes))
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "expected"),
+    [
+        ("u_FM_mps", [6.0, 6.0], "a list of 1 numbers"),
+        ("u_FM_mps", 6.0, "a list of 1 numbers"),
+        ("w_FM_radps", [0.0], "in (0,"),
+        ("w_FM_radps", [True], "a list of 1"),
+        ("u_FM_mps", ["fast"], "a list of 1"),
+        ("u_FM_mps", [1e400], "in (0,"),
+        ("u_FM_mps", [10**400], "in (0,"),
+        ("u_FM_kmh", [6.0], "the key u_FM_mps"),
+    ],
+    ids=["length", "scalar", "zero", "bool", "string", "inf", "huge-int", "unit"],
+)
+def test_bad_follower_limits_name_the_field(key: str, value: object, expected: str) -> None:
+    data = tomllib.loads(HALL.read_text(encoding="utf-8"))
+    del data["convoy"]["u_FM_mps"], data["convoy"]["w_FM_radps"]
+    data["convoy"][key] = value
+    with pytest.raises(ParameterError) as info:
+        parse_map(data)
+    assert info.value.field == f"convoy.{key}" and expected in str(info.value)
+
+
+def test_follower_limits_need_a_convoy() -> None:
+    data = tomllib.loads(HALL.read_text(encoding="utf-8"))
+    data["convoy"] = {"followers": 1, "u_FM_mps": [6.0]}
+    with pytest.raises(ParameterError) as info:
+        parse_map(data)
+    assert info.value.field == "convoy.u_FM_mps"
+    del data["convoy"]  # without: every follower has F1's limits
+    assert parse_map(data).follower_limits(1) == (3.5, 3.0)
+
+
+def test_cli_refuses_bad_limits_and_writes_nothing(tmp_path: Path, capsys) -> None:
+    import viscert.cli.main as cli
+
+    text = HALL.read_text(encoding="utf-8").replace("u_FM_mps = [6.0]", "u_FM_mps = [-6.0]")
+    path = tmp_path / "m.toml"
+    path.write_text(text, encoding="utf-8")
+    argv = ["check-mission", "--map", str(path), "--out", str(tmp_path / "o"), "--json"]
+    assert cli.main([*argv, "--k1", "1", "8", "--k2", "2", "16"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith("viscert: error: convoy.u_FM_mps")
+    assert not (tmp_path / "o").exists()

@@ -113,7 +113,7 @@ def convoy_links(
     base = plan.scenario
     for index in range(2, n + 1):
         given = None if gains is None else gains[index - 2]
-        caps = (cellmap.u_FM, cellmap.w_FM)
+        caps = cellmap.follower_limits(index)
         chosen, source = _link_gains(
             base, boxes, given or Gains(plan.k1, plan.k2), tune, k_max, caps
         )
@@ -223,38 +223,44 @@ def _actuator_check(
     cellmap: CellMap, links: Sequence[ConvoyLink], tubes: ConvoyTubes | None = None
 ) -> list[str]:
     """Followers 2..N whose input bounds are proved neither over K (the bounds their link
-    hands down) nor along the mission (the tubes' enclosures) below the map's u_FM, w_FM."""
+    hands down) nor along the mission (the tubes' enclosures) below their limits
+    (:meth:`viscert.models.cellmap.CellMap.follower_limits`)."""
     bad = []
     along = {} if tubes is None else dict(enumerate(tubes.inputs, start=2))
     for link in links[1:]:
+        limits = cellmap.follower_limits(link.index)
         proved = along.get(link.index)
-        if proved is not None and not _above(cellmap, *proved):
+        if proved is not None and not _above(limits, *proved):
             continue  # the whole mission's inputs are enclosed below the limits
+        found = []
         for c in link.cells:
             down = c.handed_down
             if down is None or not down.proved:
-                if cellmap.u_FM is not None or cellmap.w_FM is not None:
-                    bad.append(f"follower {link.index}, cell '{c.name}': input bounds not proved")
+                if limits != (None, None):
+                    found.append(f"follower {link.index}, cell '{c.name}': input bounds not proved")
                 continue
             u = max(down.u_max or 0.0, -(down.u_min or 0.0))
             w = down.w_max or 0.0
-            bad += [
+            found += [
                 f"follower {link.index}, cell '{c.name}': {msg} over K"
-                for msg in _above(cellmap, u, w)
+                for msg in _above(limits, u, w)
             ]
-        if proved is not None and bad and bad[-1].startswith(f"follower {link.index},"):
-            tube_msgs = "; ".join(_above(cellmap, *proved))
-            bad.append(f"follower {link.index}: {tube_msgs} along the tubes")
+        if proved is not None and found:
+            found.append(
+                f"follower {link.index}: {'; '.join(_above(limits, *proved))} along the tubes"
+            )
+        bad += found
     return bad
 
 
-def _above(cellmap: CellMap, u: float, w: float) -> list[str]:
-    """What of the proved bounds |u_F| <= u, |w_F| <= w exceeds the map's limits."""
+def _above(limits: tuple[float | None, float | None], u: float, w: float) -> list[str]:
+    """What of the proved bounds |u_F| <= u, |w_F| <= w exceeds the limits (u_FM, w_FM)."""
+    u_FM, w_FM = limits
     out = []
-    if cellmap.u_FM is not None and u > cellmap.u_FM:
-        out.append(f"|u_F| <= {u:.4g} proved, above u_FM = {cellmap.u_FM:g}")
-    if cellmap.w_FM is not None and w > cellmap.w_FM:
-        out.append(f"|w_F| <= {w:.4g} proved, above w_FM = {cellmap.w_FM:g}")
+    if u_FM is not None and u > u_FM:
+        out.append(f"|u_F| <= {u:.4g} proved, above u_FM = {u_FM:g}")
+    if w_FM is not None and w > w_FM:
+        out.append(f"|w_F| <= {w:.4g} proved, above w_FM = {w_FM:g}")
     return out
 
 
@@ -370,7 +376,7 @@ def _verdict(
             ("convoy_turns", Verdict.CERTIFIED.value, "every R_L inside every follower's interval")
         )
     limits = _actuator_check(cellmap, links, tubes)
-    if cellmap.u_FM is None and cellmap.w_FM is None:
+    if all(cellmap.follower_limits(i) == (None, None) for i in range(2, cellmap.followers + 1)):
         proofs.append(("convoy_actuators", "not required", "no actuator limits in the map"))
     elif limits:
         proofs.append(("convoy_actuators", Verdict.UNKNOWN.value, "; ".join(limits)))

@@ -163,7 +163,8 @@ def _checks(
     for i, cmd in enumerate(inputs[2:], start=2):
         u, w = float(np.abs(cmd[:, 0]).max()), float(np.abs(cmd[:, 1]).max())
         limits.append((u, w))
-        for name, value, limit in (("u_F", u, cellmap.u_FM), ("w_F", w, cellmap.w_FM)):
+        u_FM, w_FM = cellmap.follower_limits(i)
+        for name, value, limit in (("u_F", u, u_FM), ("w_F", w, w_FM)):
             if limit is not None and value > limit * (1 + LIMIT_RTOL):
                 problems.append(f"follower {i}: |{name}| = {value:.4g} above the limit {limit:g}")
     return ConvoyReplay(
