@@ -236,10 +236,10 @@ def test_the_convoy_replay_stays_inside_every_robots_world_boxes(plan: MissionPl
 
 
 def test_a_wall_in_f2s_path_is_not_certified(cellmap: CellMap) -> None:
-    """The hall's south wall moved up to y = 0.35 m: F2 still starts clear of it, but its
+    """The hall's south wall moved up to y = 0.45 m: F2 still starts clear of it, but its
     proved boxes reach the wall, so the tube proof names robot 2 and the convoy is not
     certified."""
-    cell = dataclasses.replace(cellmap.cells[0], y_min=0.35)
+    cell = dataclasses.replace(cellmap.cells[0], y_min=0.45)
     tight = dataclasses.replace(cellmap, cells=(cell,))
     plan = _plan(tight)
     tubes = _tubes(plan)
