@@ -20,6 +20,16 @@ constants may differ per cell (a link's feed-forward u_LM is the box handed down
 each constant is taken as the interval hull over the cells, so the tube holds whichever cell's
 law is running. Every link's tube runs on link 1's time grid (same step, same end).
 
+**Sliding.** The feed-forward -u_LM sign(r_d - rho) of (12a) switches on rho = r_d; a box
+touching that surface gets the whole hull +-u_LM, far wider than the follower's speed once it
+slides behind its leader. Write rho' = a + b sigma (sigma the sign, :func:`sliding_programs`)
+and V = |rho - r_d|. If b - a >= eta and a + b >= eta over every step of the tube (eta > 0),
+V' <= -eta wherever V > 0, so V = 0 from t_s = V(0) / eta on. On that set rho' = 0 for almost
+every t, and the only value of the Filippov hull with rho' = 0 is sigma_eq = -a / b
+(b >= eta > 0): the equivalent control. After t_s the follower's inputs are enclosed at
+sigma_eq (sympy solves it from the model's rho'); they hold for almost every t, which is all
+the next link's tube needs (its face lifting integrates its inputs).
+
 **World boxes.** Robot i's world pose is robot i-1's plus
 :func:`viscert.models.kinematics.follower_offset_global` of its polar state, with heading
 theta_{i-1} + beta, beta = theta + pi - phi (:func:`viscert.models.kinematics.cartesian_in_polar`);
@@ -34,8 +44,8 @@ with j >= 2 (non-consecutive pairs too) farther apart than 2 r_0 (the exact dist
 axis-aligned boxes, rounded down); h1, h2, h3 <= 0 over link i's polar boxes; and the inputs
 of followers 2..N enclosed over the mission (an actuator proof much tighter than the bound
 over K that a link hands down). Link 1's walls, sight and view are the mission's own proof.
-Anything not proved is UNKNOWN naming the link or pair, the time and the reason; a tube that
-cannot be built (no consistent slab, the polar domain left, the budget spent) too.
+Anything not proved is UNKNOWN naming the robot, link or pair and its margin; a tube that
+cannot be built (no consistent slab, the polar domain left, the budget spent) too, with why.
 """
 
 from __future__ import annotations
