@@ -305,7 +305,9 @@ def convoy_tubes(
     progress: Progress | None = None,
 ) -> ConvoyTubes:
     """The tube proof of followers 2..N (:mod:`viscert.mission.convoy_tubes`) behind link 1's
-    tube, rebuilt as the mission built it (:func:`viscert.mission.turns.follower_tube`)."""
+    tube: the mission's own (``offset_tube``, built from the proved leader tube), or, on a map
+    without a corner, rebuilt as the mission built it (:func:`viscert.mission.turns.follower_tube`,
+    deterministic)."""
     from viscert.mission.tune import LEADER_MARGIN
     from viscert.mission.turns import follower_tube
 
@@ -323,17 +325,20 @@ def convoy_tubes(
         why = "none" if leader is None else leader.failure
         return ConvoyTubes(Verdict.UNKNOWN, f"no proved leader tube: {why}")
     base = dataclasses.replace(cellmap.scenario, gains=Gains(plan.k1, plan.k2))
-    say("convoy tubes: link 1 (F1 behind the leader)")
-    first = follower_tube(cellmap, base, plan.trace, margin=LEADER_MARGIN, leader=leader)
-    if first.tube is None:
-        return ConvoyTubes(Verdict.UNKNOWN, f"no tube of link 1 ({first.how})")
+    tube = plan.offset_tube  # the mission's own tube of F1 when it has a corner
+    if tube is None:
+        say("convoy tubes: link 1 (F1 behind the leader)")
+        first = follower_tube(cellmap, base, plan.trace, margin=LEADER_MARGIN, leader=leader)
+        if first.tube is None:
+            return ConvoyTubes(Verdict.UNKNOWN, f"no tube of link 1 ({first.how})")
+        tube = first.tube
     laws = [_law([base, *(c.certificate.scenario for c in plan.cells)])]
     laws += [
         _law([c.certificate.scenario for c in link.cells if c.certificate is not None])
         for link in links[1:]
     ]
     say("convoy tubes: proving walls, sight lines and separation of every robot")
-    return prove_convoy_tubes(cellmap, leader, first.tube, laws, progress=say)
+    return prove_convoy_tubes(cellmap, leader, tube, laws, progress=say)
 
 
 def _verdict(
