@@ -18,6 +18,8 @@ from viscert.report.figures import CONTOUR_STEP, _pyplot, _save
 
 PATHS_STEM = "convoy_paths"
 CONSTRAINTS_STEM = "convoy_constraints"
+#: Every how many tube steps a robot's proved world box is outlined in Fig. 6.
+TUBE_BOX_EVERY = 25
 Table = tuple[tuple[str, ...], list[tuple[str, ...]]]
 
 
@@ -81,6 +83,9 @@ def summary_lines(convoy: ConvoyPlan) -> list[str]:
             )
         )
         lines += [f"convoy replay: {p}" for p in rep.problems]
+    tubes = convoy.tubes
+    if tubes is not None:
+        lines.append(f"convoy tubes: {tubes.verdict.value}: {tubes.reason}")
     return lines
 
 
@@ -129,6 +134,12 @@ def convoy_figures(plan: MissionPlan, cellmap: CellMap, out_dir: Path) -> list[P
     inflated = cellmap.clearance(xx, yy)
     ax.contourf(xx, yy, inflated, levels=[-cellmap.r_0, 0.0], colors=["0.85"], zorder=1.5)
     colors = [plt.get_cmap("tab10")(i % 10) for i in range(len(rep.poses))]
+    boxes = () if convoy.tubes is None else convoy.tubes.boxes
+    for (lo, hi), color in zip(boxes, colors, strict=False):  # the proved boxes, thinned
+        for n in range(0, len(lo), TUBE_BOX_EVERY):
+            w, h = hi[n, 0] - lo[n, 0], hi[n, 1] - lo[n, 1]
+            box = Rectangle((lo[n, 0], lo[n, 1]), w, h, fill=False, edgecolor=color, lw=0.4)
+            ax.add_patch(box)
     for i, (pose, color) in enumerate(zip(rep.poses, colors, strict=True)):
         label = "leader L" if i == 0 else f"follower F{i}"
         ax.plot(pose[:, 0], pose[:, 1], color=color, label=label, zorder=3)
@@ -140,7 +151,7 @@ def convoy_figures(plan: MissionPlan, cellmap: CellMap, out_dir: Path) -> list[P
     ax.set_ylabel("y [m]")
     ax.set_title(
         f"{cellmap.name}: the paths of all {len(rep.poses)} robots (Fig. 6);"
-        " light grey = walls inflated by r_0"
+        " light grey = walls inflated by r_0" + ("; outlines = proved boxes" if boxes else "")
     )
     ax.legend(loc="lower left", fontsize=8)
     written = _save(fig, out_dir, PATHS_STEM)
