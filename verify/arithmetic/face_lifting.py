@@ -22,6 +22,7 @@ step as (lo, hi) pairs (constants as (c, c)).
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Sequence
 
@@ -31,6 +32,7 @@ from viscert.arithmetic.interval import Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import Program, run
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 #: Strict slack on every face slope [state units / s] (far above one ulp per step).
 STRICT_SLACK = 1e-9
@@ -64,32 +66,45 @@ def _up(x: FloatArray) -> FloatArray:
     return np.nextafter(x, np.inf)
 
 
+@functools.cache
+def _slab_layout(n: int) -> tuple[IntArray, IntArray, IntArray]:
+    """Index tables of :func:`_slabs` for n coordinates: per box row, its face f, the
+    coordinate f // 2 it pins, and per coordinate the piece of the cut table it takes (0 on
+    the pinned one), in the order faces x product(range(SLAB_SPLITS), repeat=n - 1)."""
+    faces, pinned, pieces = [], [], []
+    for f in range(2 * n):
+        i = f // 2
+        others = [j for j in range(n) if j != i]
+        for combo in itertools.product(range(SLAB_SPLITS), repeat=n - 1):
+            row = [0] * n
+            for j, k in zip(others, combo, strict=True):
+                row[j] = k
+            faces.append(f)
+            pinned.append(i)
+            pieces.append(row)
+    return np.array(faces), np.array(pinned), np.array(pieces, dtype=np.intp).reshape(-1, n)
+
+
 def _slabs(
     tube_lo: FloatArray, tube_hi: FloatArray, faces: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """Boxes (lo, hi), shape (2 n SLAB_SPLITS**(n-1), n): the face slabs, subdivided.
 
     ``faces[f] = (start, end)`` of coordinate f // 2 on face f (even: lower, odd: upper).
-    Adjacent pieces share their computed end points, so the pieces cover the slab.
+    Adjacent pieces share their computed end points, so the pieces cover the slab. Built by
+    indexing one cut table (:func:`_slab_layout`): the same floats as a loop over the boxes.
     """
     n = tube_lo.size
-    inner = [k / SLAB_SPLITS for k in range(1, SLAB_SPLITS)]
-    cuts = [
-        [tube_lo[j], *(tube_lo[j] + f * (tube_hi[j] - tube_lo[j]) for f in inner), tube_hi[j]]
-        for j in range(n)
-    ]
-    box_lo, box_hi = [], []
-    for f in range(2 * n):
-        i = f // 2
-        others = [j for j in range(n) if j != i]
-        for pieces in itertools.product(range(SLAB_SPLITS), repeat=n - 1):
-            blo, bhi = np.empty(n), np.empty(n)
-            for j, k in zip(others, pieces, strict=True):
-                blo[j], bhi[j] = cuts[j][k], cuts[j][k + 1]
-            blo[i], bhi[i] = faces[f]
-            box_lo.append(blo)
-            box_hi.append(bhi)
-    return np.array(box_lo), np.array(box_hi)
+    cuts = np.empty((n, SLAB_SPLITS + 1))
+    cuts[:, 0], cuts[:, -1] = tube_lo, tube_hi
+    for k in range(1, SLAB_SPLITS):
+        cuts[:, k] = tube_lo + (k / SLAB_SPLITS) * (tube_hi - tube_lo)
+    face, pinned, piece = _slab_layout(n)
+    columns = np.arange(n)[None, :]
+    box_lo, box_hi = cuts[columns, piece], cuts[columns, piece + 1]
+    rows = np.arange(face.size)
+    box_lo[rows, pinned], box_hi[rows, pinned] = faces[face, 0], faces[face, 1]
+    return box_lo, box_hi
 
 
 def _face_slopes(

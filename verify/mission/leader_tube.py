@@ -148,17 +148,32 @@ def _eval(program: Program, box: Box, consts: tuple[float, ...]) -> Box:
 
 def _w_over(box: Box, u: float, k: float) -> tuple[float, float]:
     """Enclosure of w_L (17) over a box of (rho_L, psi_L, e), W_SPLITS pieces per coordinate."""
-    lo, hi = box
-    cuts = [np.linspace(lo[j], hi[j], W_SPLITS + 1) for j in range(3)]
-    cuts = [np.concatenate(([lo[j]], c[1:-1], [hi[j]])) for j, c in enumerate(cuts)]
+    ((w_lo, w_hi),) = _w_over_many(box[0][None, :], box[1][None, :], u, k)
+    return float(w_lo), float(w_hi)
+
+
+def _w_over_many(lo: FloatArray, hi: FloatArray, u: float, k: float) -> FloatArray:
+    """Rows (w_lo, w_hi): :func:`_w_over` of every box (rows of ``lo``, ``hi``) in one run of
+    the program (its operations are row by row, so each row is what one box alone gives)."""
+    n_box = lo.shape[0]
+    # (box, coordinate, cut): np.linspace's points, computed per element (linspace's own
+    # rounding switches for the whole array when one row has zero width)
+    step = (hi - lo) / W_SPLITS
+    cuts = np.stack([lo + m * step for m in range(W_SPLITS)] + [hi], axis=-1)
     grid = np.array(np.meshgrid(*[range(W_SPLITS)] * 3, indexing="ij")).reshape(3, -1)
-    args = [Interval(cuts[j][grid[j]], cuts[j][grid[j] + 1]) for j in range(3)]
-    n = grid.shape[1]
+    pieces = grid.shape[1]
+    args = [
+        Interval(cuts[:, j, grid[j]].reshape(-1), cuts[:, j, grid[j] + 1].reshape(-1))
+        for j in range(3)
+    ]
+    n = n_box * pieces
     args += [Interval(np.full(n, u), np.full(n, u)), Interval(np.full(n, k), np.full(n, k))]
     (w,), _ = run(_programs()["w"], FilippovIntervals, args)
-    if np.isnan(w.lo).any() or np.isnan(w.hi).any():
-        return -math.inf, math.inf
-    return float(w.lo.min()), float(w.hi.max())
+    w_lo, w_hi = w.lo.reshape(n_box, pieces), w.hi.reshape(n_box, pieces)
+    bad = np.isnan(w_lo).any(axis=1) | np.isnan(w_hi).any(axis=1)
+    out = np.column_stack([w_lo.min(axis=1), w_hi.max(axis=1)])
+    out[bad] = (-math.inf, math.inf)
+    return out
 
 
 class SpanKind(enum.StrEnum):
@@ -375,7 +390,7 @@ class _Builder:
                 return f"heading error reaches pi in the field of leg {k}"
             if hull[0][0] <= 0.0:
                 return f"the tube reaches the field centre of leg {k}"
-            steps.append((local, local + h, *_w_over(hull, self.u, self.k)))
+            steps.append((local, local + h))
             hulls.append((local, local + h, *hull[0], *hull[1]))
             if last:  # the goal circle rho_L = goal_stop
                 if hull[0][0] <= self.plan.goal_stop and first is None:
@@ -396,9 +411,10 @@ class _Builder:
             return f"leg {k}: the leader does not reach its exit within {MAX_FIELD_TIME:g} s"
         assert first is not None  # done implies a possible crossing before
         t_event = _widen(t0, (first, local))
-        rows = np.array(steps)
-        w_span = (float(rows[:, 2].min()), float(rows[:, 3].max()))
         boxes = np.array(hulls)
+        # w_L (17) over every step's hull box, all steps in one run (as _w_over one by one)
+        rows = np.column_stack([steps, _w_over_many(boxes[:, 2:5], boxes[:, 5:8], self.u, self.k)])
+        w_span = (float(rows[:, 2].min()), float(rows[:, 3].max()))
         poses = _eval_many(
             _programs()["to_global"], boxes[:, 2:5], boxes[:, 5:8], self.centre(legs[k])
         )

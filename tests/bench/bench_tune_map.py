@@ -1,0 +1,113 @@
+"""Benchmark of the main job (issue 13: ``viscert tune --map``, cold < 20 s), with its baseline
+measured in the same run.
+
+* ``viscert tune --map --json`` as a whole process on the built-in map: cold (a fresh, empty
+  derivation cache, ``VISCERT_CACHE_DIR`` pointing at a new folder: the first run on a
+  machine) and warm (the same folder again: every later run). The two printed plans must be
+  equal (a cache that changed a proof would show here).
+* Baseline: a warm ``viscert certify`` process (start-up plus one interval certificate), timed
+  in the same run, so that the ratios compare runs on a shared machine.
+* ``--profile``: the warm job in process under cProfile, its wall time split over the stages
+  named in :data:`STAGES` (cumulative time of each stage's entry point; they nest, so the
+  shares need not add up to 100 %).
+
+Run alone: ``python bench_tune_map.py [--profile]`` (from tests/bench), or as the ``tune-map``
+section of ``make bench``. ``VISCERT_BENCH_CPU=1`` reports CPU seconds instead of wall seconds.
+"""
+
+from __future__ import annotations
+
+import os
+import pstats
+import subprocess
+import sys
+import tempfile
+
+from bench_kernel import _installed_environment, _process
+
+#: Warm baseline processes timed (the best is kept).
+BASELINE_REPEATS = 3
+#: Stage name -> (module file suffix, function name) of its entry point, for ``--profile``.
+STAGES: dict[str, tuple[str, str]] = {
+    "follower tubes": ("mission/follower_tube.py", "march"),
+    "leader tube": ("mission/leader_tube.py", "leader_tube"),
+    "ultimate-bound search": ("invariance/ultimate.py", "certify_ultimate"),
+    "gain regions": ("gains/region.py", "gain_region"),
+    "tuning (all of it)": ("gains/tuning.py", "tune"),
+    "clearance": ("mission/clearance.py", "prove_clearance"),
+    "replays": ("mission/simulation.py", "simulate_mission"),
+    "sympy / codegen": ("models/derivation_cache.py", "cached"),
+}
+
+
+def _plan(argv: list[str], cache: str) -> str:
+    """The JSON the command prints (checked equal between cold and warm runs)."""
+    env = {**_installed_environment(), "VISCERT_CACHE_DIR": cache}
+    done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
+    return done.stdout
+
+
+def benchmark() -> dict[str, float]:
+    """Seconds of ``tune --map`` cold and warm and of the warm-certify baseline, and ratios."""
+    viscert = [sys.executable, "-m", "viscert.cli.main"]
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tune = [*viscert, "tune", "--map", "--json", "--out", os.path.join(tmp, "r")]
+        cache = os.path.join(tmp, "cache-tune")
+        out["tune_map_cold_s"] = _process(tune, cache)
+        out["tune_map_warm_s"] = _process(tune, cache)
+        cold_plan = _plan(tune, os.path.join(tmp, "cache-check"))  # cold again, for the text
+        out["plans_equal_cold_warm"] = float(cold_plan == _plan(tune, cache) and bool(cold_plan))
+        certify = [*viscert, "certify"]
+        base_cache = os.path.join(tmp, "cache-certify")
+        _process(certify, base_cache)  # fill its cache
+        out["baseline_certify_warm_s"] = min(
+            _process(certify, base_cache) for _ in range(BASELINE_REPEATS)
+        )
+    base = out["baseline_certify_warm_s"]
+    out["ratio_cold_over_baseline"] = out["tune_map_cold_s"] / base
+    out["ratio_warm_over_baseline"] = out["tune_map_warm_s"] / base
+    return out
+
+
+def profile_split() -> dict[str, float]:
+    """Seconds of the warm job under cProfile (a fresh process, the derivation cache filled by
+    a first run) and the cumulative seconds of each stage in STAGES."""
+    viscert = [sys.executable, "-m", "cProfile", "-o"]
+    with tempfile.TemporaryDirectory() as tmp:
+        cache, stats_file = os.path.join(tmp, "cache"), os.path.join(tmp, "tune.pstats")
+        tail = ["-m", "viscert.cli.main", "tune", "--map", "--json", "--out", tmp + "/r"]
+        _process([sys.executable, *tail], cache)  # fills the derivation cache
+        _process([*viscert, stats_file, *tail], cache)
+        entries = pstats.Stats(stats_file).stats  # type: ignore[attr-defined]
+    total = max(figures[3] for figures in entries.values())
+    out = {"warm_in_process_s": total}
+    for stage, (suffix, function) in STAGES.items():
+        out[stage] = sum(
+            figures[3]
+            for (file, _, name), figures in entries.items()
+            if file.endswith(suffix) and name == function
+        )
+    return out
+
+
+def report_lines(figures: dict[str, float]) -> list[str]:
+    return [f"{key:32s} {value:.4g}" for key, value in figures.items()]
+
+
+def main(argv: list[str]) -> int:
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs", flush=True)
+    for line in report_lines(benchmark()):
+        print("  " + line, flush=True)
+    if "--profile" in argv:
+        split = profile_split()
+        total = split["warm_in_process_s"]
+        print(f"  warm job under cProfile (fresh process): {total:.2f} s")
+        for stage, seconds in split.items():
+            if stage != "warm_in_process_s":
+                print(f"    {stage:28s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

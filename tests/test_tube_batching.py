@@ -1,0 +1,96 @@
+"""The batched forms of the tube steps give the floats of the loops they replace (issue 13).
+
+Each vectorised function is compared, bit for bit, with the plain loop it replaced, written out
+here: a speed-up of a proof step must not change the proof.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+from viscert.arithmetic import face_lifting
+from viscert.arithmetic.face_lifting import SLAB_SPLITS, FilippovIntervals
+from viscert.arithmetic.interval import Interval
+from viscert.arithmetic.interval_codegen import run
+from viscert.mission import leader_tube
+from viscert.models.leader_plan import leader_plan
+from viscert.models.map_format import default_map
+
+FloatArray = NDArray[np.float64]
+
+
+def _slabs_by_loop(
+    tube_lo: FloatArray, tube_hi: FloatArray, faces: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The face slabs box by box (the loop ``face_lifting._slabs`` had before it was indexed)."""
+    n = tube_lo.size
+    inner = [k / SLAB_SPLITS for k in range(1, SLAB_SPLITS)]
+    cuts = [
+        [tube_lo[j], *(tube_lo[j] + f * (tube_hi[j] - tube_lo[j]) for f in inner), tube_hi[j]]
+        for j in range(n)
+    ]
+    box_lo, box_hi = [], []
+    for f in range(2 * n):
+        i = f // 2
+        others = [j for j in range(n) if j != i]
+        for pieces in itertools.product(range(SLAB_SPLITS), repeat=n - 1):
+            blo, bhi = np.empty(n), np.empty(n)
+            for j, k in zip(others, pieces, strict=True):
+                blo[j], bhi[j] = cuts[j][k], cuts[j][k + 1]
+            blo[i], bhi[i] = faces[f]
+            box_lo.append(blo)
+            box_hi.append(bhi)
+    return np.array(box_lo), np.array(box_hi)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_slabs_are_the_loops_boxes(n: int) -> None:
+    rng = np.random.default_rng(13 + n)
+    for _ in range(50):
+        lo = rng.normal(size=n) * 10.0 ** rng.integers(-8, 3)
+        hi = lo + np.abs(rng.normal(size=n)) * rng.choice([0.0, 1e-9, 1.0], size=n)
+        faces = np.sort(rng.normal(size=(2 * n, 2)), axis=1)
+        got = face_lifting._slabs(lo, hi, faces)
+        want = _slabs_by_loop(lo, hi, faces)
+        for g, w in zip(got, want, strict=True):
+            assert g.shape == w.shape
+            np.testing.assert_array_equal(g, w)
+
+
+def _w_over_by_loop(box: tuple[FloatArray, FloatArray], u: float, k: float) -> tuple[float, float]:
+    """w_L over one box of (rho_L, psi_L, e) as ``leader_tube._w_over`` computed it before the
+    steps were batched (np.linspace per coordinate, one program run per box)."""
+    lo, hi = box
+    splits = leader_tube.W_SPLITS
+    cuts = [np.linspace(lo[j], hi[j], splits + 1) for j in range(3)]
+    cuts = [np.concatenate(([lo[j]], c[1:-1], [hi[j]])) for j, c in enumerate(cuts)]
+    grid = np.array(np.meshgrid(*[range(splits)] * 3, indexing="ij")).reshape(3, -1)
+    args = [Interval(cuts[j][grid[j]], cuts[j][grid[j] + 1]) for j in range(3)]
+    n = grid.shape[1]
+    args += [Interval(np.full(n, u), np.full(n, u)), Interval(np.full(n, k), np.full(n, k))]
+    (w,), _ = run(leader_tube._programs()["w"], FilippovIntervals, args)
+    if np.isnan(w.lo).any() or np.isnan(w.hi).any():
+        return -math.inf, math.inf
+    return float(w.lo.min()), float(w.hi.max())
+
+
+def test_batched_w_is_the_per_box_w() -> None:
+    """Random boxes of the field phase (some of zero width in some coordinates, some through
+    rho_L = 0) in one batch, each against its own run."""
+    plan = leader_plan(default_map(), {0: 3.42})
+    rng = np.random.default_rng(17)
+    centre = np.column_stack(
+        [rng.uniform(-0.5, 8.0, 60), rng.uniform(-3.0, 3.0, 60), rng.uniform(-2.0, 2.0, 60)]
+    )
+    width = np.abs(rng.normal(size=(60, 3))) * rng.choice([0.0, 1e-6, 0.3], size=(60, 3))
+    lo, hi = centre - width, centre + width
+    got = leader_tube._w_over_many(lo, hi, plan.u_L, plan.k_L)
+    want = np.array(
+        [_w_over_by_loop((lo[i], hi[i]), plan.u_L, plan.k_L) for i in range(lo.shape[0])]
+    )
+    np.testing.assert_array_equal(got, want)
+    assert (lo[:, 0] < 0.0).any() and (width == 0.0).any()  # both kinds of box were tried
