@@ -1,4 +1,4 @@
-"""The batched forms of the tube steps give the floats of the loops they replace (issue 13).
+"""The batched and reused tube steps give the floats of the loops they replace (issue 13).
 
 Each vectorised function is compared, bit for bit, with the plain loop it replaced, written out
 here: a speed-up of a proof step must not change the proof.
@@ -6,6 +6,7 @@ here: a speed-up of a proof step must not change the proof.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -16,9 +17,19 @@ from viscert.arithmetic import face_lifting
 from viscert.arithmetic.face_lifting import SLAB_SPLITS, FilippovIntervals
 from viscert.arithmetic.interval import Interval
 from viscert.arithmetic.interval_codegen import run
-from viscert.mission import leader_tube
+from viscert.mission import follower_tube, leader_tube
+from viscert.mission.follower_tube import (
+    REACH_STEP,
+    SCHEDULE_WINDOW,
+    LeaderSchedule,
+    reach,
+    reach_run,
+)
+from viscert.mission.turns import start_box
 from viscert.models.leader_plan import leader_plan
 from viscert.models.map_format import default_map
+from viscert.models.numeric import scenario_vector
+from viscert.models.parameters import Gains
 
 FloatArray = NDArray[np.float64]
 
@@ -94,3 +105,40 @@ def test_batched_w_is_the_per_box_w() -> None:
     )
     np.testing.assert_array_equal(got, want)
     assert (lo[:, 0] < 0.0).any() and (width == 0.0).any()  # both kinds of box were tried
+
+
+def _schedule(w: FloatArray) -> LeaderSchedule:
+    """Windows of SCHEDULE_WINDOW with u_L = 1 and the w_L ranges [w - 0.01, w + 0.01]."""
+    edges = SCHEDULE_WINDOW * np.arange(w.size + 1, dtype=np.float64)
+    u = np.tile([1.0, 1.0], (w.size, 1))
+    return LeaderSchedule(edges, u, np.column_stack([w - 0.01, w + 0.01]))
+
+
+def test_tube_reusing_an_earlier_one_is_the_same_tube() -> None:
+    """Two leader schedules equal for the first 2 s: the second tube, given the first as
+    ``previous``, takes its first 2 s from it and is bit for bit the tube computed afresh."""
+    cellmap = default_map()
+    scenario = dataclasses.replace(cellmap.scenario, gains=Gains(1.0, 1.14592))
+    params, start = scenario_vector(scenario), start_box(cellmap)
+    kind = scenario.law.kind
+    rng = np.random.default_rng(5)
+    w_a = rng.uniform(-0.2, 0.2, 20)
+    w_b = np.concatenate([w_a[:10], rng.uniform(-0.2, 0.2, 10)])
+    first = reach(kind, params, start, _schedule(w_a), 3.9)
+    run = reach_run(kind, params, start, _schedule(w_a), first)
+    shared = follower_tube._reusable(
+        run, kind, tuple(params), start, _schedule(w_b), 3.9, REACH_STEP
+    )
+    assert shared is not None
+    assert shared.t[-1] == pytest.approx(10 * SCHEDULE_WINDOW, abs=REACH_STEP)  # windows 0-9
+    fresh = reach(kind, params, start, _schedule(w_b), 3.9)
+    again = reach(kind, params, start, _schedule(w_b), 3.9, previous=run)
+    assert fresh.failure is None and again.failure is None and fresh.t[-1] == 3.9
+    for got, want in ((again.t, fresh.t), (again.lo, fresh.lo), (again.hi, fresh.hi)):
+        np.testing.assert_array_equal(got, want)
+    assert not np.array_equal(fresh.hi, first.hi)  # the schedules did differ after 2 s
+    other = dataclasses.replace(run, params=(*run.params[:-1], run.params[-1] + 1.0))
+    assert (
+        follower_tube._reusable(other, kind, tuple(params), start, _schedule(w_b), 3.9, REACH_STEP)
+        is None
+    )

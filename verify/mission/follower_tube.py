@@ -144,6 +144,58 @@ class Reach:
         return float(max(abs(float(y.lo)), abs(float(y.hi))))
 
 
+@dataclass(frozen=True)
+class TubeRun:
+    """A continuous-time tube with everything :func:`reach` computed it from: a later call
+    with the same law, constants, start box and step reuses its steps as long as its leader
+    schedule gives the same enclosures (the steps are then the same floats)."""
+
+    kind: LawKind
+    params: tuple[float, ...]
+    start: tuple[FloatArray, FloatArray]
+    schedule: LeaderSchedule
+    step: float
+    tube: Reach
+
+
+def _reusable(
+    run: TubeRun | None,
+    kind: LawKind,
+    params: tuple[float, ...],
+    start: tuple[FloatArray, FloatArray],
+    schedule: LeaderSchedule,
+    t_end: float,
+    step: float,
+) -> Reach | None:
+    """The leading steps of ``run.tube`` that :func:`reach` would compute again for these
+    inputs (None: not one): same inputs, and per step the same length and the same leader
+    enclosures over it. Each step of the tube depends on nothing else."""
+    if (
+        run is None
+        or run.kind is not kind
+        or run.params != params
+        or run.step != step
+        or not all(np.array_equal(a, b) for a, b in zip(run.start, start, strict=True))
+    ):
+        return None
+    times, n = run.tube.t, 0
+    while n + 1 < times.size:
+        t = float(times[n])
+        h = min(step, t_end - t)
+        if not (t < t_end and t + h == float(times[n + 1])):
+            break
+        try:
+            if run.schedule.at(t, t + h) != schedule.at(t, t + h):
+                break
+        except ValueError:
+            break
+        n += 1
+    if n == 0:
+        return None
+    rows = slice(0, n + 1)
+    return Reach(times[rows], run.tube.lo[rows], run.tube.hi[rows])
+
+
 def in_polar_domain(lo: FloatArray, hi: FloatArray) -> bool:
     """rho > 0 and |phi| < pi/2 on the whole box (lo, hi are linear between steps, so the
     ends of a step bound it)."""
@@ -160,12 +212,15 @@ def reach(
     step: float = REACH_STEP,
     progress: Progress | None = None,
     budget: Budget = REACH_BUDGET,
+    previous: TubeRun | None = None,
 ) -> Reach:
     """The box tube from ``start`` = (lo, hi) of (rho, theta, phi) at t = 0 up to ``t_end``.
 
     ``params`` are the scenario constants in the order of :data:`viscert.models.symbols.SCENARIO`.
     The tube stops early (``failure`` says why) where the polar model stops being valid
     (rho <= 0 or |phi| >= pi/2), a step finds no consistent slab or ``budget`` runs out.
+    ``previous``: a tube computed before (:func:`reach_run`); the steps it shares with this
+    one are taken from it, not computed again (the result is the same).
     """
     if kind not in (LawKind.LOS, LawKind.LOS_MEASURED):
         return Reach(np.zeros(1), *(np.atleast_2d(b) for b in start), failure=f"law {kind.value}")
@@ -179,7 +234,22 @@ def reach(
         nxt = lift(program, history[1][-1], history[2][-1], h, [u, w, *((p, p) for p in params)])
         return f"no consistent slab at t = {t:.3f} s" if nxt is None else nxt
 
-    return march(start, t_end, advance, step=step, budget=budget, progress=progress)
+    prefix = _reusable(previous, kind, tuple(params), start, schedule, t_end, step)
+    return march(start, t_end, advance, step=step, budget=budget, progress=progress, prefix=prefix)
+
+
+def reach_run(
+    kind: LawKind,
+    params: Sequence[float],
+    start: tuple[FloatArray, FloatArray],
+    schedule: LeaderSchedule,
+    tube: Reach,
+    *,
+    step: float = REACH_STEP,
+) -> TubeRun:
+    """The record of a :func:`reach` call, for the ``previous`` of a later one."""
+    lo, hi = (np.array(b, dtype=np.float64) for b in start)
+    return TubeRun(kind, tuple(float(p) for p in params), (lo, hi), schedule, step, tube)
 
 
 def schedule_ended(schedule: LeaderSchedule) -> str:
@@ -202,11 +272,16 @@ def march(
     budget: Budget,
     progress: Progress | None,
     label: str = "offset reach",
+    prefix: Reach | None = None,
 ) -> Reach:
     """The box tube from ``start`` to ``t_end`` by ``advance``, shared by the continuous-time
     and the sampled follower: steps of ``step`` (the last ends at t_end exactly), a stop when
     the budget runs out, ``advance`` returns a failure (no next box, the leader schedule ends)
-    or the box leaves the polar model's domain."""
+    or the box leaves the polar model's domain.
+
+    ``prefix``: the first steps, already computed by this same ``advance`` (the caller
+    vouches for that, e.g. :func:`reach` by :class:`TubeRun`); the march goes on from its
+    last box, its steps counted against the budget."""
     lo, hi = (np.asarray(b, dtype=np.float64) for b in start)
     times, los, his = [0.0], [lo], [hi]
     failure = (
@@ -214,6 +289,20 @@ def march(
     )
     t, n = 0.0, 0
     meter = Meter(budget)
+    if prefix is not None and failure is None:
+        for j in range(1, prefix.t.size):
+            try:
+                meter.step()
+            except IntegrationStopped as stop:
+                failure = f"{stop.outcome.value} ({stop.reason}) at t = {t:.3f} s"
+                break
+            t, n = float(prefix.t[j]), n + 1
+            times.append(t)
+            los.append(prefix.lo[j])
+            his.append(prefix.hi[j])
+            if progress is not None and n % 500 == 0:
+                progress(f"{label}: t = {t:.1f} / {t_end:.1f} s")
+        lo, hi = los[-1], his[-1]
     while failure is None and t < t_end:
         try:
             meter.step()

@@ -73,6 +73,7 @@ from viscert.mission.follower_tube import (
     LeaderSchedule,
     Progress,
     Reach,
+    TubeRun,
     in_polar_domain,
     march,
     reach,
@@ -340,15 +341,25 @@ def sampled_reach(
     step: float = REACH_STEP,
     progress: Progress | None = None,
     budget: Budget = REACH_BUDGET,
+    previous: TubeRun | None = None,
 ) -> Reach:
     """The box tube of the sampled follower from ``start`` up to ``t_end`` (module docstring).
 
     Same contract as :func:`viscert.mission.follower_tube.reach`, for the follower that holds
-    ``time``'s delayed, noisy commands; the continuous-time tube when ``time`` is zero.
+    ``time``'s delayed, noisy commands; the continuous-time tube when ``time`` is zero (only
+    that one reuses the steps of ``previous``).
     """
     if time.continuous:
         return reach(
-            kind, params, start, schedule, t_end, step=step, progress=progress, budget=budget
+            kind,
+            params,
+            start,
+            schedule,
+            t_end,
+            step=step,
+            progress=progress,
+            budget=budget,
+            previous=previous,
         )
     if kind not in (LawKind.LOS, LawKind.LOS_MEASURED):
         return Reach(np.zeros(1), *(np.atleast_2d(b) for b in start), failure=f"law {kind.value}")

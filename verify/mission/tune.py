@@ -179,13 +179,25 @@ def _cached_tube(cellmap: CellMap, radii: tuple[tuple[int, float], ...]) -> Lead
 
 
 def _prove(
-    cellmap: CellMap, gains: Gains, trace: MissionTrace, tube: LeaderTube, say: Progress
+    cellmap: CellMap,
+    gains: Gains,
+    trace: MissionTrace,
+    tube: LeaderTube,
+    say: Progress,
+    previous: FollowerTube | None = None,
 ) -> tuple[dict[int, OffsetProof], FollowerTube]:
-    """The follower's tube for ``gains`` along the leader's plan, and the offsets it proves."""
+    """The follower's tube for ``gains`` along the leader's plan, and the offsets it proves
+    (``previous``: the tube of an earlier round, whose shared first steps are reused)."""
     say("proving the follower offsets at the corners (box reachability)")
     scenario = dataclasses.replace(cellmap.scenario, gains=gains)
     follower = follower_tube(
-        cellmap, scenario, trace, margin=LEADER_MARGIN, leader=tube, progress=say
+        cellmap,
+        scenario,
+        trace,
+        margin=LEADER_MARGIN,
+        leader=tube,
+        progress=say,
+        previous=previous,
     )
     return prove_offsets(cellmap, follower), follower
 
@@ -261,11 +273,13 @@ def tune_mission(
     stated = stated_offset(cellmap, follower_offset)[0] is not None
     planned: dict[int, OffsetProof] = {}
     tuned_state: tuple[Gains, float] | None = None
+    earlier: FollowerTube | None = None  # the last round's tube: its shared steps are reused
     for _ in range(OFFSET_ROUNDS):
         turns = plan_turns(cellmap, follower_offset, None, planned)
         turns, sources, tuned_state, trace, tube = _settle(cellmap, turns, choose, say, tuned_state)
         gains = tuned_state[0]
-        proved, follower = _prove(cellmap, gains, trace, tube, say)
+        proved, follower = _prove(cellmap, gains, trace, tube, say, earlier)
+        earlier = follower
         nothing = not planned and all(p.value is None for p in proved.values())
         if stated or proved == planned or nothing:
             break
@@ -275,7 +289,7 @@ def tune_mission(
         turns = plan_turns(cellmap, follower_offset, None, None)
         turns, sources, tuned_state, trace, tube = _settle(cellmap, turns, choose, say, tuned_state)
         gains = tuned_state[0]
-        proved, follower = _prove(cellmap, gains, trace, tube, say)  # for this replay's plan
+        proved, follower = _prove(cellmap, gains, trace, tube, say, earlier)  # this plan's
     turns = _with_proofs(turns, proved)
     w_tuned, tuned = max(results.items())
     cells = _certify_cells(

@@ -25,7 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from viscert.mission.convoy_turns import convoy_radius
-from viscert.mission.follower_tube import SCHEDULE_WINDOW, Reach, leader_schedule
+from viscert.mission.follower_tube import (
+    SCHEDULE_WINDOW,
+    Reach,
+    TubeRun,
+    leader_schedule,
+    reach_run,
+)
 from viscert.mission.leader_tube import LeaderTube
 from viscert.mission.plan import TurnPlan
 from viscert.mission.sampled_tube import sampled_reach
@@ -229,6 +235,9 @@ class FollowerTube:
     tube: Reach | None
     events: dict[int, tuple[float, float]]
     how: str
+    #: What a continuous-time ``tube`` was computed from, for :func:`follower_tube`'s
+    #: ``previous`` (None: nothing to reuse).
+    run: TubeRun | None = dataclasses.field(default=None, repr=False, compare=False)
 
 
 def follower_tube(
@@ -239,6 +248,7 @@ def follower_tube(
     margin: float,
     leader: LeaderTube | None = None,
     progress: Callable[[str], None] | None = None,
+    previous: FollowerTube | None = None,
 ) -> FollowerTube:
     """One box tube of F from the map's start poses: :func:`viscert.mission.follower_tube.reach`,
     or for a sampled follower :func:`viscert.mission.sampled_tube.sampled_reach`.
@@ -246,7 +256,9 @@ def follower_tube(
     The leader's inputs and the exit events t* come from the proved ``leader`` tube when it
     enclosed the whole plan (the tube then runs to the end of the mission); otherwise from
     the replay (w_L sampled and widened by ``margin``, a stated margin; t* between two
-    samples; the tube runs to the last corner).
+    samples; the tube runs to the last corner). ``previous``: an earlier tube of this
+    follower (e.g. for other corner radii), whose steps before the leader's inputs differ
+    are reused (the same floats: :class:`viscert.mission.follower_tube.TubeRun`).
     """
     at = corners(cellmap)
     if leader is not None and leader.failure is None:
@@ -268,16 +280,19 @@ def follower_tube(
         return FollowerTube(None, events, how)
     if not scenario.time.continuous:
         how += "; sampled follower: held, delayed, noisy command bounded as a disturbance"
+    params, start = scenario_vector(scenario), start_box(cellmap)
     tube = sampled_reach(
         scenario.law.kind,
-        scenario_vector(scenario),
+        params,
         scenario.time,
-        start_box(cellmap),
+        start,
         schedule,
         t_end,
         progress=progress,
+        previous=None if previous is None else previous.run,
     )
-    return FollowerTube(tube, events, how)
+    run = reach_run(scenario.law.kind, params, start, schedule, tube)
+    return FollowerTube(tube, events, how, run if scenario.time.continuous else None)
 
 
 def start_box(cellmap: CellMap) -> tuple[FloatArray, FloatArray]:
