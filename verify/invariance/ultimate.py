@@ -168,8 +168,28 @@ def certify_ultimate(
         )
     alpha = scenario.sensor.alpha
     r_d, r_0 = scenario.formation.r_d, scenario.formation.r_0
-    last: tuple[FaceResult, ...] = ()
     e_room = min(r_d - 2 * r_0, scenario.sensor.front_distance - r_d) * (1 - ROOM_INSET)
+
+    def prove(faces: tuple[Face, ...], results: dict[int, FaceResult], order: list[int]) -> bool:
+        """Bound the faces of ``order`` not in ``results`` yet; False at the first one not
+        proved (the rest are left)."""
+        for i in order:
+            if i in results:
+                continue
+            if progress:
+                progress(f"ultimate set: {faces[i].name}")
+            # Only the sign matters here: no refinement towards a tight margin.
+            model = face_model(scenario.law.kind, faces[i])
+            results[i] = bound_face(model, scenario, max_boxes=max_boxes, margin_tol=math.inf)
+            if results[i].verdict is not Verdict.CERTIFIED:
+                return False
+        return True
+
+    # The first face not proved ends a trial, and the attraction shells (the faces that fail
+    # first) go first: a failed trial derives one or two faces, not all eight (seconds of
+    # sympy each on a cold cache). What is returned is what bounding every face in order
+    # gives: a proved trial has them all; the reported failed trial is completed.
+    trial: tuple[tuple[Face, ...], dict[int, FaceResult]] | None = None
     for phi_inflation, e_inflation in INFLATIONS:
         # The range faces get worse as phi_u grows (cos(phi) shrinks), so e_u is searched
         # again for the inflated phi_u before it is inflated itself.
@@ -180,16 +200,18 @@ def certify_ultimate(
         if e_needed is None:
             break
         e_u = min(e_needed * e_inflation, e_room)
-        results = []
-        for face in ultimate_faces(phi_u, e_u) + attraction_shells(phi_u, e_u):
-            if progress:
-                progress(f"ultimate set: {face.name}")
-            # Only the sign matters here: no refinement towards a tight margin.
-            model = face_model(scenario.law.kind, face)
-            results.append(bound_face(model, scenario, max_boxes=max_boxes, margin_tol=math.inf))
-        last = tuple(results)
-        if all(r.verdict is Verdict.CERTIFIED for r in results):
-            return UltimateSet(Verdict.CERTIFIED, phi_u, e_u, e_u, eps_paper, last)
+        faces = ultimate_faces(phi_u, e_u) + attraction_shells(phi_u, e_u)
+        trial = (faces, {})
+        shells_first = sorted(range(len(faces)), key=lambda i: faces[i].name.startswith("U:"))
+        if prove(faces, trial[1], shells_first):
+            done = tuple(trial[1][i] for i in range(len(faces)))
+            return UltimateSet(Verdict.CERTIFIED, phi_u, e_u, e_u, eps_paper, done)
+    last: tuple[FaceResult, ...] = ()
+    if trial is not None:
+        faces, results = trial
+        for i in range(len(faces)):  # every face's result, each bound once
+            prove(faces, results, [i])
+        last = tuple(results[i] for i in range(len(faces)))
     return UltimateSet(
         Verdict.UNKNOWN, None, None, None, eps_paper, last, "candidate boxes could not be proved"
     )
