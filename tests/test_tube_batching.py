@@ -142,3 +142,37 @@ def test_tube_reusing_an_earlier_one_is_the_same_tube() -> None:
         follower_tube._reusable(other, kind, tuple(params), start, _schedule(w_b), 3.9, REACH_STEP)
         is None
     )
+
+
+def _same_tubes(a: leader_tube.LeaderTube, b: leader_tube.LeaderTube) -> bool:
+    """Every span, field by field (arrays bit for bit), the exits and the failure."""
+    if (a.exits, a.failure, a.complete_cells, len(a.spans)) != (
+        b.exits,
+        b.failure,
+        b.complete_cells,
+        len(b.spans),
+    ):
+        return False
+    for x, y in zip(a.spans, b.spans, strict=True):
+        for f in dataclasses.fields(x):
+            u, v = getattr(x, f.name), getattr(y, f.name)
+            same = np.array_equal(u, v) if isinstance(u, np.ndarray) else u == v
+            if not same:
+                return False
+    return True
+
+
+def test_leader_tube_reusing_a_field_is_the_same_tube(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Tubes of the built-in plan for two radii share the first field phase: the second,
+    computed after the first, is the tube computed with nothing remembered."""
+    cellmap = default_map()
+    monkeypatch.setattr(leader_tube, "_FIELDS", {})
+    fresh = leader_tube.leader_tube(cellmap, {0: 3.0})
+    monkeypatch.setattr(leader_tube, "_FIELDS", {})  # forget it
+    first = leader_tube.leader_tube(cellmap, {0: 3.42})
+    assert len(leader_tube._FIELDS) == 2
+    again = leader_tube.leader_tube(cellmap, {0: 3.0})
+    assert fresh.failure is None and _same_tubes(again, fresh)
+    assert not _same_tubes(first, fresh)
+    assert again.spans[0] is first.spans[0]  # taken from the first tube, not computed again
+    assert len(leader_tube._FIELDS) == 3  # leg 1 for the second radius was enclosed anew

@@ -344,6 +344,12 @@ def _widen(times: Times, duration: tuple[float, float]) -> Times:
     return lo - TIME_RTOL * abs(lo) - TIME_ATOL, hi + TIME_RTOL * abs(hi) + TIME_ATOL
 
 
+#: Field phases enclosed so far, by their inputs: (end box, t*), the span, steps taken.
+_FIELDS: dict[tuple[object, ...], tuple[tuple[Box, Times], Span, int]] = {}
+#: Field phases kept at most (a map has a few legs; tubes for a few radii are asked for).
+MAX_FIELDS = 64
+
+
 class _Builder:
     """Walks the legs of the plan, appending spans (private to :func:`leader_tube`)."""
 
@@ -364,7 +370,50 @@ class _Builder:
         return (*leg.centre, leg.direction)
 
     def field(self, k: int, start: Box, t0: Times) -> tuple[Box, Times] | str:
-        """The field phase of leg k from the box ``start`` of (rho_L, psi_L, e): (end box, t*)."""
+        """The field phase of leg k from the box ``start`` of (rho_L, psi_L, e): (end box, t*).
+
+        A phase enclosed before from the same inputs (another tube of this plan for other
+        radii shares its first leg) is taken from :data:`_FIELDS`, its steps charged to the
+        budget; the span and the end are the same floats either way.
+        """
+        leg, last = self.plan.legs[k], k == len(self.plan.legs) - 1
+        key = (
+            k,
+            self.centre(leg),
+            last,
+            self.plan.goal_stop if last else None,
+            self.u,
+            self.k,
+            start[0].tobytes(),
+            start[1].tobytes(),
+            t0,
+        )
+        found = _FIELDS.get(key)
+        if found is not None and self.meter.steps + found[2] <= self.meter.budget.max_steps:
+            (end, t_event), span, steps = found
+            self.meter.steps += steps
+            try:
+                self.meter.check()
+            except IntegrationStopped:
+                self.meter.steps -= steps  # over the wall-time budget: enclose it afresh
+            else:
+                self.spans.append(span)
+                self.complete.add(k)
+                return (end[0].copy(), end[1].copy()), t_event
+        before = self.meter.steps
+        out = self._field(k, start, t0)
+        if not isinstance(out, str):
+            if len(_FIELDS) >= MAX_FIELDS:
+                _FIELDS.clear()
+            _FIELDS[key] = (
+                ((out[0][0].copy(), out[0][1].copy()), out[1]),
+                self.spans[-1],
+                self.meter.steps - before,
+            )
+        return out
+
+    def _field(self, k: int, start: Box, t0: Times) -> tuple[Box, Times] | str:
+        """:meth:`field`, computed."""
         legs = self.plan.legs
         last = k == len(legs) - 1
         lo, hi = start
