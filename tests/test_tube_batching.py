@@ -17,7 +17,7 @@ from viscert.arithmetic import face_lifting
 from viscert.arithmetic.face_lifting import SLAB_SPLITS, FilippovIntervals
 from viscert.arithmetic.interval import Interval
 from viscert.arithmetic.interval_codegen import run
-from viscert.mission import follower_tube, leader_tube
+from viscert.mission import clearance, follower_tube, leader_tube
 from viscert.mission.follower_tube import (
     REACH_STEP,
     SCHEDULE_WINDOW,
@@ -176,3 +176,17 @@ def test_leader_tube_reusing_a_field_is_the_same_tube(monkeypatch: pytest.Monkey
     assert not _same_tubes(first, fresh)
     assert again.spans[0] is first.spans[0]  # taken from the first tube, not computed again
     assert len(leader_tube._FIELDS) == 3  # leg 1 for the second radius was enclosed anew
+
+
+def test_sight_clearance_in_chunks_is_all_pairs_at_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The sight bound of 300 random box pairs (a few metres apart, as leader and follower)
+    in chunks equals the one-array computation."""
+    cellmap = default_map()
+    rng = np.random.default_rng(3)
+    leader = rng.uniform(-1.0, 25.0, size=(300, 2))
+    centres = np.stack([leader, leader + rng.uniform(-3.0, 3.0, size=(300, 2))])
+    half = np.abs(rng.normal(scale=0.05, size=(2, 300, 2)))
+    boxes = (centres[0] - half[0], centres[0] + half[0], centres[1] - half[1], centres[1] + half[1])
+    chunked = clearance._sight_clearance(cellmap, *boxes)
+    monkeypatch.setattr(clearance, "SIGHT_CHUNK", 10**9)
+    np.testing.assert_array_equal(chunked, clearance._sight_clearance(cellmap, *boxes))

@@ -58,6 +58,8 @@ WALL_SLACK = 1e-9
 RADIUS_RTOL = 1e-12
 #: Largest spacing [m] of the points checked along the segment between box centres.
 SIGHT_SPACING = 0.02
+#: Leader-follower pairs whose sight segments are sampled at a time (memory, not accuracy).
+SIGHT_CHUNK = 128
 
 
 @dataclass(frozen=True)
@@ -206,8 +208,14 @@ def _sight_clearance(
     length = np.hypot(*(fc - lc).T)
     count = int(np.ceil(length.max() / SIGHT_SPACING)) + 1
     frac = np.linspace(0.0, 1.0, count)
-    qx = lc[:, 0, None] + frac[None, :] * (fc[:, 0] - lc[:, 0])[:, None]
-    qy = lc[:, 1, None] + frac[None, :] * (fc[:, 1] - lc[:, 1])[:, None]
-    d = cellmap.wall_distance(qx, qy).min(axis=1)
+    d = np.empty(len(lc))
+    # SIGHT_CHUNK pairs at a time: wall_distance is point by point, and its (points x walls)
+    # temporaries for all pairs at once outgrow the caches (several times slower)
+    for first in range(0, len(lc), SIGHT_CHUNK):
+        rows = slice(first, first + SIGHT_CHUNK)
+        a, b = lc[rows], fc[rows]
+        qx = a[:, 0, None] + frac[None, :] * (b[:, 0] - a[:, 0])[:, None]
+        qy = a[:, 1, None] + frac[None, :] * (b[:, 1] - a[:, 1])[:, None]
+        d[rows] = cellmap.wall_distance(qx, qy).min(axis=1)
     spacing = length / (count - 1)
     return d - radius - 0.5 * spacing - WALL_SLACK
