@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -149,6 +150,13 @@ def corner_geometry(cellmap: CellMap, k: int, offset: float | None) -> TurnGeome
     )
 
 
+@functools.lru_cache(maxsize=256)
+def _interval(geometry: TurnGeometry) -> TurnInterval:
+    """:func:`viscert.models.turning.turn_interval`, once per geometry (a pure function of
+    the frozen geometry; the tuner plans the same corner several times, ~0.2 s each)."""
+    return turn_interval(geometry)
+
+
 def midpoint(interval: TurnInterval) -> float | None:
     """The middle of the safe interval, None when the turn is infeasible."""
     if not interval.feasible or interval.R_L_min is None or interval.R_L_max is None:
@@ -158,7 +166,7 @@ def midpoint(interval: TurnInterval) -> float | None:
 
 def straight_behind(turn: TurnPlan) -> TurnInterval:
     """The corner's interval for Y = 0 (F straight behind L): the widest one it can have."""
-    return turn_interval(dataclasses.replace(turn.interval.geometry, follower_offset=0.0))
+    return _interval(dataclasses.replace(turn.interval.geometry, follower_offset=0.0))
 
 
 def replay_radius(cellmap: CellMap, turn: TurnPlan) -> float:
@@ -188,7 +196,7 @@ def plan_turns(
             offset, source = proof.value, SOURCE_PROVED
         else:
             offset, source = None, SOURCE_NONE
-        interval = turn_interval(corner_geometry(cellmap, k, offset))
+        interval = _interval(corner_geometry(cellmap, k, offset))
         R_L = convoy_radius(interval, cellmap.followers) if given is None else given[k]
         names = (cellmap.plan_cells[k].name, cellmap.plan_cells[k + 1].name)
         turns.append(
