@@ -4,7 +4,8 @@ Machines are noisy, so the figures that matter are ratios against a baseline tim
 - interval certificate vs. the sampling falsifier on the same scenario (issue 3);
 - the certified gain region (CEGIS) vs. a naive grid of certificates over the same box
   (issue 4), and the tuning time with its number of CEGIS rounds;
-- the proved leader and follower-offset tubes vs. one replay of the mission (issue 6);
+- the proved leader and follower-offset tubes vs. one replay of the mission (issue 6), and
+  ``viscert tune --map`` cold and warm vs. a warm ``viscert certify`` (bench_tune_map.py);
 - the generated interval kernels vs. the op-by-op interpreter, and whole ``viscert`` processes
   with a warm derivation cache vs. none (issue 13, bench_kernel.py);
 - sampled control, ``viscert chain``, the reachability estimates, random ``--no-collision``
@@ -12,7 +13,7 @@ Machines are noisy, so the figures that matter are ratios against a baseline tim
   installed.
 
 Every section runs in its own process (``python bench.py --section NAME``) under a wall-time
-budget (:data:`SECTIONS`, in all under 10 minutes): a section over its budget is stopped and
+budget (:data:`SECTIONS`, in all under 12 minutes): a section over its budget is stopped and
 says so, and the next one runs. The derivation cache on disk carries the generated code from
 one section to the next. ``python bench.py NAME ...`` runs only the named sections.
 """
@@ -140,6 +141,15 @@ def section_mission() -> None:
         print(f"  {key:32s} {value:.4g}")
 
 
+def section_tune_map() -> None:
+    print("== viscert tune --map (issue 13: the main job), cold and warm, vs a warm certify ==")
+    from bench_tune_map import benchmark as tune_map_benchmark
+    from bench_tune_map import report_lines as tune_map_lines
+
+    for line in tune_map_lines(tune_map_benchmark()):
+        print("  " + line)
+
+
 def section_sos() -> None:
     print("== SOS (one SDP + exact check) next to the interval method, same questions ==")
     from bench_sos import benchmark as sos_benchmark
@@ -213,12 +223,13 @@ NO_COLLISION_COUNT = 100
 HJ_GRID, HJ_HORIZON = 31, 2.0
 
 #: Each section: its function and its wall-time budget [s] (idle 2-core machine, with slack;
-#: the budgets add up to under 10 minutes).
+#: the budgets add up to under 12 minutes).
 SECTIONS: dict[str, tuple[Callable[[], None], float]] = {
     "warm-up": (section_warm_up, 60.0),
     "intervals": (section_intervals, 30.0),
     "gains": (section_gains, 35.0),
     "mission": (section_mission, 35.0),
+    "tune-map": (section_tune_map, 90.0),
     "sos": (section_sos, 45.0),
     "kernel": (section_kernel, 110.0),
     "sampled": (section_sampled, 50.0),

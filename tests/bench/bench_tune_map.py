@@ -4,7 +4,7 @@ measured in the same run.
 * ``viscert tune --map --json`` as a whole process on the built-in map: cold (a fresh, empty
   derivation cache, ``VISCERT_CACHE_DIR`` pointing at a new folder: the first run on a
   machine) and warm (the same folder again: every later run). The two printed plans must be
-  equal (a cache that changed a proof would show here).
+  equal (``plans_equal_cold_warm`` 1: a cache that changed a proof would show here).
 * Baseline: a warm ``viscert certify`` process (start-up plus one interval certificate), timed
   in the same run, so that the ratios compare runs on a shared machine.
 * ``--profile``: the warm job in process under cProfile, its wall time split over the stages
@@ -12,18 +12,21 @@ measured in the same run.
   shares need not add up to 100 %).
 
 Run alone: ``python bench_tune_map.py [--profile]`` (from tests/bench), or as the ``tune-map``
-section of ``make bench``. ``VISCERT_BENCH_CPU=1`` reports CPU seconds instead of wall seconds.
+section of ``make bench``. Each process is timed in wall and CPU seconds (user + system: on a
+shared machine the wall time mostly measures the others).
 """
 
 from __future__ import annotations
 
 import os
 import pstats
+import resource
 import subprocess
 import sys
 import tempfile
+import time
 
-from bench_kernel import _installed_environment, _process
+from bench_kernel import _installed_environment
 
 #: Warm baseline processes timed (the best is kept).
 BASELINE_REPEATS = 3
@@ -40,33 +43,43 @@ STAGES: dict[str, tuple[str, str]] = {
 }
 
 
-def _plan(argv: list[str], cache: str) -> str:
-    """The JSON the command prints (checked equal between cold and warm runs)."""
+def _run(argv: list[str], cache: str) -> tuple[float, float, str]:
+    """(wall seconds, CPU seconds of the process, its stdout); raises on a crash."""
     env = {**_installed_environment(), "VISCERT_CACHE_DIR": cache}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
     done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
-    return done.stdout
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode not in (0, 1, 3):
+        raise RuntimeError(f"{argv}: exit {done.returncode}: {done.stderr[-400:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, done.stdout
 
 
 def benchmark() -> dict[str, float]:
-    """Seconds of ``tune --map`` cold and warm and of the warm-certify baseline, and ratios."""
+    """Seconds (wall and CPU) of ``tune --map`` cold and warm and of the warm-certify
+    baseline, and the ratios of the wall times."""
     viscert = [sys.executable, "-m", "viscert.cli.main"]
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         tune = [*viscert, "tune", "--map", "--json", "--out", os.path.join(tmp, "r")]
         cache = os.path.join(tmp, "cache-tune")
-        out["tune_map_cold_s"] = _process(tune, cache)
-        out["tune_map_warm_s"] = _process(tune, cache)
-        cold_plan = _plan(tune, os.path.join(tmp, "cache-check"))  # cold again, for the text
-        out["plans_equal_cold_warm"] = float(cold_plan == _plan(tune, cache) and bool(cold_plan))
+        out["tune_map_cold_s"], out["tune_map_cold_cpu_s"], cold_plan = _run(tune, cache)
+        out["tune_map_warm_s"], out["tune_map_warm_cpu_s"], warm_plan = _run(tune, cache)
+        out["plans_equal_cold_warm"] = float(cold_plan == warm_plan and bool(cold_plan))
         certify = [*viscert, "certify"]
         base_cache = os.path.join(tmp, "cache-certify")
-        _process(certify, base_cache)  # fill its cache
-        out["baseline_certify_warm_s"] = min(
-            _process(certify, base_cache) for _ in range(BASELINE_REPEATS)
-        )
+        _run(certify, base_cache)  # fill its cache
+        runs = [_run(certify, base_cache) for _ in range(BASELINE_REPEATS)]
+        out["baseline_certify_warm_s"] = min(r[0] for r in runs)
+        out["baseline_certify_warm_cpu_s"] = min(r[1] for r in runs)
     base = out["baseline_certify_warm_s"]
     out["ratio_cold_over_baseline"] = out["tune_map_cold_s"] / base
     out["ratio_warm_over_baseline"] = out["tune_map_warm_s"] / base
+    cpu_base = out["baseline_certify_warm_cpu_s"]
+    out["cpu_ratio_cold_over_baseline"] = out["tune_map_cold_cpu_s"] / cpu_base
+    out["cpu_ratio_warm_over_baseline"] = out["tune_map_warm_cpu_s"] / cpu_base
     return out
 
 
@@ -77,11 +90,11 @@ def profile_split() -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         cache, stats_file = os.path.join(tmp, "cache"), os.path.join(tmp, "tune.pstats")
         tail = ["-m", "viscert.cli.main", "tune", "--map", "--json", "--out", tmp + "/r"]
-        _process([sys.executable, *tail], cache)  # fills the derivation cache
-        _process([*viscert, stats_file, *tail], cache)
+        _run([sys.executable, *tail], cache)  # fills the derivation cache
+        _run([*viscert, stats_file, *tail], cache)
         entries = pstats.Stats(stats_file).stats  # type: ignore[attr-defined]
     total = max(figures[3] for figures in entries.values())
-    out = {"warm_in_process_s": total}
+    out = {"warm_profiled_s": total}
     for stage, (suffix, function) in STAGES.items():
         out[stage] = sum(
             figures[3]
@@ -101,10 +114,10 @@ def main(argv: list[str]) -> int:
         print("  " + line, flush=True)
     if "--profile" in argv:
         split = profile_split()
-        total = split["warm_in_process_s"]
+        total = split["warm_profiled_s"]
         print(f"  warm job under cProfile (fresh process): {total:.2f} s")
         for stage, seconds in split.items():
-            if stage != "warm_in_process_s":
+            if stage != "warm_profiled_s":
                 print(f"    {stage:28s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
     return 0
 
