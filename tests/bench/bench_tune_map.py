@@ -11,7 +11,9 @@ measured in the same run.
   named in :data:`STAGES` (cumulative time of each stage's entry point; they nest, so the
   shares need not add up to 100 %).
 
-Run alone: ``python bench_tune_map.py [--profile]`` (from tests/bench), or as the ``tune-map``
+Run alone: ``python bench_tune_map.py [--profile] [--against PYTHON]`` (from tests/bench;
+``--against``: the same figures for the viscert of another interpreter, e.g. a venv with the
+commit before a change installed, and the ratios this / that), or as the ``tune-map``
 section of ``make bench``. Each process is timed in wall and CPU seconds (user + system: on a
 shared machine the wall time mostly measures the others).
 """
@@ -57,10 +59,12 @@ def _run(argv: list[str], cache: str) -> tuple[float, float, str]:
     return wall, cpu, done.stdout
 
 
-def benchmark() -> dict[str, float]:
+def benchmark(python: str = sys.executable, plans: list[str] | None = None) -> dict[str, float]:
     """Seconds (wall and CPU) of ``tune --map`` cold and warm and of the warm-certify
-    baseline, and the ratios of the wall times."""
-    viscert = [sys.executable, "-m", "viscert.cli.main"]
+    baseline, and the ratios of the wall times; ``python``: the interpreter whose viscert
+    runs (another installation, e.g. of the commit before a change); ``plans``: gets the
+    printed plan appended."""
+    viscert = [python, "-m", "viscert.cli.main"]
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         tune = [*viscert, "tune", "--map", "--json", "--out", os.path.join(tmp, "r")]
@@ -68,6 +72,8 @@ def benchmark() -> dict[str, float]:
         out["tune_map_cold_s"], out["tune_map_cold_cpu_s"], cold_plan = _run(tune, cache)
         out["tune_map_warm_s"], out["tune_map_warm_cpu_s"], warm_plan = _run(tune, cache)
         out["plans_equal_cold_warm"] = float(cold_plan == warm_plan and bool(cold_plan))
+        if plans is not None:
+            plans.append(warm_plan)
         certify = [*viscert, "certify"]
         base_cache = os.path.join(tmp, "cache-certify")
         _run(certify, base_cache)  # fill its cache
@@ -110,8 +116,24 @@ def report_lines(figures: dict[str, float]) -> list[str]:
 
 def main(argv: list[str]) -> int:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs", flush=True)
-    for line in report_lines(benchmark()):
+    plans: list[str] = []
+    figures = benchmark(plans=plans)
+    for line in report_lines(figures):
         print("  " + line, flush=True)
+    if "--against" in argv:  # the same figures for another installation, in the same run
+        other = argv[argv.index("--against") + 1]
+        print(f"  -- the same with {other} --", flush=True)
+        theirs = benchmark(other, plans)
+        for line in report_lines(theirs):
+            print("  " + line, flush=True)
+        for key in (
+            "tune_map_cold_s",
+            "tune_map_warm_s",
+            "tune_map_cold_cpu_s",
+            "tune_map_warm_cpu_s",
+        ):
+            print(f"  this / that {key:24s} {figures[key] / theirs[key]:.3f}")
+        print(f"  the same plan printed by both: {plans[0] == plans[1] and bool(plans[0])}")
     if "--profile" in argv:
         split = profile_split()
         total = split["warm_profiled_s"]
@@ -119,6 +141,7 @@ def main(argv: list[str]) -> int:
         for stage, seconds in split.items():
             if stage != "warm_profiled_s":
                 print(f"    {stage:28s} {seconds:7.2f} s  {100 * seconds / total:5.1f} %")
+    print(f"load average {os.getloadavg()[0]:.1f} at the end", flush=True)
     return 0
 
 
