@@ -148,17 +148,32 @@ def _eval(program: Program, box: Box, consts: tuple[float, ...]) -> Box:
 
 def _w_over(box: Box, u: float, k: float) -> tuple[float, float]:
     """Enclosure of w_L (17) over a box of (rho_L, psi_L, e), W_SPLITS pieces per coordinate."""
-    lo, hi = box
-    cuts = [np.linspace(lo[j], hi[j], W_SPLITS + 1) for j in range(3)]
-    cuts = [np.concatenate(([lo[j]], c[1:-1], [hi[j]])) for j, c in enumerate(cuts)]
+    ((w_lo, w_hi),) = _w_over_many(box[0][None, :], box[1][None, :], u, k)
+    return float(w_lo), float(w_hi)
+
+
+def _w_over_many(lo: FloatArray, hi: FloatArray, u: float, k: float) -> FloatArray:
+    """Rows (w_lo, w_hi): :func:`_w_over` of every box (rows of ``lo``, ``hi``) in one run of
+    the program (its operations are row by row, so each row is what one box alone gives)."""
+    n_box = lo.shape[0]
+    # (box, coordinate, cut): np.linspace's points, computed per element (linspace's own
+    # rounding switches for the whole array when one row has zero width)
+    step = (hi - lo) / W_SPLITS
+    cuts = np.stack([lo + m * step for m in range(W_SPLITS)] + [hi], axis=-1)
     grid = np.array(np.meshgrid(*[range(W_SPLITS)] * 3, indexing="ij")).reshape(3, -1)
-    args = [Interval(cuts[j][grid[j]], cuts[j][grid[j] + 1]) for j in range(3)]
-    n = grid.shape[1]
+    pieces = grid.shape[1]
+    args = [
+        Interval(cuts[:, j, grid[j]].reshape(-1), cuts[:, j, grid[j] + 1].reshape(-1))
+        for j in range(3)
+    ]
+    n = n_box * pieces
     args += [Interval(np.full(n, u), np.full(n, u)), Interval(np.full(n, k), np.full(n, k))]
     (w,), _ = run(_programs()["w"], FilippovIntervals, args)
-    if np.isnan(w.lo).any() or np.isnan(w.hi).any():
-        return -math.inf, math.inf
-    return float(w.lo.min()), float(w.hi.max())
+    w_lo, w_hi = w.lo.reshape(n_box, pieces), w.hi.reshape(n_box, pieces)
+    bad = np.isnan(w_lo).any(axis=1) | np.isnan(w_hi).any(axis=1)
+    out = np.column_stack([w_lo.min(axis=1), w_hi.max(axis=1)])
+    out[bad] = (-math.inf, math.inf)
+    return out
 
 
 class SpanKind(enum.StrEnum):
@@ -329,6 +344,12 @@ def _widen(times: Times, duration: tuple[float, float]) -> Times:
     return lo - TIME_RTOL * abs(lo) - TIME_ATOL, hi + TIME_RTOL * abs(hi) + TIME_ATOL
 
 
+#: Field phases enclosed so far, by their inputs: (end box, t*), the span, steps taken.
+_FIELDS: dict[tuple[object, ...], tuple[tuple[Box, Times], Span, int]] = {}
+#: Field phases kept at most (a map has a few legs; tubes for a few radii are asked for).
+MAX_FIELDS = 64
+
+
 class _Builder:
     """Walks the legs of the plan, appending spans (private to :func:`leader_tube`)."""
 
@@ -349,7 +370,50 @@ class _Builder:
         return (*leg.centre, leg.direction)
 
     def field(self, k: int, start: Box, t0: Times) -> tuple[Box, Times] | str:
-        """The field phase of leg k from the box ``start`` of (rho_L, psi_L, e): (end box, t*)."""
+        """The field phase of leg k from the box ``start`` of (rho_L, psi_L, e): (end box, t*).
+
+        A phase enclosed before from the same inputs (another tube of this plan for other
+        radii shares its first leg) is taken from :data:`_FIELDS`, its steps charged to the
+        budget; the span and the end are the same floats either way.
+        """
+        leg, last = self.plan.legs[k], k == len(self.plan.legs) - 1
+        key = (
+            k,
+            self.centre(leg),
+            last,
+            self.plan.goal_stop if last else None,
+            self.u,
+            self.k,
+            start[0].tobytes(),
+            start[1].tobytes(),
+            t0,
+        )
+        found = _FIELDS.get(key)
+        if found is not None and self.meter.steps + found[2] <= self.meter.budget.max_steps:
+            (end, t_event), span, steps = found
+            self.meter.steps += steps
+            try:
+                self.meter.check()
+            except IntegrationStopped:
+                self.meter.steps -= steps  # over the wall-time budget: enclose it afresh
+            else:
+                self.spans.append(span)
+                self.complete.add(k)
+                return (end[0].copy(), end[1].copy()), t_event
+        before = self.meter.steps
+        out = self._field(k, start, t0)
+        if not isinstance(out, str):
+            if len(_FIELDS) >= MAX_FIELDS:
+                _FIELDS.clear()
+            _FIELDS[key] = (
+                ((out[0][0].copy(), out[0][1].copy()), out[1]),
+                self.spans[-1],
+                self.meter.steps - before,
+            )
+        return out
+
+    def _field(self, k: int, start: Box, t0: Times) -> tuple[Box, Times] | str:
+        """:meth:`field`, computed."""
         legs = self.plan.legs
         last = k == len(legs) - 1
         lo, hi = start
@@ -375,7 +439,7 @@ class _Builder:
                 return f"heading error reaches pi in the field of leg {k}"
             if hull[0][0] <= 0.0:
                 return f"the tube reaches the field centre of leg {k}"
-            steps.append((local, local + h, *_w_over(hull, self.u, self.k)))
+            steps.append((local, local + h))
             hulls.append((local, local + h, *hull[0], *hull[1]))
             if last:  # the goal circle rho_L = goal_stop
                 if hull[0][0] <= self.plan.goal_stop and first is None:
@@ -396,9 +460,10 @@ class _Builder:
             return f"leg {k}: the leader does not reach its exit within {MAX_FIELD_TIME:g} s"
         assert first is not None  # done implies a possible crossing before
         t_event = _widen(t0, (first, local))
-        rows = np.array(steps)
-        w_span = (float(rows[:, 2].min()), float(rows[:, 3].max()))
         boxes = np.array(hulls)
+        # w_L (17) over every step's hull box, all steps in one run (as _w_over one by one)
+        rows = np.column_stack([steps, _w_over_many(boxes[:, 2:5], boxes[:, 5:8], self.u, self.k)])
+        w_span = (float(rows[:, 2].min()), float(rows[:, 3].max()))
         poses = _eval_many(
             _programs()["to_global"], boxes[:, 2:5], boxes[:, 5:8], self.centre(legs[k])
         )

@@ -19,13 +19,20 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from viscert.mission.convoy_turns import convoy_radius
-from viscert.mission.follower_tube import SCHEDULE_WINDOW, Reach, leader_schedule
+from viscert.mission.follower_tube import (
+    SCHEDULE_WINDOW,
+    Reach,
+    TubeRun,
+    leader_schedule,
+    reach_run,
+)
 from viscert.mission.leader_tube import LeaderTube
 from viscert.mission.plan import TurnPlan
 from viscert.mission.sampled_tube import sampled_reach
@@ -143,6 +150,13 @@ def corner_geometry(cellmap: CellMap, k: int, offset: float | None) -> TurnGeome
     )
 
 
+@functools.lru_cache(maxsize=256)
+def _interval(geometry: TurnGeometry) -> TurnInterval:
+    """:func:`viscert.models.turning.turn_interval`, once per geometry (a pure function of
+    the frozen geometry; the tuner plans the same corner several times, ~0.2 s each)."""
+    return turn_interval(geometry)
+
+
 def midpoint(interval: TurnInterval) -> float | None:
     """The middle of the safe interval, None when the turn is infeasible."""
     if not interval.feasible or interval.R_L_min is None or interval.R_L_max is None:
@@ -152,7 +166,7 @@ def midpoint(interval: TurnInterval) -> float | None:
 
 def straight_behind(turn: TurnPlan) -> TurnInterval:
     """The corner's interval for Y = 0 (F straight behind L): the widest one it can have."""
-    return turn_interval(dataclasses.replace(turn.interval.geometry, follower_offset=0.0))
+    return _interval(dataclasses.replace(turn.interval.geometry, follower_offset=0.0))
 
 
 def replay_radius(cellmap: CellMap, turn: TurnPlan) -> float:
@@ -182,7 +196,7 @@ def plan_turns(
             offset, source = proof.value, SOURCE_PROVED
         else:
             offset, source = None, SOURCE_NONE
-        interval = turn_interval(corner_geometry(cellmap, k, offset))
+        interval = _interval(corner_geometry(cellmap, k, offset))
         R_L = convoy_radius(interval, cellmap.followers) if given is None else given[k]
         names = (cellmap.plan_cells[k].name, cellmap.plan_cells[k + 1].name)
         turns.append(
@@ -229,6 +243,9 @@ class FollowerTube:
     tube: Reach | None
     events: dict[int, tuple[float, float]]
     how: str
+    #: What a continuous-time ``tube`` was computed from, for :func:`follower_tube`'s
+    #: ``previous`` (None: nothing to reuse).
+    run: TubeRun | None = dataclasses.field(default=None, repr=False, compare=False)
 
 
 def follower_tube(
@@ -239,6 +256,7 @@ def follower_tube(
     margin: float,
     leader: LeaderTube | None = None,
     progress: Callable[[str], None] | None = None,
+    previous: FollowerTube | None = None,
 ) -> FollowerTube:
     """One box tube of F from the map's start poses: :func:`viscert.mission.follower_tube.reach`,
     or for a sampled follower :func:`viscert.mission.sampled_tube.sampled_reach`.
@@ -246,7 +264,9 @@ def follower_tube(
     The leader's inputs and the exit events t* come from the proved ``leader`` tube when it
     enclosed the whole plan (the tube then runs to the end of the mission); otherwise from
     the replay (w_L sampled and widened by ``margin``, a stated margin; t* between two
-    samples; the tube runs to the last corner).
+    samples; the tube runs to the last corner). ``previous``: an earlier tube of this
+    follower (e.g. for other corner radii), whose steps before the leader's inputs differ
+    are reused (the same floats: :class:`viscert.mission.follower_tube.TubeRun`).
     """
     at = corners(cellmap)
     if leader is not None and leader.failure is None:
@@ -268,16 +288,19 @@ def follower_tube(
         return FollowerTube(None, events, how)
     if not scenario.time.continuous:
         how += "; sampled follower: held, delayed, noisy command bounded as a disturbance"
+    params, start = scenario_vector(scenario), start_box(cellmap)
     tube = sampled_reach(
         scenario.law.kind,
-        scenario_vector(scenario),
+        params,
         scenario.time,
-        start_box(cellmap),
+        start,
         schedule,
         t_end,
         progress=progress,
+        previous=None if previous is None else previous.run,
     )
-    return FollowerTube(tube, events, how)
+    run = reach_run(scenario.law.kind, params, start, schedule, tube)
+    return FollowerTube(tube, events, how, run if scenario.time.continuous else None)
 
 
 def start_box(cellmap: CellMap) -> tuple[FloatArray, FloatArray]:
