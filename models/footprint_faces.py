@@ -171,6 +171,34 @@ def footprint_faces(footprint: Footprint, mode: str) -> tuple[Face, ...]:
     return tuple(faces)
 
 
+def bearing_parametrised_edge(footprint: Footprint, index: int) -> Face:
+    """The face of edge ``index`` (its line missing F, c != 0) parametrised by the bearing:
+    rho = c / (n . u(phi)), phi between the bearings of its ends, theta free, with the edge's
+    own h (range or distance form, :func:`edge_h`).
+
+    The same set of states as the edge face of :func:`footprint_faces` and the same h, so the
+    same hdot point by point; only the coordinates differ. A distance edge's own face is
+    parametrised by rho or by the edge parameter (square roots and atan in its coordinates);
+    in phi every edge with c != 0 has the same shape as a range edge, which the polynomial
+    (SOS) form needs. n . u(phi) = c / rho keeps the sign of c on the edge (never 0).
+    """
+    (nx, ny), c = footprint.edges()[index]
+    if c == 0:
+        raise ValueError(f"index: got edge {index} through F, expected an edge with c != 0")
+    v = footprint.exact
+    a, b = v[index], v[(index + 1) % len(v)]
+    reach = _rational(c) / (_rational(nx) * sp.cos(s.phi) + _rational(ny) * sp.sin(s.phi))
+    lo, hi = sorted((_bearing(*a), _bearing(*b)), key=float)
+    h = edge_h(footprint, index)
+    return Face(
+        f"edge{index}",
+        Constraint.EDGE,
+        h,
+        ((s.rho, cast(sp.Expr, reach)),),
+        ((s.phi, lo, hi), _THETA),
+    )
+
+
 def edge_forms(footprint: Footprint) -> tuple[str, ...]:
     """The form of h on every edge: "bearing" (h1's), "range" (h2's) or "distance" (metres
     outside the edge's line); the unit of that edge's margin (rad/s or m/s)."""

@@ -91,10 +91,6 @@ def certify(
     expected = chosen.applies_to(scenario)
     if expected is not None:
         raise ParameterError("law", scenario.law.kind.value, expected)
-    if chosen.name is MethodName.SOS:
-        from viscert.invariance.sos import refuse_footprint
-
-        refuse_footprint(scenario)
     options = MethodOptions(
         grid=grid, max_boxes=max_boxes, random_points=random_points, seed=seed, progress=progress
     )

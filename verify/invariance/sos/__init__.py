@@ -13,9 +13,8 @@ CERTIFIED
 
 Covers the line-of-sight laws, with and without feed-forward (every face, corner and the
 collision face; see :mod:`viscert.invariance.sos.polynomial`), on the paper's triangle or a
-convex footprint whose edges lie on lines through F or at a constant x
-(:mod:`viscert.invariance.sos.faces`; other edges: ParameterError "footprint"); the fixed
-law raises ParameterError("law", ...). The implementation lives here (the package's driver)
+convex footprint (:mod:`viscert.invariance.sos.faces`; slanted and distance edges in their
+own frame, :mod:`viscert.invariance.sos.edge_frame`); the fixed law raises ParameterError("law", ...). The implementation lives here (the package's driver)
 because the module list of issue 5 has no separate driver module.
 """
 
@@ -77,19 +76,8 @@ class SosRun:
         return bool(self.certificates) and all(ok for ok, _ in self.checks)
 
 
-def refuse_footprint(scenario: Scenario) -> None:
-    """ParameterError "footprint" for a footprint with an edge the SOS method does not
-    polynomialise (:func:`viscert.invariance.sos.polynomial.refuse_footprint_forms`: bearing
-    edges and edges at a constant x are covered); nothing for any other scenario."""
-    if scenario.footprint is not None:
-        from viscert.invariance.sos.faces import refuse_footprint_forms
-
-        refuse_footprint_forms(scenario.footprint)
-
-
 def sos_conditions(scenario: Scenario, *, degree: int = DEFAULT_DEGREE) -> list[Condition]:
     """Every (face, leader vertex) condition of the scenario at SOS degree ``degree``."""
-    refuse_footprint(scenario)
     return fresh_conditions(scenario, degree=degree)
 
 
@@ -109,7 +97,6 @@ def sos_search(
     ``backend`` ("clarabel", the default, or "cvxpy") only changes how the SDP is built; the
     rounding and the exact check are the same for both.
     """
-    refuse_footprint(scenario)
     start = time.perf_counter()
     conds = search_conditions(scenario, degree=degree)  # cached across gains (reuse.py)
     poly_s = time.perf_counter() - start

@@ -2,17 +2,18 @@
 
 Each face comes with the affine parts of hdot on it (:func:`viscert.models.lie.face_split`,
 one symbolic source for every method); :mod:`viscert.invariance.sos.polynomial` turns them
-into polynomials. A footprint edge is covered when its parts are of the paper's kinds
-(:func:`refuse_footprint_forms`).
+into polynomials. Every footprint edge is covered: bearing edges and edges at a constant x
+in the paper's forms, slanted and distance edges in their own frame
+(:mod:`viscert.invariance.sos.edge_frame`, :func:`framed_index`).
 """
 
 from __future__ import annotations
 
 from functools import cache
 
-from viscert.models.errors import ParameterError
 from viscert.models.footprint import Footprint
-from viscert.models.lie import face_split
+from viscert.models import symbols as s
+from viscert.models.lie import face_split, polar_split
 from viscert.models.parameters import LawKind, Scenario
 from viscert.models.visibility import Face, boundary_faces
 
@@ -26,39 +27,49 @@ def _symbolic_faces(kind: LawKind, include_collision: bool) -> tuple[tuple[Face,
 def _footprint_faces(
     kind: LawKind, footprint: Footprint, mode: str
 ) -> tuple[tuple[Face, tuple], ...]:
-    from viscert.models.footprint_faces import footprint_faces
+    from viscert.models.footprint_faces import bearing_parametrised_edge, footprint_faces
 
-    return tuple((f, face_split(kind, f).parts()) for f in footprint_faces(footprint, mode))
+    out = []
+    for face in footprint_faces(footprint, mode):
+        index = framed_index(footprint, face.name)
+        if index is None:
+            out.append((face, face_split(kind, face).parts()))
+            continue
+        edge = bearing_parametrised_edge(footprint, index)
+        rho = dict(edge.fixed)[s.rho]
+        # The polar model's parts with rho = c / (n . u) substituted, before trigsimp: no
+        # multiple angles, the denominators literal powers of n . u (edge_frame.py).
+        parts = tuple(p.subs(s.rho, rho) for p in polar_split(kind, edge.h).parts())
+        out.append((edge, parts))
+    return tuple(out)
+
+
+@cache
+def _framed(footprint: Footprint) -> tuple[bool, ...]:
+    from viscert.models.footprint_faces import edge_forms
+
+    return tuple(
+        c != 0 and (ny != 0 or form == "distance")
+        for form, ((_, ny), c) in zip(edge_forms(footprint), footprint.edges(), strict=True)
+    )
+
+
+def framed_index(footprint: Footprint, name: str) -> int | None:
+    """The index of edge face ``name`` if it is polynomialised in its own frame
+    (:mod:`viscert.invariance.sos.edge_frame`): its line misses F and it is slanted or a
+    distance edge. None for every other face: bearing edges and range edges at a constant x
+    keep the paper's forms (so the triangle gives today's polynomials), corners and the
+    collision arc have theta alone free."""
+    if not name.startswith("edge") or not name.removeprefix("edge").isdigit():
+        return None
+    index = int(name.removeprefix("edge"))
+    return index if _framed(footprint)[index] else None
 
 
 def symbolic_faces(scenario: Scenario) -> tuple[tuple[Face, tuple], ...]:
     """Every face of the scenario's dK (the paper's triangle or its footprint's) with the
-    symbolic parts of hdot on it (:func:`viscert.models.lie.face_split`)."""
+    symbolic parts of hdot on it (:func:`viscert.models.lie.face_split`; on an edge of
+    :func:`framed_index`, the face parametrised by phi and the polar parts on it)."""
     if scenario.footprint is None:
         return _symbolic_faces(scenario.law.kind, scenario.include_collision)
-    refuse_footprint_forms(scenario.footprint)
     return _footprint_faces(scenario.law.kind, scenario.footprint, scenario.collision_mode)
-
-
-def refuse_footprint_forms(footprint: Footprint) -> None:
-    """ParameterError "footprint" unless every edge is polynomial here: a bearing edge (its
-    line through F: phi fixed, rho free) or a range edge at a constant x (n = (n_x, 0):
-    rho = c / (n_x cos phi), a power of cos phi in the denominator, and phi enters hdot as
-    phi sin(phi) / cos(phi)^k as on the paper's front face). A slanted range edge puts
-    phi cos(phi) (phi odd in sin phi: no polynomial enclosure on both sides of phi = 0)
-    and (n . u(phi))^k denominators in hdot; a distance edge puts sqrt(rho^2 - d^2) or the
-    edge parameter in it: neither is polynomialised yet."""
-    from viscert.models.footprint_faces import edge_forms
-
-    for i, (form, ((_, ny), _)) in enumerate(
-        zip(edge_forms(footprint), footprint.edges(), strict=True)
-    ):
-        if form == "bearing" or (form == "range" and ny == 0):
-            continue
-        shape = "a slanted range" if form == "range" else f"a {form}"
-        raise ParameterError(
-            "footprint",
-            footprint.to_json(),
-            f"edges the SOS method polynomialises (edge {i} is {shape} edge: only edges on "
-            "lines through F or at a constant x are covered): use --method interval",
-        )

@@ -35,8 +35,8 @@ without it (``los-measured``, rational in rho on the side faces, whose sgn(r_d -
 them); every face, corner and the collision face, of the paper's triangle or of a convex
 footprint (issue 14: its faces from :mod:`viscert.models.footprint_faces`, bearing edges as
 rho faces with t = rho / (far vertex range), edges at a constant x as phi faces in
-|phi| <= the widest vertex bearing; other edges refused by
-:func:`viscert.invariance.sos.faces.refuse_footprint_forms`). The fixed law (atan2 of the
+|phi| <= the widest vertex bearing; slanted and distance edges in their own frame by
+:mod:`viscert.invariance.sos.edge_frame`). The fixed law (atan2 of the
 dipolar field, rho-dependent denominators that vanish at its field centre) is *not*
 covered; :func:`face_polynomials` raises ParameterError("law", ...) for it.
 """
@@ -51,7 +51,7 @@ from typing import cast
 import sympy as sp
 from flint import arb, ctx, fmpq
 from viscert.invariance.methods import SOS_LAWS
-from viscert.invariance.sos.faces import symbolic_faces
+from viscert.invariance.sos.faces import framed_index, symbolic_faces
 from viscert.models import symbols as s
 from viscert.models.errors import ParameterError
 from viscert.models.parameters import LawKind, Scenario
@@ -182,7 +182,13 @@ def enclosure_bounds(scenario: Scenario, degree: int) -> Bounds:
     alpha is :func:`half_angle` (a footprint's widest bearing): every face where phi varies
     lies in |phi| <= alpha, so c >= cos_lo and c^2 + s^2 = 1 describe a superset of it."""
     with ctx.workprec(ARB_BITS):
-        alpha = half_angle(scenario)
+        return angle_bounds(half_angle(scenario), degree)
+
+
+def angle_bounds(alpha: arb, degree: int) -> Bounds:
+    """The :class:`Bounds` of |angle| <= alpha (an arb ball whose every point is >= the
+    largest |angle|, < pi / 2): cos_lo rounded down, s_max2 = 1 - cos_lo^2, and R."""
+    with ctx.workprec(ARB_BITS):
         cos_lo = lower(alpha.cos())
         s_max2 = 1 - cos_lo**2
         x = to_arb(s_max2).sqrt()
@@ -246,10 +252,16 @@ class FacePolynomials:
     #: The power of t = rho / L_s cleared, and the interval of t (None: slot 0 is cos phi).
     range_power: int = 0
     range_interval: tuple[Fraction, Fraction] | None = None
+    #: On a footprint's slanted or distance edge (:mod:`viscert.invariance.sos.edge_frame`):
+    #: (cos phi_r, sin phi_r) of the edge's frame, slots 0, 1 then being cos and sin of
+    #: psi = phi - phi_r; and the weight W (in slots 0, 1) the parts were multiplied by
+    #: (0 < W <= 1 on the edge) in place of c^power. None elsewhere.
+    rotation: tuple[Fraction, Fraction] | None = None
+    weight: Poly | None = None
 
     @property
     def symbols(self) -> tuple[sp.Symbol, ...]:
-        """What the four slots stand for on this face."""
+        """What the four slots stand for on this face (c, s: of psi on a turned edge)."""
         return VARIABLES if self.range_interval is None else RANGE_VARIABLES
 
 
@@ -452,6 +464,11 @@ def face_polynomials(scenario: Scenario, *, degree: int = 4) -> tuple[FacePolyno
         consts = {k: to_arb(v) for k, v in scenario_rationals(scenario).items()}
     out = []
     for face, symbolic in symbolic_faces(scenario):
+        if scenario.footprint and framed_index(scenario.footprint, face.name) is not None:
+            from viscert.invariance.sos.edge_frame import edge_polynomials
+
+            out.append(edge_polynomials(scenario.footprint, face, symbolic, consts, degree))
+            continue
         ranged = any(v == s.rho for v, _, _ in face.free)
         scale = range_scale(face)
         for piece in range_pieces(face, symbolic, consts, bounds):
