@@ -87,9 +87,9 @@ def test_missing_file_sos_and_unsupported_commands(
     code, out, err = run_cli(capsys, "certify", "--footprint", str(tmp_path / "none.toml"))
     assert code == 2 and out == "" and "a readable file" in err
     code, out, err = run_cli(
-        capsys, "certify", "--footprint", SECTOR, "--law", "los", "--method", "sos"
-    )  # its arc's chords are slanted range edges (tests/test_sos_footprint.py: the trapezoid)
-    assert code == 2 and out == "" and "slanted range edge" in err and "Traceback" not in err
+        capsys, "certify", "--footprint", SECTOR, "--law", "fixed", "--method", "sos"
+    )  # SOS covers every footprint edge (tests/test_sos_edge_frame.py), not the fixed law
+    assert code == 2 and out == "" and "law" in err and "Traceback" not in err
     code, out, err = run_cli(capsys, "falsify", "--footprint", TRAPEZOID)
     assert code == 2 and out == ""  # a command that does not prove footprints has no flag
 

@@ -7,7 +7,6 @@ unknown) and the exact re-check of certificate files (tampered footprints fail).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 from fractions import Fraction
@@ -169,8 +168,10 @@ def test_certificate_file_of_the_sector_is_rechecked_and_a_tampered_footprint_fa
     vertices = [list(v) for v in sc.footprint.vertices]  # type: ignore[union-attr]
     moved = [list(v) for v in vertices]
     moved[3] = [moved[3][0] * 1.01, moved[3][1] * 1.01]  # one chord vertex 1 % farther
-    turned = [[x * math.cos(0.01) - y * math.sin(0.01), x * math.sin(0.01) + y * math.cos(0.01)]
-              for x, y in vertices]  # the mount turned by 0.01 rad: every chord's frame moves
+    turned = [
+        [x * math.cos(0.01) - y * math.sin(0.01), x * math.sin(0.01) + y * math.cos(0.01)]
+        for x, y in vertices
+    ]  # the mount turned by 0.01 rad: every chord's frame moves
     for tampered in (moved, turned):
         Footprint(tuple((x, y) for x, y in tampered))  # still a valid footprint
         data["scenario"]["footprint"] = tampered

@@ -190,20 +190,15 @@ def test_the_fixed_law_is_refused_with_a_footprint_too() -> None:
         certify(sc, method="sos")
 
 
-def test_a_slanted_edge_is_refused_with_the_reason() -> None:
-    sc = scenario("los", footprint=example("sector_offset"))
-    with pytest.raises(ParameterError, match="edge 1 is a slanted range edge"):
-        certify(sc, method="sos")
-    assert certify(sc, method="interval").verdict is Verdict.CERTIFIED  # still provable there
-
-
-def test_cli_refuses_a_slanted_footprint_and_writes_nothing(tmp_path, capsys) -> None:
+def test_cli_certifies_the_offset_sector_with_sos_and_writes_a_file(tmp_path, capsys) -> None:
+    """The sector's arc chords are slanted range edges (refused with exit 2 before their
+    own frame, tests/test_sos_edge_frame.py): certified now, and check-sos re-derives them."""
     path = example_path("sector_offset")
     out = tmp_path / "cert.json"
     code = main(["certify", "--method", "sos", "--footprint", path, "--sos-file", str(out)])
-    assert code == 2
-    assert "slanted range edge" in capsys.readouterr().err
-    assert not out.exists()
+    assert code == 0
+    assert "certified" in capsys.readouterr().out
+    assert main(["check-sos", str(out)]) == 0
 
 
 def example_path(name: str) -> str:
@@ -233,7 +228,7 @@ def test_certificate_file_carries_the_footprint_and_check_sos_rederives_it(tmp_p
         assert messages
     data["scenario"]["footprint"] = [list(v) for v in example("sector_offset").vertices]
     path.write_text(json.dumps(data))
-    assert check_sos.run(argparse.Namespace(file=str(path))) == 2  # no SOS faces: refused
+    assert check_sos.run(argparse.Namespace(file=str(path))) == 1  # the sector's faces
     del data["scenario"]["footprint"]  # the paper's triangle: other faces entirely
     path.write_text(json.dumps(data))
     assert check_sos.run(argparse.Namespace(file=str(path))) == 1

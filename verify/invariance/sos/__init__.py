@@ -14,8 +14,9 @@ CERTIFIED
 Covers the line-of-sight laws, with and without feed-forward (every face, corner and the
 collision face; see :mod:`viscert.invariance.sos.polynomial`), on the paper's triangle or a
 convex footprint (:mod:`viscert.invariance.sos.faces`; slanted and distance edges in their
-own frame, :mod:`viscert.invariance.sos.edge_frame`); the fixed law raises ParameterError("law", ...). The implementation lives here (the package's driver)
-because the module list of issue 5 has no separate driver module.
+own frame, :mod:`viscert.invariance.sos.edge_frame`); the fixed law raises
+ParameterError("law", ...). The implementation lives here (the package's driver) because
+the module list of issue 5 has no separate driver module.
 """
 
 from __future__ import annotations

@@ -32,7 +32,6 @@ Polynomialised like the paper's front face, but in a frame turned to the edge:
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import cast
@@ -52,7 +51,6 @@ from viscert.invariance.sos.polynomial import (
     angle_bounds,
     arb_eval,
     fraction_of,
-    lower,
     phi_s_enclosure,
     round_down,
     to_arb,
@@ -93,8 +91,9 @@ def edge_frame(face: Face, consts: dict[sp.Symbol, arb], degree: int) -> EdgeFra
         raise ParameterError("face", face.name, "an edge parametrised by its bearing phi")
     with ctx.workprec(ARB_BITS):
         lo_b, hi_b = arb_eval(lo, consts), arb_eval(hi, consts)
-        middle = float(fraction_of((lo_b + hi_b).mid())) / 2.0
-        q = Fraction(round(math.tan(middle / 2.0) * 2**ROTATION_BITS), 2**ROTATION_BITS)
+        # In arb, not libm: check-sos must re-derive the same frame on any machine.
+        half_tan = ((lo_b + hi_b) / 4).tan().mid()
+        q = Fraction(round(fraction_of(half_tan) * 2**ROTATION_BITS), 2**ROTATION_BITS)
         phi_r = cast(sp.Expr, 2 * sp.atan(sp.Rational(q.numerator, q.denominator)))
         r_b = arb_eval(phi_r, consts)
         psi_max = max(upper(abs(lo_b - r_b)), upper(abs(hi_b - r_b)))
@@ -200,7 +199,7 @@ def _exact_poly(expr: sp.Expr) -> Poly:
     """A polynomial with rational coefficients in (C, S) as a Poly dict (slots 0, 1)."""
     out: Poly = {}
     for (a, b), coef in sp.Poly(expr, C, S).terms():
-        value = sp.Rational(coef)
+        value = cast(sp.Rational, sp.Rational(coef))  # rational by construction
         out[(a, b, 0, 0)] = Fraction(int(value.p), int(value.q))
     return out
 
@@ -209,7 +208,10 @@ def _part_polynomial(
     expr: sp.Expr, frame: EdgeFrame, consts: dict[sp.Symbol, arb]
 ) -> PartPolynomial:
     """W part as [lower - error, upper + error], psi replaced by its enclosures (item 3)."""
-    poly = sp.Poly(sp.expand(sp.cancel(expr)), *_GENS)
+    try:
+        poly = sp.Poly(sp.expand(sp.cancel(expr)), *_GENS)
+    except sp.PolynomialError as err:  # an Abs or another function left in a part
+        raise ParameterError("part", expr, "a polynomial after the weight") from err
     even_lo, even_hi = phi_s_enclosure(frame.bounds)  # psi S
     odd_lo: Poly = {(0, 1, 0, 0): Fraction(1), (0, 2, 0, 0): -frame.odd}  # psi
     odd_hi: Poly = {(0, 1, 0, 0): Fraction(1), (0, 2, 0, 0): frame.odd}

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from functools import cache
 
-from viscert.models.footprint import Footprint
 from viscert.models import symbols as s
+from viscert.models.footprint import Footprint
 from viscert.models.lie import face_split, polar_split
 from viscert.models.parameters import LawKind, Scenario
 from viscert.models.visibility import Face, boundary_faces
