@@ -92,8 +92,15 @@ def to_json(scenario: Scenario, degree: int, certs: tuple[ExactCertificate, ...]
         "format": FORMAT,
         "schema_version": SCHEMA_VERSION,
         # Slot 0 is rho / rho_max on the faces where rho varies (phi fixed): rho_max is L_s, or
-        # a footprint bearing edge's far vertex range (polynomial.range_scale).
-        "variables": ["cos(phi) or rho/rho_max", "sin(phi)", "cos(theta)", "sin(theta)"],
+        # a footprint bearing edge's far vertex range (polynomial.range_scale). On a footprint's
+        # slanted or distance edge slots 0, 1 are cos, sin of phi - phi_r, the edge's frame
+        # (edge_frame.py; re-derived from the footprint like everything else).
+        "variables": [
+            "cos(phi) or rho/rho_max (cos(phi - phi_r) on a slanted or distance edge)",
+            "sin(phi) (sin(phi - phi_r) there)",
+            "cos(theta)",
+            "sin(theta)",
+        ],
         "statement": "for each condition: -c^m t^n hdot_upper(vertex) - delta = sigma_0 + "
         "sum sigma_i g_i + sum lambda_j e_j, all Gram matrices positive definite",
         "scenario": inputs,

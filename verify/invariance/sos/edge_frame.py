@@ -141,14 +141,15 @@ def _decide_signs(expr: sp.Expr, values: dict[sp.Symbol, arb]) -> sp.Expr:
     return expr
 
 
-def _power_of(expr: sp.Expr, line: sp.Expr) -> int:
-    """k with the denominator of ``expr`` a constant times line^k (else ParameterError)."""
-    _, den = sp.fraction(sp.together(expr))
+def _split(expr: sp.Expr, line: sp.Expr) -> tuple[sp.Expr, int, sp.Expr]:
+    """(numerator, k, kappa) with ``expr`` = numerator / (kappa line^k), kappa a constant
+    (else ParameterError: a denominator other than a power of the edge's n . u)."""
+    num, den = sp.fraction(sp.together(expr))
     k = sp.Poly(den, C, S).total_degree() if den.has(C, S) else 0
-    rest = sp.cancel(den / line**k)
-    if rest.has(C, S, CT, ST, PSI):
+    kappa = sp.cancel(den / line**k)
+    if kappa.has(C, S, CT, ST, PSI):
         raise ParameterError("denominator", den, "a power of n . u(phi) (the edge's line)")
-    return k
+    return num, k, kappa
 
 
 def edge_polynomials(
@@ -176,12 +177,16 @@ def edge_polynomials(
         if not reach > 0:
             raise ParameterError("face", face.name, "n . u(phi) of the sign of c on the edge")
         scale = upper(reach)
-    parts = [_to_frame(p, frame) for p in decided]
-    power = max(_power_of(p, line) for p in parts)
+    split = [_split(_to_frame(p, frame), line) for p in decided]
+    power = max(k for _, k, _ in split)
     weight = (sign * line / _q(scale)) ** power
+    # W part = numerator line^(power - k) (sign / scale)^power / kappa: a polynomial
+    # exactly, without a gcd (sympy's cancel is most of the cost otherwise).
     polys = {
-        name: _part_polynomial(p * weight, frame, consts)
-        for name, p in zip(("c0", "c1", "c2", "b_u", "b_w"), parts, strict=True)
+        name: _part_polynomial(
+            num * line ** (power - k) * (sign / _q(scale)) ** power / kappa, frame, consts
+        )
+        for name, (num, k, kappa) in zip(("c0", "c1", "c2", "b_u", "b_w"), split, strict=True)
     }
     for name, pp in polys.items():
         top = max((sum(m) for m in pp.upper), default=0)
@@ -209,7 +214,7 @@ def _part_polynomial(
 ) -> PartPolynomial:
     """W part as [lower - error, upper + error], psi replaced by its enclosures (item 3)."""
     try:
-        poly = sp.Poly(sp.expand(sp.cancel(expr)), *_GENS)
+        poly = sp.Poly(sp.expand(expr), *_GENS)
     except sp.PolynomialError as err:  # an Abs or another function left in a part
         raise ParameterError("part", expr, "a polynomial after the weight") from err
     even_lo, even_hi = phi_s_enclosure(frame.bounds)  # psi S
