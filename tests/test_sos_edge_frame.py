@@ -26,11 +26,31 @@ from viscert.invariance.sos.certificate_file import dumps, verify_text
 from viscert.invariance.sos.faces import symbolic_faces
 from viscert.invariance.sos.polynomial import FacePolynomials, Poly, face_polynomials
 from viscert.models import symbols as s
+from viscert.models.errors import ParameterError
 from viscert.models.footprint import Footprint
 
 #: The edges polynomialised in their own frame: the sector's four arc chords (slanted range
-#: edges) and the hood's two near edges (distance edges). The others keep the paper's forms.
-FRAMED = {"sector_offset": {1, 2, 3, 4}, "hood": {0, 4}}
+#: edges), the hood's two near edges and the rectangle's long sides (distance edges, the
+#: rectangle's crossing rho = r_d). The others keep the paper's forms.
+FRAMED = {"sector_offset": {1, 2, 3, 4}, "hood": {0, 4}, "rectangle": {0, 2}}
+#: A rectangle 1 m wide from 0.5 m to 3 m, corners at +-45 deg (not shipped).
+RECTANGLE = Footprint(((0.5, -0.5), (3.0, -0.5), (3.0, 0.5), (0.5, 0.5)))
+
+
+#: Every (footprint, law) the SOS method polynomialises (the rectangle's sides under "los"
+#: carry a sign that changes along them: refused, see below).
+POLYNOMIAL_CASES = [
+    (name, law)
+    for name in sorted(FRAMED)
+    for law in ("los", "los-measured")
+    if (name, law) != ("rectangle", "los")
+]
+
+
+def footprint(name: str) -> Footprint:
+    return RECTANGLE if name == "rectangle" else example(name)
+
+
 #: Dense points along an edge (bearings) and headings theta per point.
 PHI_POINTS = 241
 THETA_POINTS = 91
@@ -51,19 +71,18 @@ def _evaluate(poly: Poly, x: tuple[NDArray[np.float64], ...]) -> NDArray[np.floa
 
 @pytest.mark.parametrize("name", sorted(FRAMED))
 def test_the_framed_edges_are_the_slanted_and_distance_ones(name: str) -> None:
-    sc = scenario("los", footprint=example(name))
+    sc = scenario("los-measured", footprint=footprint(name))
     framed = {fp.face for fp in face_polynomials(sc) if fp.rotation is not None}
     assert framed == {f"edge{i}" for i in FRAMED[name]}
 
 
-@pytest.mark.parametrize("name", sorted(FRAMED))
-@pytest.mark.parametrize("law", ["los", "los-measured"])
+@pytest.mark.parametrize(("name", "law"), POLYNOMIAL_CASES)
 def test_the_edge_polynomials_enclose_the_weighted_parts_densely(name: str, law: str) -> None:
     """On every framed edge, at dense (phi, theta): the point satisfies the face's
     constraints, 0 < W <= 1, and W part lies in [lower - error, upper + error] for each
     affine part of hdot (the parts evaluated from the symbolic model in floats, signs
     included)."""
-    sc = scenario(law, footprint=example(name))
+    sc = scenario(law, footprint=footprint(name))
     symbolic = {face.name: (face, parts) for face, parts in symbolic_faces(sc)}
     values = sc.symbol_values()
     consts = [values[str(sym)] for sym in s.SCENARIO]
@@ -102,12 +121,13 @@ CERTIFIED_CASES = [
     ("sector_offset", "los-measured"),
     ("hood", "los"),
     ("hood", "los-measured"),
+    ("rectangle", "los-measured"),  # no sign of the law on its sides: rho = r_d is no seam
 ]
 
 
 @pytest.mark.parametrize(("name", "law"), CERTIFIED_CASES)
 def test_sos_certifies_where_interval_does_and_bounds_the_dense_hdot(name: str, law: str) -> None:
-    sc = scenario(law, footprint=example(name))
+    sc = scenario(law, footprint=footprint(name))
     interval = certify(sc, method="interval")
     assert interval.verdict is Verdict.CERTIFIED and interval.margin < 0.0
     cert = certify(sc, method="sos")
@@ -130,7 +150,7 @@ REFUTED_CASES = [
 def test_a_scenario_the_interval_method_refutes_is_never_certified(
     name: str, law: str, k1: float
 ) -> None:
-    sc = scenario(law, k1, 2.0, footprint=example(name))
+    sc = scenario(law, k1, 2.0, footprint=footprint(name))
     assert dense_maximum(sc, None) > 0.0  # the independent oracle sees hdot > 0 on dK
     interval = certify(sc, method="interval")
     assert interval.verdict is Verdict.REFUTED
@@ -143,15 +163,32 @@ def test_a_scenario_the_interval_method_refutes_is_never_certified(
         assert by_name[face].verdict is not Verdict.CERTIFIED, face
 
 
+def test_a_sign_changing_along_a_framed_edge_is_refused_with_the_reason(tmp_path, capsys) -> None:
+    """los: sgn(r_d - rho) in u_F changes where the rectangle's sides cross rho = r_d; a
+    framed edge is not split there (bearing edges are), so SOS refuses it, exit 2."""
+    sc = scenario("los", footprint=RECTANGLE)
+    with pytest.raises(ParameterError, match="use --method interval") as err:
+        face_polynomials(sc)
+    assert err.value.field == "sign"
+    # The interval method decides it (refuted: hdot > 0 proved somewhere on dK).
+    assert certify(sc, method="interval").verdict is Verdict.REFUTED
+    path = tmp_path / "rectangle.toml"
+    path.write_text(f"vertices = {[list(v) for v in RECTANGLE.vertices]}\n")
+    out = tmp_path / "cert.json"
+    argv = ["certify", "--method", "sos", "--law", "los", "--footprint", str(path)]
+    assert main([*argv, "--sos-file", str(out)]) == 2
+    assert "use --method interval" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_the_sos_degree_is_the_front_face_s() -> None:
     """The weight (n . u / N)^m keeps every framed edge within degree 4, like c^m on the
     front face: no higher SOS degree is needed for the new edges."""
-    for name in FRAMED:
-        for law in ("los", "los-measured"):
-            sc = scenario(law, footprint=example(name))
-            for fp in face_polynomials(sc):
-                if fp.rotation is not None:
-                    assert _frame_degree(fp) <= 4, fp.face
+    for name, law in POLYNOMIAL_CASES:
+        sc = scenario(law, footprint=footprint(name))
+        for fp in face_polynomials(sc):
+            if fp.rotation is not None:
+                assert _frame_degree(fp) <= 4, fp.face
 
 
 def test_certificate_file_of_the_sector_is_rechecked_and_a_tampered_footprint_fails(

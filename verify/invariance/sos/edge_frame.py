@@ -136,7 +136,12 @@ def _decide_signs(expr: sp.Expr, values: dict[sp.Symbol, arb]) -> sp.Expr:
     for atom in sorted(expr.atoms(sp.sign), key=str):
         value = _sign_value(arb_eval(cast(sp.Expr, atom.args[0]), values))
         if value is None:
-            raise ParameterError("sign", atom, "a sign that is constant on the edge")
+            raise ParameterError(
+                "sign",
+                atom,
+                "a sign that is constant on the edge (SOS does not split a slanted or distance "
+                "edge where the law's sign changes, e.g. at rho = r_d: use --method interval)",
+            )
         expr = expr.subs(atom, value)
     return expr
 

@@ -285,7 +285,18 @@ def _to_variables(expr: sp.Expr, scale: sp.Expr = s.L_s) -> sp.Expr:
     """cos/sin of phi and theta as slots, and rho = scale t (``scale``: the face's largest
     rho, :func:`range_scale`)."""
     expr = expr.subs(sp.tan(s.phi), sp.sin(s.phi) / sp.cos(s.phi)).subs(s.rho, scale * T)
+    # trigsimp merges theta with a constant at a footprint corner of bearing +-45 deg
+    # (cos(theta + pi/4)): expanded, such an atom is linear in cos, sin of theta again.
+    expr = cast(sp.Expr, expr.replace(_shifted_angle, sp.expand_trig))
     return expr.subs({sp.cos(s.phi): C, sp.sin(s.phi): S, sp.cos(s.theta): CT, sp.sin(s.theta): ST})
+
+
+def _shifted_angle(e: sp.Basic) -> bool:
+    """cos or sin of theta or phi plus something (not of the bare symbol)."""
+    if not isinstance(e, sp.cos | sp.sin):
+        return False
+    arg = e.args[0]
+    return arg not in (s.theta, s.phi) and arg.has(s.theta, s.phi)
 
 
 def _sign_value(ball: arb) -> int | None:
