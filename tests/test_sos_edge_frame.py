@@ -26,25 +26,20 @@ from viscert.invariance.sos.certificate_file import dumps, verify_text
 from viscert.invariance.sos.faces import symbolic_faces
 from viscert.invariance.sos.polynomial import FacePolynomials, Poly, face_polynomials
 from viscert.models import symbols as s
-from viscert.models.errors import ParameterError
 from viscert.models.footprint import Footprint
 
 #: The edges polynomialised in their own frame: the sector's four arc chords (slanted range
 #: edges), the hood's two near edges and the rectangle's long sides (distance edges, the
-#: rectangle's crossing rho = r_d). The others keep the paper's forms.
-FRAMED = {"sector_offset": {1, 2, 3, 4}, "hood": {0, 4}, "rectangle": {0, 2}}
+#: rectangle's crossing rho = r_d), and edges at a constant x narrower than the footprint's
+#: widest bearing (the hood's near edge, the rectangle's front). The others keep the paper's
+#: forms.
+FRAMED = {"sector_offset": {1, 2, 3, 4}, "hood": {0, 4, 5}, "rectangle": {0, 1, 2}}
 #: A rectangle 1 m wide from 0.5 m to 3 m, corners at +-45 deg (not shipped).
 RECTANGLE = Footprint(((0.5, -0.5), (3.0, -0.5), (3.0, 0.5), (0.5, 0.5)))
 
 
-#: Every (footprint, law) the SOS method polynomialises (the rectangle's sides under "los"
-#: carry a sign that changes along them: refused, see below).
-POLYNOMIAL_CASES = [
-    (name, law)
-    for name in sorted(FRAMED)
-    for law in ("los", "los-measured")
-    if (name, law) != ("rectangle", "los")
-]
+#: Every (footprint, law) pair of the tests.
+POLYNOMIAL_CASES = [(name, law) for name in sorted(FRAMED) for law in ("los", "los-measured")]
 
 
 def footprint(name: str) -> Footprint:
@@ -72,7 +67,7 @@ def _evaluate(poly: Poly, x: tuple[NDArray[np.float64], ...]) -> NDArray[np.floa
 @pytest.mark.parametrize("name", sorted(FRAMED))
 def test_the_framed_edges_are_the_slanted_and_distance_ones(name: str) -> None:
     sc = scenario("los-measured", footprint=footprint(name))
-    framed = {fp.face for fp in face_polynomials(sc) if fp.rotation is not None}
+    framed = {fp.face.split("[")[0] for fp in face_polynomials(sc) if fp.rotation is not None}
     assert framed == {f"edge{i}" for i in FRAMED[name]}
 
 
@@ -89,9 +84,15 @@ def test_the_edge_polynomials_enclose_the_weighted_parts_densely(name: str, law:
     framed = [fp for fp in face_polynomials(sc) if fp.rotation is not None]
     assert framed
     for fp in framed:
-        face, parts = symbolic[fp.face]
+        face, parts = symbolic[fp.face.split("[")[0]]
+        assert fp.phi_interval is not None
         (_, lo, hi), _ = face.free
-        phi = np.linspace(float(lo), float(hi), PHI_POINTS)[:, None]
+        whole = fp.phi_interval[0] <= float(lo) + FLOAT_ATOL  # outward-rounded rationals
+        whole = whole and fp.phi_interval[1] >= float(hi) - FLOAT_ATOL
+        assert whole or fp.forced  # a whole edge covers its bearings; pieces: the test below
+        parts = tuple(p.subs(dict(fp.forced)) for p in parts)  # a piece's fixed sign
+        start, stop = (float(v) for v in fp.phi_interval)
+        phi = np.linspace(start, stop, PHI_POINTS)[:, None]
         theta = np.linspace(-np.pi, np.pi, THETA_POINTS)[None, :]
         phi, theta = np.broadcast_arrays(phi, theta)
         assert fp.rotation is not None and fp.weight is not None
@@ -117,24 +118,28 @@ def _frame_degree(fp: FacePolynomials) -> int:
 
 
 CERTIFIED_CASES = [
-    ("sector_offset", "los"),
-    ("sector_offset", "los-measured"),
-    ("hood", "los"),
-    ("hood", "los-measured"),
-    ("rectangle", "los-measured"),  # no sign of the law on its sides: rho = r_d is no seam
+    ("sector_offset", "los", None),
+    ("sector_offset", "los-measured", None),
+    ("hood", "los", None),
+    ("hood", "los-measured", None),
+    ("rectangle", "los-measured", None),  # no sign of the law on its sides
+    ("rectangle", "los", 4.0),  # its sides split where they cross rho = r_d (margin -0.015)
 ]
 
 
-@pytest.mark.parametrize(("name", "law"), CERTIFIED_CASES)
-def test_sos_certifies_where_interval_does_and_bounds_the_dense_hdot(name: str, law: str) -> None:
-    sc = scenario(law, footprint=footprint(name))
+@pytest.mark.parametrize(("name", "law", "k2"), CERTIFIED_CASES)
+def test_sos_certifies_where_interval_does_and_bounds_the_dense_hdot(
+    name: str, law: str, k2: float | None
+) -> None:
+    sc = scenario(law, None, k2, footprint=footprint(name))
     interval = certify(sc, method="interval")
     assert interval.verdict is Verdict.CERTIFIED and interval.margin < 0.0
     cert = certify(sc, method="sos")
     assert cert.verdict is Verdict.CERTIFIED, cert.reason
     assert cert.margin < 0.0
     framed = {f"edge{i}" for i in FRAMED[name]}
-    assert framed <= {f.name for f in cert.faces if f.verdict is Verdict.CERTIFIED}
+    certified = {f.name.split("[")[0] for f in cert.faces if f.verdict is Verdict.CERTIFIED}
+    assert framed <= certified
     # Every face's dense independent maximum below its proved SOS margin (dense_maximum
     # asserts it face by face), and the whole footprint's below the certificate's.
     assert dense_maximum(sc, cert) <= cert.margin + 1e-9
@@ -143,6 +148,7 @@ def test_sos_certifies_where_interval_does_and_bounds_the_dense_hdot(name: str, 
 REFUTED_CASES = [
     ("sector_offset", "los", 0.2),  # the chords give way (edges 1, 3, 4; hdot up to 0.13)
     ("hood", "los-measured", 0.2),  # the hood's distance edges (hdot 0.003 m/s) and the front
+    ("rectangle", "los", 2.0),  # its split sides (hdot 0.18 m/s)
 ]
 
 
@@ -158,27 +164,26 @@ def test_a_scenario_the_interval_method_refutes_is_never_certified(
     assert refuted & {f"edge{i}" for i in FRAMED[name]}  # a framed edge itself gives way
     cert = certify(sc, method="sos")
     assert cert.verdict is Verdict.UNKNOWN and cert.margin == np.inf
-    by_name = {f.name: f for f in cert.faces}
-    for face in refuted:
-        assert by_name[face].verdict is not Verdict.CERTIFIED, face
+    for face in refuted:  # no piece of a refuted face may be missing or all certified
+        mine = [f for f in cert.faces if f.name == face or f.name.startswith(f"{face}[")]
+        assert mine and not all(f.verdict is Verdict.CERTIFIED for f in mine), face
 
 
-def test_a_sign_changing_along_a_framed_edge_is_refused_with_the_reason(tmp_path, capsys) -> None:
-    """los: sgn(r_d - rho) in u_F changes where the rectangle's sides cross rho = r_d; a
-    framed edge is not split there (bearing edges are), so SOS refuses it, exit 2."""
-    sc = scenario("los", footprint=RECTANGLE)
-    with pytest.raises(ParameterError, match="use --method interval") as err:
-        face_polynomials(sc)
-    assert err.value.field == "sign"
-    # The interval method decides it (refuted: hdot > 0 proved somewhere on dK).
-    assert certify(sc, method="interval").verdict is Verdict.REFUTED
-    path = tmp_path / "rectangle.toml"
-    path.write_text(f"vertices = {[list(v) for v in RECTANGLE.vertices]}\n")
-    out = tmp_path / "cert.json"
-    argv = ["certify", "--method", "sos", "--law", "los", "--footprint", str(path)]
-    assert main([*argv, "--sos-file", str(out)]) == 2
-    assert "use --method interval" in capsys.readouterr().err
-    assert not out.exists()
+def test_a_framed_edge_is_split_where_the_law_s_sign_changes() -> None:
+    """los: sgn(r_d - rho) in u_F changes where the rectangle's sides cross rho = r_d. Each
+    side is cut into two pieces with the sign fixed, covering its bearings and overlapping
+    around the root (edge_frame._close_roots), the root rho = r_d inside both."""
+    sc = scenario("los", None, 4.0, footprint=RECTANGLE)
+    for side, y in (("edge0", -0.5), ("edge2", 0.5)):
+        pieces = [fp for fp in face_polynomials(sc) if fp.face.startswith(f"{side}[")]
+        assert len(pieces) == 2
+        (a0, b0), (a1, b1) = (fp.phi_interval for fp in pieces)  # type: ignore[misc]
+        lo, hi = sorted((math.atan2(y, 0.5), math.atan2(y, 3.0)))
+        # covering (up to the float of the bearings), overlapping
+        assert a0 <= lo + FLOAT_ATOL and b1 >= hi - FLOAT_ATOL and a1 < b0
+        root = math.asin(y / sc.formation.r_d)  # rho = r_d on the line y = +-0.5
+        assert a1 <= root <= b0
+        assert {v for fp in pieces for _, v in fp.forced} == {1, -1}
 
 
 def test_the_sos_degree_is_the_front_face_s() -> None:

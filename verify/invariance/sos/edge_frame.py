@@ -26,7 +26,11 @@ Polynomialised like the paper's front face, but in a frame turned to the edge:
    coefficients, hence increasing), used for psi S^(2j) C^i. The side of each enclosure is
    chosen by the sign of the (state-free) coefficient, as on the front face.
 4. Signs are proved constant over the edge with arb balls of phi (the frame's range) and
-   theta; a sign that changes on the edge is refused (ParameterError "sign"; no split).
+   theta. One sign that changes along the edge (sgn(r_d - rho) of the law where the edge
+   crosses rho = r_d) cuts it into pieces, each with its own frame (:func:`edge_pieces`).
+
+Also framed: an edge at a constant x narrower than the footprint's widest bearing (the
+front face's form would prove it on |phi| <= that bearing, far outside the footprint).
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ from viscert.invariance.sos.polynomial import (
     angle_bounds,
     arb_eval,
     fraction_of,
+    lower,
     phi_s_enclosure,
     round_down,
     to_arb,
@@ -130,11 +135,15 @@ def _to_frame(expr: sp.Expr, frame: EdgeFrame) -> sp.Expr:
     return expr
 
 
-def _decide_signs(expr: sp.Expr, values: dict[sp.Symbol, arb]) -> sp.Expr:
-    """Every sign(arg) replaced by the sign of arg, proved over the edge (arb balls of phi
-    and theta: cos and sin of a ball enclose the true values, no decorrelation)."""
+def _decide_signs(
+    expr: sp.Expr, values: dict[sp.Symbol, arb], forced: dict[sp.Expr, int]
+) -> sp.Expr:
+    """Every sign(arg) replaced by its value in ``forced`` or by the sign of arg, proved over
+    the edge (arb balls of phi and theta: cos and sin of a ball enclose the true values)."""
     for atom in sorted(expr.atoms(sp.sign), key=str):
-        value = _sign_value(arb_eval(cast(sp.Expr, atom.args[0]), values))
+        value = forced.get(cast(sp.Expr, atom))
+        if value is None:
+            value = _sign_value(arb_eval(cast(sp.Expr, atom.args[0]), values))
         if value is None:
             raise ParameterError(
                 "sign",
@@ -157,24 +166,143 @@ def _split(expr: sp.Expr, line: sp.Expr) -> tuple[sp.Expr, int, sp.Expr]:
     return num, k, kappa
 
 
-def edge_polynomials(
+#: A piece of an edge where a sign of the law changes is halved at most this many times; the
+#: last undecided pieces (1 / 2**SPLIT_DEPTH of the edge) are proved for both signs.
+SPLIT_DEPTH = 6
+
+
+def _theta_ball() -> arb:
+    return arb(0, 1) * arb.pi()
+
+
+def _ball(lo: Fraction, hi: Fraction) -> arb:
+    return to_arb(lo).union(to_arb(hi))
+
+
+def _sign_pieces(
+    atom: sp.Expr, lo: Fraction, hi: Fraction, consts: dict[sp.Symbol, arb]
+) -> list[tuple[Fraction, Fraction, int | None]]:
+    """[lo, hi] cut into closed pieces on each of which sign(arg) is proved (+-1), merged
+    where equal, and the undecided pieces of width (hi - lo) / 2**SPLIT_DEPTH (value None)."""
+    out: list[tuple[Fraction, Fraction, int | None]] = []
+
+    def walk(a: Fraction, b: Fraction, depth: int) -> None:
+        values = {**consts, s.phi: _ball(a, b), s.theta: _theta_ball()}
+        value = _sign_value(arb_eval(cast(sp.Expr, atom.args[0]), values))
+        if value == 0:
+            value = None  # identically zero over a ball: treat as undecided (both signs)
+        if value is not None or depth == SPLIT_DEPTH:
+            if out and out[-1][2] == value:  # merged: equal signs, or both undecided
+                out[-1] = (out[-1][0], b, value)
+            else:
+                out.append((a, b, value))
+            return
+        middle = (a + b) / 2
+        walk(a, middle, depth + 1)
+        walk(middle, b, depth + 1)
+
+    with ctx.workprec(ARB_BITS):
+        walk(lo, hi, 0)
+        return _close_roots(atom, out, consts)
+
+
+def _close_roots(
+    atom: sp.Expr,
+    pieces: list[tuple[Fraction, Fraction, int | None]],
+    consts: dict[sp.Symbol, arb],
+) -> list[tuple[Fraction, Fraction, int | None]]:
+    """An undecided piece between two decided ones on which arg is proved monotone in phi
+    (and free of theta) holds at most one root: left of it the left neighbour's sign, right
+    of it the right one's. Each neighbour is extended over it (they overlap there): every
+    point is then in a piece with its own sign, and the root (sign 0) is in both, where hdot
+    = the mean of the two <= their max (hdot affine in the sign). Other undecided pieces stay
+    (proved for both signs)."""
+    arg = cast(sp.Expr, atom.args[0])
+    slope = sp.diff(arg, s.phi)
+    out = list(pieces)
+    i = 1
+    while i < len(out) - 1:
+        (a0, _, left), (a, b, value), (_, b1, right) = out[i - 1], out[i], out[i + 1]
+        monotone = not arg.has(s.theta) and (
+            _sign_value(arb_eval(slope, {**consts, s.phi: _ball(a, b)})) in (-1, 1)
+        )
+        if value is None and left is not None and right is not None and monotone:
+            out[i - 1 : i + 2] = [(a0, b, left), (a, b1, right)]
+        i += 1
+    return out
+
+
+def edge_pieces(
     footprint: Footprint,
     face: Face,
     raw: tuple[sp.Expr, ...],
     consts: dict[sp.Symbol, arb],
     degree: int,
-) -> FacePolynomials:
-    """The polynomial form of hdot on a slanted or distance edge face (module docstring);
+) -> tuple[FacePolynomials, ...]:
+    """The polynomial form of hdot on a slanted or distance edge face (module docstring),
+    as one piece, or as pieces where a sign of the law changes along the edge.
+
     ``raw`` are the parts of hdot on it in (phi, theta)
-    (:func:`viscert.invariance.sos.faces.symbolic_faces`)."""
+    (:func:`viscert.invariance.sos.faces.symbolic_faces`). The edge's bearings are taken
+    as rationals rounded outward (a superset of the edge along its line). A sign whose
+    argument is not proved constant there (sgn(r_d - rho) of the law where the edge crosses
+    rho = r_d) cuts it (:func:`_sign_pieces`): a piece where the sign is proved +-1 gets that
+    value; an undecided piece is proved twice, with +1 and with -1. Sound: hdot is affine in
+    the sign's value (checked), so at any point, whatever the sign is there (-1, 0 or 1),
+    hdot <= max(hdot(+1), hdot(-1)), and the pieces cover the edge.
+    """
     index = int(face.name.removeprefix("edge"))
+    (_, lo, hi), _ = face.free
+    with ctx.workprec(ARB_BITS):
+        lo_q, hi_q = lower(arb_eval(lo, consts)), upper(arb_eval(hi, consts))
+        values = {**consts, s.phi: _ball(lo_q, hi_q), s.theta: _theta_ball()}
+        atoms = {a for p in raw for a in p.atoms(sp.sign)}
+        undecided = sorted(
+            (a for a in atoms if _sign_value(arb_eval(cast(sp.Expr, a.args[0]), values)) is None),
+            key=str,
+        )
+    if not undecided:
+        return (_piece(footprint, index, face, face.name, (lo_q, hi_q), raw, {}, consts, degree),)
+    if len(undecided) > 1:
+        raise ParameterError("sign", undecided, "at most one sign changing along the edge")
+    atom = cast(sp.Expr, undecided[0])
+    dummy = sp.Dummy("sign")
+    if any(sp.diff(p.subs(atom, dummy), dummy, 2) != 0 for p in raw):
+        raise ParameterError("sign", atom, "a sign that enters hdot affinely")
+    out = []
+    for k, (a, b, value) in enumerate(_sign_pieces(atom, lo_q, hi_q, consts)):
+        for v in (value,) if value is not None else (1, -1):
+            name = f"{face.name}[{k}{'+' if v > 0 else '-'}]"
+            out.append(_piece(footprint, index, face, name, (a, b), raw, {atom: v}, consts, degree))
+    return tuple(out)
+
+
+def _piece(
+    footprint: Footprint,
+    index: int,
+    edge: Face,
+    name: str,
+    bearings: tuple[Fraction, Fraction],
+    raw: tuple[sp.Expr, ...],
+    forced: dict[sp.Expr, int],
+    consts: dict[sp.Symbol, arb],
+    degree: int,
+) -> FacePolynomials:
+    """The polynomial form of hdot on the bearings ``bearings`` of edge ``index``."""
     (nx, ny), c = footprint.edges()[index]
+    face = Face(
+        name,
+        edge.constraint,
+        edge.h,
+        edge.fixed,
+        ((s.phi, _q(bearings[0]), _q(bearings[1])), edge.free[1]),
+    )
     frame = edge_frame(face, consts, degree)
     with ctx.workprec(ARB_BITS):
         r_b = arb_eval(frame.phi_r, consts)
-        phi_ball = r_b + arb(0, 1) * to_arb(frame.psi_max)  # contains the edge's bearings
-        values = {**consts, s.phi: phi_ball, s.theta: arb(0, 1) * arb.pi()}
-        decided = [_decide_signs(p, values) for p in raw]
+        phi_ball = r_b + arb(0, 1) * to_arb(frame.psi_max)  # contains the piece's bearings
+        values = {**consts, s.phi: phi_ball, s.theta: _theta_ball()}
+        decided = [_decide_signs(p, values, forced) for p in raw]
         line = cast(sp.Expr, _to_frame(_q(nx) * sp.cos(s.phi) + _q(ny) * sp.sin(s.phi), frame))
         sign = 1 if c > 0 else -1
         psi_ball = arb(0, 1) * to_arb(frame.psi_max)
@@ -202,7 +330,13 @@ def edge_polynomials(
     used = sorted({i for pp in polys.values() for m in pp.upper for i in range(4) if m[i]})
     weight_poly = _exact_poly(cast(sp.Expr, sp.expand(weight)))
     fp = _face(face.name, face.constraint.value, power, polys, used, frame.bounds)
-    return dataclasses.replace(fp, rotation=(frame.cos_r, frame.sin_r), weight=weight_poly)
+    return dataclasses.replace(
+        fp,
+        rotation=(frame.cos_r, frame.sin_r),
+        weight=weight_poly,
+        phi_interval=bearings,
+        forced=tuple(forced.items()),
+    )
 
 
 def _exact_poly(expr: sp.Expr) -> Poly:

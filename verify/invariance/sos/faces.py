@@ -48,18 +48,31 @@ def _footprint_faces(
 def _framed(footprint: Footprint) -> tuple[bool, ...]:
     from viscert.models.footprint_faces import edge_forms
 
-    return tuple(
-        c != 0 and (ny != 0 or form == "distance")
-        for form, ((_, ny), c) in zip(edge_forms(footprint), footprint.edges(), strict=True)
-    )
+    v = footprint.exact
+    # tan of the widest |bearing| of the footprint, and of each edge's (x > 0 off F): exact.
+    widest = max(abs(y) / x for x, y in v if x)
+    out = []
+    for i, (form, ((_, ny), c)) in enumerate(
+        zip(edge_forms(footprint), footprint.edges(), strict=True)
+    ):
+        if c == 0:  # through F: a bearing edge
+            out.append(False)
+            continue
+        a, b = v[i], v[(i + 1) % len(v)]  # both off F (c != 0)
+        narrow = max(abs(y) / x for x, y in (a, b)) < widest
+        out.append(ny != 0 or form == "distance" or narrow)
+    return tuple(out)
 
 
 def framed_index(footprint: Footprint, name: str) -> int | None:
     """The index of edge face ``name`` if it is polynomialised in its own frame
-    (:mod:`viscert.invariance.sos.edge_frame`): its line misses F and it is slanted or a
-    distance edge. None for every other face: bearing edges and range edges at a constant x
-    keep the paper's forms (so the triangle gives today's polynomials), corners and the
-    collision arc have theta alone free."""
+    (:mod:`viscert.invariance.sos.edge_frame`): its line misses F and it is slanted, a
+    distance edge, or at a constant x but narrower than the footprint's widest bearing (the
+    paper's form proves such an edge on |phi| <= that bearing, far along its line outside the
+    footprint, where hdot may well be positive). None for every other face: bearing edges and
+    range edges at a constant x spanning the widest bearing keep the paper's forms (so the
+    triangle gives today's polynomials), corners and the collision arc have theta alone
+    free."""
     if not name.startswith("edge") or not name.removeprefix("edge").isdigit():
         return None
     index = int(name.removeprefix("edge"))

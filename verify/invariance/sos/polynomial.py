@@ -258,6 +258,10 @@ class FacePolynomials:
     #: (0 < W <= 1 on the edge) in place of c^power. None elsewhere.
     rotation: tuple[Fraction, Fraction] | None = None
     weight: Poly | None = None
+    #: There too: the (rational) bearings of the piece of the edge, and the signs of the law
+    #: fixed on it (a piece where a sign changes is proved for both values, see edge_frame).
+    phi_interval: tuple[Fraction, Fraction] | None = None
+    forced: tuple[tuple[sp.Expr, int], ...] = ()
 
     @property
     def symbols(self) -> tuple[sp.Symbol, ...]:
@@ -476,9 +480,9 @@ def face_polynomials(scenario: Scenario, *, degree: int = 4) -> tuple[FacePolyno
     out = []
     for face, symbolic in symbolic_faces(scenario):
         if scenario.footprint and framed_index(scenario.footprint, face.name) is not None:
-            from viscert.invariance.sos.edge_frame import edge_polynomials
+            from viscert.invariance.sos.edge_frame import edge_pieces
 
-            out.append(edge_polynomials(scenario.footprint, face, symbolic, consts, degree))
+            out.extend(edge_pieces(scenario.footprint, face, symbolic, consts, degree))
             continue
         ranged = any(v == s.rho for v, _, _ in face.free)
         scale = range_scale(face)
