@@ -199,9 +199,12 @@ class _Search:
     def recheck(self) -> tuple[float, int, list[tuple[np.ndarray, np.ndarray]]]:
         """Re-prove every float-proved box with arb: (max proved upper bound, count, failures)."""
         margin, count, failed = -math.inf, 0, []
-        for lo, hi, upper, natural in self.proved:
-            for b_lo, b_hi, b_up, b_nat in zip(lo, hi, upper, natural, strict=True):
-                accept = min(float(b_up) + self.margin_tol, 0.0)
+        # Any arb bound up to the largest float bound of the round leaves the face's margin
+        # where the float search put it: the cheaper forms are accepted up to there.
+        uppers = [float(np.max(p[2])) for p in self.proved if p[2].size]
+        accept = min(max(uppers, default=0.0), 0.0)
+        for lo, hi, _, natural in self.proved:
+            for b_lo, b_hi, b_nat in zip(lo, hi, natural, strict=True):
                 bound = arb_upper(
                     self.programs,
                     b_lo,

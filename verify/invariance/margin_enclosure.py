@@ -61,6 +61,13 @@ class FacePrograms:
     #: The parts then the gradients in ONE program (shared subtrees computed once): the float
     #: search runs it on the boxes and their midpoints stacked (None: no gradients).
     combined: Program | None = None
+    #: Second derivatives, part-major: d2(part i)/d(free j)d(free k), j <= k in the order of
+    #: :func:`hessian_pairs`, at index i * len(pairs) + pair (None: no second-order form).
+    hessians: Program | None = None
+    #: The parts, the gradients and the second derivatives in one program (the box rows).
+    second: Program | None = None
+    #: The second-order (Taylor) form of the margin from those enclosures.
+    taylor: Program | None = None
 
 
 @cache
@@ -106,15 +113,36 @@ def _generate(split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: boo
 
     args = free + s.SCENARIO
     parts = compile_program(split.parts(), args)
+    hessians = second = taylor = None
     try:
         grads = [_derivative(p, v) for p in split.parts() for v in free]
         gradients: Program | None = compile_program(grads, args)
         combined: Program | None = compile_program([*split.parts(), *grads], args)
     except NotImplementedError:
         gradients = combined = None  # an unsupported node in a derivative: natural form only
+    if combined is not None:
+        d = len(free)
+        try:
+            hess = [
+                _derivative(grads[i * d + j], free[k])
+                for i in range(len(split.parts()))
+                for j, k in hessian_pairs(d)
+            ]
+            hessians = compile_program(hess, args)
+            second = compile_program([*split.parts(), *grads, *hess], args)
+            taylor = _taylor_program(d, forward_only)
+        except NotImplementedError:
+            hessians = second = taylor = None  # first-order forms only
     natural, mean_value = _margin_programs(len(free), forward_only)
     names = tuple(str(v) for v in free)
-    return FacePrograms(names, parts, gradients, natural, mean_value, combined)
+    return FacePrograms(
+        names, parts, gradients, natural, mean_value, combined, hessians, second, taylor
+    )
+
+
+def hessian_pairs(dim: int) -> tuple[tuple[int, int], ...]:
+    """The (j, k), j <= k, of the second derivatives a program holds, in their order."""
+    return tuple((j, k) for j in range(dim) for k in range(j, dim))
 
 
 def _derivative(expr: sp.Expr, v: sp.Symbol) -> sp.Expr:
@@ -162,6 +190,62 @@ def _margin_programs(dim: int, forward_only: bool) -> tuple[Program, Program]:
     return natural, mean_value
 
 
+@cache
+def _taylor_program(dim: int, forward_only: bool) -> Program:
+    """The second-order form of the margin over a box X with centre c (Taylor's theorem with
+    the Lagrange remainder, valid where the margin is C^2 on X):
+
+        m(X) ⊆ m(c) + Σ_j g_j (X_j - c_j) + ½ Σ_j h_jj (X_j - c_j)^2
+                    + Σ_{j<k} h_jk (X_j - c_j)(X_k - c_k),
+
+    g = Σ_i w_i ∇p_i(c) the gradient at the centre, h = Σ_i w_i ∇²p_i(X) the Hessian over X,
+    w = (1, k1, k2, u_LM σ_u, w_LM σ_w) with σ = sign(b) over X (or (1 + sign(b_u))/2 for
+    max(b_u, 0)). The margin is C^2 on X only where every part is and σ is constant: the form
+    is used only where the parts' smooth flags AND this program's own flag (no sign() switch:
+    b_u and b_w keep one strict sign on X) hold. Near a maximum, where the first-order forms
+    overestimate by about |∇m(X)| |X - c|, the Hessian term has the sign of the curvature, so
+    far fewer boxes reach the margin tolerance.
+    """
+    import sympy as sp
+    from viscert.models import symbols as s
+
+    part_syms = sp.symbols("P_c0 P_c1 P_c2 P_bu P_bw", real=True)
+    pairs = hessian_pairs(dim)
+    grads = [[sp.Symbol(f"G_{i}_{j}", real=True) for j in range(dim)] for i in range(5)]
+    hess = [[sp.Symbol(f"H_{i}_{j}_{k}", real=True) for j, k in pairs] for i in range(5)]
+    at_mid = sp.Symbol("P_mid", real=True)
+    box = sp.symbols(f"X_0:{dim}", real=True)
+    mid = sp.symbols(f"M_0:{dim}", real=True)
+    gain_syms = (s.k1, s.k2, s.u_LM, s.w_LM)
+    _, _, _, b_u, b_w = part_syms
+    sigma_u = (1 + sp.sign(b_u)) / 2 if forward_only else sp.sign(b_u)
+    weights = (1, s.k1, s.k2, s.u_LM * sigma_u, s.w_LM * sp.sign(b_w))
+    offsets = [box[j] - mid[j] for j in range(dim)]
+    form = at_mid
+    for j in range(dim):
+        form += sp.Add(*(w * grads[i][j] for i, w in enumerate(weights))) * offsets[j]
+    for p, (j, k) in enumerate(pairs):
+        h = sp.Add(*(w * hess[i][p] for i, w in enumerate(weights)))
+        form += h * offsets[j] ** 2 / 2 if j == k else h * offsets[j] * offsets[k]
+    flat_g = tuple(g for row in grads for g in row)
+    flat_h = tuple(h for row in hess for h in row)
+    inputs = part_syms + flat_g + flat_h + (at_mid,) + box + mid + gain_syms
+    return compile_program([form], inputs)
+
+
+def _definite_ends(lo: Any, hi: Any) -> Any:
+    """Where b keeps one strict sign over the box, or is identically 0 there (its enclosure is
+    [0, 0]): then |b| and max(b, 0) are as smooth as b (numpy arrays, floats or arb numbers)."""
+    return (lo > 0) | (hi < 0) | ((lo == 0) & (hi == 0))
+
+
+def _definite(parts: Sequence[Any]) -> Any:
+    """:func:`_definite_ends` of both leader coefficients b_u, b_w (the last two parts): the
+    condition, beyond smooth parts, for the margin to be C^2 on the box."""
+    (u_lo, u_hi), (w_lo, w_hi) = parts[-2], parts[-1]
+    return _definite_ends(u_lo, u_hi) & _definite_ends(w_lo, w_hi)
+
+
 def _enclose(
     backend: IntervalBackend,
     programs: FacePrograms,
@@ -170,23 +254,31 @@ def _enclose(
     scenario: Sequence[Any],
     gains: Sequence[Any],
 ) -> tuple[Any, Any, list[Any], Any, Any]:
-    """(natural form over box, mean-value form, slopes, validity of both, margin at mid).
+    """(natural form over box, mean-value form, slopes, validity of both, margin at mid,
+    second-order form, its validity).
 
-    The mean-value form and the slopes are meaningful only where ``valid`` is True.
+    The mean-value form and the slopes are meaningful only where ``valid`` is True, the
+    second-order form only where its own validity is.
     """
     parts_box, smooth = run(programs.parts, backend, [*box, *scenario])
     parts_mid, _ = run(programs.parts, backend, [*mid, *scenario])
     (natural,), _ = run(programs.natural, backend, [*parts_box, *gains])
     (at_mid,), _ = run(programs.natural, backend, [*parts_mid, *gains])
     if programs.gradients is None:
-        return natural, natural, [], False, at_mid
+        return natural, natural, [], False, at_mid, natural, False
     grads, _ = run(programs.gradients, backend, [*box, *scenario])
     inputs = [*parts_box, *grads, at_mid, *box, *mid, *gains]
     *slopes, mean_value = run(programs.mean_value, backend, inputs)[0]
     valid: Any = True
     for flag in smooth:
         valid = valid & flag
-    return natural, mean_value, slopes, valid, at_mid
+    if programs.hessians is None or programs.taylor is None:
+        return natural, mean_value, slopes, valid, at_mid, natural, False
+    hess, _ = run(programs.hessians, backend, [*box, *scenario])
+    grads_mid, _ = run(programs.gradients, backend, [*mid, *scenario])
+    inputs = [*parts_box, *grads_mid, *hess, at_mid, *box, *mid, *gains]
+    (taylor,), _ = run(programs.taylor, backend, inputs)
+    return natural, mean_value, slopes, valid, at_mid, taylor, valid & _definite(parts_box)
 
 
 def _rows(a: Interval, size: int, part: slice) -> Interval:
@@ -208,15 +300,17 @@ def _enclose_stacked(
     mid: np.ndarray,
     consts: Sequence[Interval],
     gains: Sequence[Interval],
-) -> tuple[Interval, Interval, list[Interval], Any, Interval]:
-    """:func:`_enclose` on numpy, boxes and midpoints stacked: 3 program runs instead of 6.
+) -> tuple[Interval, Interval, list[Interval], Any, Interval, Interval, Any]:
+    """:func:`_enclose` on numpy, boxes and midpoints stacked: 4 program runs instead of 9.
 
     The combined program gives the parts and gradients over the boxes and the parts at the
     midpoints in one run (its extra rows, the gradients at the midpoints, are unused); every
     output row is computed exactly as the separate runs compute it (the operations are
-    elementwise), so the enclosures are the same.
+    elementwise), so the enclosures are the same. With second derivatives the program run is
+    :attr:`FacePrograms.second` (its midpoint rows give the gradients at the centres).
     """
     combined = programs.combined
+    second = programs.second if programs.taylor is not None else None
     if combined is None:
         box = [Interval(lo[:, j], hi[:, j]) for j in range(lo.shape[1])]
         centre = [point(mid[:, j]) for j in range(lo.shape[1])]
@@ -226,19 +320,24 @@ def _enclose_stacked(
         Interval(np.concatenate([lo[:, j], mid[:, j]]), np.concatenate([hi[:, j], mid[:, j]]))
         for j in range(lo.shape[1])
     ]
-    outputs, smooth = run(combined, NumpyIntervals, [*stacked, *consts])
-    n_parts = len(programs.parts.outputs)
+    outputs, smooth = run(second or combined, NumpyIntervals, [*stacked, *consts])
+    n_parts, n_first = len(programs.parts.outputs), len(combined.outputs)
     (margin,), _ = run(programs.natural, NumpyIntervals, [*outputs[:n_parts], *gains])
     natural, at_mid = _rows(margin, 2 * n, slice(0, n)), _rows(margin, 2 * n, slice(n, None))
     on_box = [_rows(o, 2 * n, slice(0, n)) for o in outputs]
     box = [Interval(lo[:, j], hi[:, j]) for j in range(lo.shape[1])]
     centre = [point(mid[:, j]) for j in range(lo.shape[1])]
-    inputs = [*on_box, at_mid, *box, *centre, *gains]
+    inputs = [*on_box[:n_first], at_mid, *box, *centre, *gains]
     *slopes, mean_value = run(programs.mean_value, NumpyIntervals, inputs)[0]
     valid: Any = True
     for flag in smooth[:n_parts]:
         valid = valid & (np.broadcast_to(flag, (2 * n,))[:n] if np.ndim(flag) else flag)
-    return natural, mean_value, slopes, valid, at_mid
+    if second is None or programs.taylor is None:
+        return natural, mean_value, slopes, valid, at_mid, natural, False
+    grads_mid = [_rows(o, 2 * n, slice(n, None)) for o in outputs[n_parts:n_first]]
+    inputs = [*on_box[:n_parts], *grads_mid, *on_box[n_first:], at_mid, *box, *centre, *gains]
+    (taylor,), _ = run(programs.taylor, NumpyIntervals, inputs)
+    return natural, mean_value, slopes, valid, at_mid, taylor, valid & _definite(on_box[:n_parts])
 
 
 def _enclose_small(
@@ -248,18 +347,22 @@ def _enclose_small(
     mid: np.ndarray,
     scenario: Sequence[float],
     gains: Sequence[float],
-) -> tuple[Interval, Interval, list[Interval], Any, Interval]:
+) -> tuple[Interval, Interval, list[Interval], Any, Interval, Interval, Any]:
     """:func:`_enclose_stacked` box by box on Python floats (the one-box functions of
     :func:`viscert.arithmetic.interval_kernel.one_box`: NumpyIntervals' values without numpy's
     per-call overhead, which on a few boxes is most of the certificate's time). The parts at
     the midpoints come from the parts program: the combined program computes them with the
     same instructions, so the values are those of the stacked pass."""
     combined = cast(Program, programs.combined)
-    on_box = one_box(combined)
-    parts_at = one_box(programs.parts)
+    taylor = None if programs.second is None else programs.taylor
+    on_box = one_box(combined if taylor is None else cast(Program, programs.second))
+    # the centre: the parts (and, for the second-order form, the gradients)
+    parts_at = one_box(programs.parts if taylor is None else combined)
     margin = one_box(programs.natural)
     form = one_box(programs.mean_value)
-    n_parts, n_out = len(programs.parts.outputs), len(combined.outputs)
+    second_form = None if taylor is None else one_box(taylor)
+    n_parts, n_first = len(programs.parts.outputs), len(combined.outputs)
+    n_out = n_first if taylor is None else len(cast(Program, programs.second).outputs)
     consts = [v for c in scenario for v in (float(c), float(c))]
     weights = [v for g in gains for v in (float(g), float(g))]
     rows = []
@@ -268,20 +371,44 @@ def _enclose_small(
         centre = [v for c in m for v in (c, c)]
         values = on_box(*box, *consts)
         natural = margin(*values[: 2 * n_parts], *weights)
-        at_mid = margin(*parts_at(*centre, *consts)[: 2 * n_parts], *weights)
-        mean_value = form(*values[: 2 * n_out], at_mid[0], at_mid[1], *box, *centre, *weights)
+        at_centre = parts_at(*centre, *consts)
+        at_mid = margin(*at_centre[: 2 * n_parts], *weights)
+        mean_value = form(*values[: 2 * n_first], at_mid[0], at_mid[1], *box, *centre, *weights)
         smooth = all(values[2 * n_out : 2 * n_out + n_parts])
-        rows.append((natural[0], natural[1], at_mid[0], at_mid[1], smooth, *mean_value))
+        if second_form is None:
+            second_order: tuple[Any, ...] = (natural[0], natural[1], False)
+        else:
+            b_u, b_w = (
+                values[2 * n_parts - 4 : 2 * n_parts - 2],
+                values[2 * n_parts - 2 : 2 * n_parts],
+            )
+            ends = second_form(
+                *values[: 2 * n_parts],
+                *at_centre[2 * n_parts : 2 * n_first],
+                *values[2 * n_first : 2 * n_out],
+                at_mid[0],
+                at_mid[1],
+                *box,
+                *centre,
+                *weights,
+            )
+            second_order = (ends[0], ends[1], _definite_ends(*b_u) and _definite_ends(*b_w))
+        rows.append(
+            (natural[0], natural[1], at_mid[0], at_mid[1], smooth, *second_order, *mean_value)
+        )
     columns = [np.array(c) for c in zip(*rows, strict=True)]
     n_slopes = lo.shape[1]
-    slopes = [Interval(columns[5 + 2 * j], columns[6 + 2 * j]) for j in range(n_slopes)]
-    last = 5 + 2 * n_slopes
+    slopes = [Interval(columns[8 + 2 * j], columns[9 + 2 * j]) for j in range(n_slopes)]
+    last = 8 + 2 * n_slopes
+    valid = columns[4].astype(bool)
     return (
         Interval(columns[0], columns[1]),
         Interval(columns[last], columns[last + 1]),
         slopes,
-        columns[4].astype(bool),
+        valid,
         Interval(columns[2], columns[3]),
+        Interval(columns[5], columns[6]),
+        valid & columns[7].astype(bool),
     )
 
 
@@ -309,18 +436,21 @@ def _float_pass(
         and np.isfinite(lo).all()
         and (np.isfinite(hi).all())
     ):
-        natural, mean_value, slopes, valid, at_mid = _enclose_small(
+        natural, mean_value, slopes, valid, at_mid, taylor, t_valid = _enclose_small(
             programs, lo, hi, mid, scenario, gains
         )
     else:
-        natural, mean_value, slopes, valid, at_mid = _enclose_stacked(
+        natural, mean_value, slopes, valid, at_mid, taylor, t_valid = _enclose_stacked(
             programs, lo, hi, mid, [point(v) for v in scenario], [point(g) for g in gains]
         )
-    valid = _full(valid, n)
+    valid, t_valid = _full(valid, n), _full(t_valid, n)
     tight = intersect(natural, mean_value)
+    out_lo = _full(np.where(valid, tight.lo, natural.lo), n)
+    out_hi = _full(np.where(valid, tight.hi, natural.hi), n)
+    # fmax / fmin: a NaN endpoint of the second-order form is no bound (and never wins)
     out = Interval(
-        _full(np.where(valid, tight.lo, natural.lo), n),
-        _full(np.where(valid, tight.hi, natural.hi), n),
+        np.where(t_valid, np.fmax(out_lo, _full(taylor.lo, n)), out_lo),
+        np.where(t_valid, np.fmin(out_hi, _full(taylor.hi, n)), out_hi),
     )
     at_mid = Interval(_full(at_mid.lo, n), _full(at_mid.hi, n))
     return out, at_mid, slopes, valid, _full(natural.hi, n)
@@ -375,21 +505,32 @@ def _enclose_arb_combined(
     mid: Sequence[ArbInterval],
     consts: Sequence[ArbInterval],
     gains: Sequence[ArbInterval],
-) -> tuple[ArbInterval, ArbInterval, list[ArbInterval], bool, ArbInterval]:
-    """:func:`_enclose` in arb with the parts and gradients over the box from one run of the
-    combined program (shared subtrees computed once; the same values as separate runs)."""
+) -> tuple[ArbInterval, ArbInterval, list[ArbInterval], bool, ArbInterval, ArbInterval, bool]:
+    """:func:`_enclose` in arb with the parts and gradients (and second derivatives) over the
+    box from one run of the combined program (shared subtrees computed once; the same values
+    as separate runs)."""
     combined = programs.combined
     if combined is None:
         return _enclose(ArbIntervals, programs, box, mid, consts, gains)
-    outputs, smooth = run(combined, ArbIntervals, [*box, *consts])
-    n_parts = len(programs.parts.outputs)
-    parts_box, grads = outputs[:n_parts], outputs[n_parts:]
-    parts_mid, _ = run(programs.parts, ArbIntervals, [*mid, *consts])
+    taylor = None if programs.second is None else programs.taylor
+    outputs, smooth = run(
+        combined if taylor is None else cast(Program, programs.second),
+        ArbIntervals,
+        [*box, *consts],
+    )
+    n_parts, n_first = len(programs.parts.outputs), len(combined.outputs)
+    parts_box, grads = outputs[:n_parts], outputs[n_parts:n_first]
+    centre, _ = run(programs.parts if taylor is None else combined, ArbIntervals, [*mid, *consts])
     (natural,), _ = run(programs.natural, ArbIntervals, [*parts_box, *gains])
-    (at_mid,), _ = run(programs.natural, ArbIntervals, [*parts_mid, *gains])
+    (at_mid,), _ = run(programs.natural, ArbIntervals, [*centre[:n_parts], *gains])
     inputs = [*parts_box, *grads, at_mid, *box, *mid, *gains]
     *slopes, mean_value = run(programs.mean_value, ArbIntervals, inputs)[0]
-    return natural, mean_value, slopes, all(smooth[:n_parts]), at_mid
+    valid = all(smooth[:n_parts])
+    if taylor is None:
+        return natural, mean_value, slopes, valid, at_mid, natural, False
+    inputs = [*parts_box, *centre[n_parts:], *outputs[n_first:], at_mid, *box, *mid, *gains]
+    (second_order,), _ = run(taylor, ArbIntervals, inputs)
+    return natural, mean_value, slopes, valid, at_mid, second_order, valid and _definite(parts_box)
 
 
 @lru_cache(maxsize=1024)
@@ -408,14 +549,19 @@ def _arb_pass(
 ) -> tuple[ArbInterval, ArbInterval, list[ArbInterval], bool]:
     box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
     mid = [arb_point(0.5 * (a + b)) for a, b in zip(lo, hi, strict=True)]
-    natural, mean_value, slopes, valid, at_mid = _enclose_arb_combined(
+    natural, mean_value, slopes, valid, at_mid, taylor, t_valid = _enclose_arb_combined(
         programs,
         box,
         mid,
         _arb_points(tuple(scenario)),
         _arb_points(tuple(gains)),
     )
-    return (arb_intersect(natural, mean_value) if valid else natural), at_mid, slopes, bool(valid)
+    out = arb_intersect(natural, mean_value) if valid else natural
+    if t_valid:  # a NaN endpoint of the second-order form is no bound (as fmin in floats)
+        lo = out.lo.max(taylor.lo) if taylor.lo.is_finite() else out.lo
+        hi = out.hi.min(taylor.hi) if taylor.hi.is_finite() else out.hi
+        out = ArbInterval(lo, hi)
+    return out, at_mid, slopes, bool(valid)
 
 
 def enclose_arb(
@@ -429,8 +575,25 @@ def enclose_arb(
 
     The same forms as :func:`enclose_float` (monotonicity test included), in arb.
     """
+    return _enclose_arb(programs, lo, hi, scenario, gains, enough=None)
+
+
+def _enclose_arb(
+    programs: FacePrograms,
+    lo: Sequence[float],
+    hi: Sequence[float],
+    scenario: Sequence[float],
+    gains: Sequence[float],
+    *,
+    enough: float | None,
+) -> tuple[ArbInterval, ArbInterval]:
+    """:func:`enclose_arb`; with ``enough`` set, the monotonicity test's second pass is skipped
+    when the first pass already gives an upper bound < 0 and <= ``enough`` (the bound is then
+    that of the first pass: still guaranteed, possibly less tight than the second's)."""
     with ctx.workprec(ARB_PRECISION):
         out, at_mid, slopes, valid = _arb_pass(programs, lo, hi, scenario, gains)
+        if enough is not None and out.hi < 0 and out.hi <= enough:
+            return out, at_mid
         if valid and any(sl.lo > 0 or sl.hi < 0 for sl in slopes):
             r_lo = [b if sl.lo > 0 else a for a, b, sl in zip(lo, hi, slopes, strict=True)]
             r_hi = [a if sl.hi < 0 else b for a, b, sl in zip(lo, hi, slopes, strict=True)]
@@ -453,10 +616,11 @@ def arb_upper(
 
     Tries the cheap natural form first (unless ``natural_first`` is False: the float search
     saw it fail) and keeps it when it is < 0 and <= ``accept``; otherwise the full form of
-    :func:`enclose_arb`, which is never looser.
+    :func:`enclose_arb`, which is never looser, and whose second (monotonicity) pass runs only
+    when the first does not already give such a bound.
     """
     if not natural_first:
-        return enclose_arb(programs, lo, hi, scenario, gains)[0].hi
+        return _enclose_arb(programs, lo, hi, scenario, gains, enough=accept)[0].hi
     with ctx.workprec(ARB_PRECISION):
         box = [arb_box(a, b) for a, b in zip(lo, hi, strict=True)]
         consts = _arb_points(tuple(scenario))
@@ -465,4 +629,4 @@ def arb_upper(
         (natural,), _ = run(programs.natural, ArbIntervals, [*parts_box, *weights])
         if natural.hi < 0 and natural.hi <= accept:
             return natural.hi
-    return enclose_arb(programs, lo, hi, scenario, gains)[0].hi
+    return _enclose_arb(programs, lo, hi, scenario, gains, enough=accept)[0].hi
