@@ -89,7 +89,7 @@ def test_second_order_form_contains_dense_margins(case: int) -> None:
     scenario, index = CASES[case]
     model = face_models(scenario.law.kind, True)[index]
     programs = me.model_programs(model, scenario.leader.forward_only)
-    assert programs.taylor is not None and programs.second is not None
+    assert programs.taylor is not None and programs.fused is not None
     rng = np.random.default_rng(case)
     lo, hi = _random_boxes(np.array(model.bounds(scenario)), rng)
     mid = 0.5 * (lo + hi)

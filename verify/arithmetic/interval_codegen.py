@@ -192,6 +192,49 @@ def compile_program(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Prog
     return Program(names, code, outputs, switching, frozenset(i.op for i in code))
 
 
+#: An input of a linked step: (-1, i) is argument i of the linked program, (k, i) output i of
+#: step k (an earlier one).
+Ref = tuple[int, int]
+
+
+def link(
+    args: Sequence[str], steps: Sequence[tuple[Program, Sequence[Ref]]], outputs: Sequence[Ref]
+) -> Program:
+    """One program running ``steps`` in order, each a program fed with arguments or earlier
+    outputs: its instructions are theirs, unchanged and in order (slots renumbered), so every
+    value is computed exactly as the separate runs compute it, by ONE kernel call (per
+    backend) instead of one per step. The switching dependencies are traced anew."""
+    n_args = len(args)
+    code: list[Instruction] = []
+    produced: list[list[int]] = []
+
+    def slot(ref: Ref) -> int:
+        step, index = ref
+        if step < 0:
+            if not 0 <= index < n_args:
+                raise ValueError(f"argument: got {index}, expected 0..{n_args - 1}")
+            return index
+        if not 0 <= step < len(produced):
+            raise ValueError(f"step: got {step}, expected an earlier one (< {len(produced)})")
+        return produced[step][index]
+
+    for program, refs in steps:
+        if len(refs) != len(program.args):
+            raise ValueError(f"inputs: got {len(refs)}, expected {len(program.args)}")
+        slots = [slot(r) for r in refs]
+        for op, operands, param in program.code:
+            code.append(Instruction(op, tuple(slots[a] for a in operands), param))
+            slots.append(n_args + len(code) - 1)
+        produced.append([slots[o] for o in program.outputs])
+    depends: list[frozenset[int]] = [frozenset()] * n_args
+    for index, (op, operands, _) in enumerate(code, start=n_args):
+        deps = frozenset().union(*(depends[a] for a in operands))
+        depends.append(deps | {index} if op in SWITCHING else deps)
+    out = tuple(slot(r) for r in outputs)
+    switching = tuple(tuple(sorted(depends[o])) for o in out)
+    return Program(tuple(args), tuple(code), out, switching, frozenset(i.op for i in code))
+
+
 def run(
     program: Program, backend: IntervalBackend, inputs: Sequence[Any]
 ) -> tuple[list[Any], list[Any]]:

@@ -19,6 +19,7 @@ compute the same enclosure.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache, lru_cache
@@ -36,7 +37,13 @@ from viscert.arithmetic.arb import (
     arb_point,
 )
 from viscert.arithmetic.interval import Interval, NumpyIntervals, intersect, point
-from viscert.arithmetic.interval_codegen import IntervalBackend, Program, compile_program, run
+from viscert.arithmetic.interval_codegen import (
+    IntervalBackend,
+    Program,
+    compile_program,
+    link,
+    run,
+)
 from viscert.arithmetic.interval_kernel import one_box
 from viscert.arithmetic.interval_scalar import SCALAR_ROWS
 from viscert.models.derivation_cache import cached
@@ -64,10 +71,11 @@ class FacePrograms:
     #: Second derivatives, part-major: d2(part i)/d(free j)d(free k), j <= k in the order of
     #: :func:`hessian_pairs`, at index i * len(pairs) + pair (None: no second-order form).
     hessians: Program | None = None
-    #: The parts, the gradients and the second derivatives in one program (the box rows).
-    second: Program | None = None
     #: The second-order (Taylor) form of the margin from those enclosures.
     taylor: Program | None = None
+    #: Every program of the enclosure linked into one (:func:`fused_program`): the fast paths
+    #: run it once per batch or box (None: no gradients).
+    fused: Program | None = None
 
 
 @cache
@@ -113,7 +121,7 @@ def _generate(split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: boo
 
     args = free + s.SCENARIO
     parts = compile_program(split.parts(), args)
-    hessians = second = taylor = None
+    hessians = taylor = second = None
     try:
         grads = [_derivative(p, v) for p in split.parts() for v in free]
         gradients: Program | None = compile_program(grads, args)
@@ -132,12 +140,56 @@ def _generate(split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: boo
             second = compile_program([*split.parts(), *grads, *hess], args)
             taylor = _taylor_program(d, forward_only)
         except NotImplementedError:
-            hessians = second = taylor = None  # first-order forms only
+            hessians = taylor = second = None  # first-order forms only
     natural, mean_value = _margin_programs(len(free), forward_only)
     names = tuple(str(v) for v in free)
-    return FacePrograms(
-        names, parts, gradients, natural, mean_value, combined, hessians, second, taylor
+    programs = FacePrograms(
+        names, parts, gradients, natural, mean_value, combined, hessians, taylor
     )
+    if combined is None:
+        return programs
+    fused = fused_program(programs, second or combined, tuple(str(a) for a in s.SCENARIO))
+    return dataclasses.replace(programs, fused=fused)
+
+
+def fused_program(programs: FacePrograms, on_box: Program, scenario: tuple[str, ...]) -> Program:
+    """The enclosure's programs linked into one (:func:`viscert.arithmetic.interval_codegen.link`)
+    on (X, centre, scenario, gains): ``on_box`` (the parts, gradients and, if any, second
+    derivatives) over X, the parts and gradients at the centre, the natural form over X and at
+    the centre, the mean-value form, then the second-order form. Outputs: the parts over X
+    (their smooth flags are the forms' precondition), the natural form, the margin at the
+    centre, the slopes, the mean-value form, then the second-order form if any."""
+    combined = cast(Program, programs.combined)
+    d, n_parts, n_scen = len(programs.free), len(programs.parts.outputs), len(scenario)
+    n_grads = n_parts * d
+    box = [(-1, j) for j in range(d)]
+    mid = [(-1, d + j) for j in range(d)]
+    consts = [(-1, 2 * d + k) for k in range(n_scen)]
+    gains = [(-1, 2 * d + n_scen + g) for g in range(4)]
+    parts_box = [(0, i) for i in range(n_parts)]
+    grads_box = [(0, n_parts + i) for i in range(n_grads)]
+    steps: list[tuple[Program, list[tuple[int, int]]]] = [
+        (on_box, box + consts),
+        (combined, mid + consts),
+        (programs.natural, parts_box + gains),
+        (programs.natural, [(1, i) for i in range(n_parts)] + gains),
+        (programs.mean_value, parts_box + grads_box + [(3, 0)] + box + mid + gains),
+    ]
+    outputs = [*parts_box, (2, 0), (3, 0), *[(4, j) for j in range(d + 1)]]
+    if programs.taylor is not None:
+        grads_mid = [(1, n_parts + i) for i in range(n_grads)]
+        n_hess = len(on_box.outputs) - n_parts - n_grads
+        hess_box = [(0, n_parts + n_grads + i) for i in range(n_hess)]
+        inputs = parts_box + grads_mid + hess_box + [(3, 0)] + box + mid + gains
+        steps.append((programs.taylor, inputs))
+        outputs.append((5, 0))
+    names = (
+        *(f"X_{j}" for j in range(d)),
+        *(f"M_{j}" for j in range(d)),
+        *scenario,
+        *programs.natural.args[n_parts:],
+    )
+    return link(names, steps, outputs)
 
 
 def hessian_pairs(dim: int) -> tuple[tuple[int, int], ...]:
@@ -281,16 +333,11 @@ def _enclose(
     return natural, mean_value, slopes, valid, at_mid, taylor, valid & _definite(parts_box)
 
 
-def _rows(a: Interval, size: int, part: slice) -> Interval:
-    """Rows ``part`` of an enclosure of ``size`` rows (a constant one stays as it is)."""
-    lo, hi = np.asanyarray(a.lo), np.asanyarray(a.hi)  # no copy: arrays or numpy scalars
-    if lo.ndim == 0 and hi.ndim == 0:
-        return a
-    if lo.shape != (size,):
-        lo = np.broadcast_to(lo, (size,))
-    if hi.shape != (size,):
-        hi = np.broadcast_to(hi, (size,))
-    return Interval(lo[part], hi[part])
+def _layout(programs: FacePrograms) -> tuple[int, int]:
+    """(number of parts, number of free coordinates) of the fused program's outputs: the parts
+    over the box, the natural form, the margin at the centre, the slopes, the mean-value form,
+    then (with second derivatives) the second-order form."""
+    return len(programs.parts.outputs), len(programs.free)
 
 
 def _enclose_stacked(
@@ -301,43 +348,27 @@ def _enclose_stacked(
     consts: Sequence[Interval],
     gains: Sequence[Interval],
 ) -> tuple[Interval, Interval, list[Interval], Any, Interval, Interval, Any]:
-    """:func:`_enclose` on numpy, boxes and midpoints stacked: 4 program runs instead of 9.
+    """:func:`_enclose` on numpy by ONE run of the fused program (:func:`fused_program`).
 
-    The combined program gives the parts and gradients over the boxes and the parts at the
-    midpoints in one run (its extra rows, the gradients at the midpoints, are unused); every
-    output row is computed exactly as the separate runs compute it (the operations are
-    elementwise), so the enclosures are the same. With second derivatives the program run is
-    :attr:`FacePrograms.second` (its midpoint rows give the gradients at the centres).
+    Its instructions are those of the separate programs, unchanged and in order, and numpy's
+    operations are elementwise: every enclosure is the one the separate runs compute.
     """
-    combined = programs.combined
-    second = programs.second if programs.taylor is not None else None
-    if combined is None:
-        box = [Interval(lo[:, j], hi[:, j]) for j in range(lo.shape[1])]
-        centre = [point(mid[:, j]) for j in range(lo.shape[1])]
-        return _enclose(NumpyIntervals, programs, box, centre, consts, gains)
-    n = lo.shape[0]
-    stacked = [
-        Interval(np.concatenate([lo[:, j], mid[:, j]]), np.concatenate([hi[:, j], mid[:, j]]))
-        for j in range(lo.shape[1])
-    ]
-    outputs, smooth = run(second or combined, NumpyIntervals, [*stacked, *consts])
-    n_parts, n_first = len(programs.parts.outputs), len(combined.outputs)
-    (margin,), _ = run(programs.natural, NumpyIntervals, [*outputs[:n_parts], *gains])
-    natural, at_mid = _rows(margin, 2 * n, slice(0, n)), _rows(margin, 2 * n, slice(n, None))
-    on_box = [_rows(o, 2 * n, slice(0, n)) for o in outputs]
+    fused = programs.fused
     box = [Interval(lo[:, j], hi[:, j]) for j in range(lo.shape[1])]
     centre = [point(mid[:, j]) for j in range(lo.shape[1])]
-    inputs = [*on_box[:n_first], at_mid, *box, *centre, *gains]
-    *slopes, mean_value = run(programs.mean_value, NumpyIntervals, inputs)[0]
+    if fused is None or programs.combined is None:  # combined=None: the reference path
+        return _enclose(NumpyIntervals, programs, box, centre, consts, gains)
+    outputs, smooth = run(fused, NumpyIntervals, [*box, *centre, *consts, *gains])
+    n_parts, d = _layout(programs)
+    natural, at_mid = outputs[n_parts], outputs[n_parts + 1]
+    slopes, mean_value = outputs[n_parts + 2 : n_parts + 2 + d], outputs[n_parts + 2 + d]
     valid: Any = True
     for flag in smooth[:n_parts]:
-        valid = valid & (np.broadcast_to(flag, (2 * n,))[:n] if np.ndim(flag) else flag)
-    if second is None or programs.taylor is None:
+        valid = valid & flag
+    if programs.taylor is None:
         return natural, mean_value, slopes, valid, at_mid, natural, False
-    grads_mid = [_rows(o, 2 * n, slice(n, None)) for o in outputs[n_parts:n_first]]
-    inputs = [*on_box[:n_parts], *grads_mid, *on_box[n_first:], at_mid, *box, *centre, *gains]
-    (taylor,), _ = run(programs.taylor, NumpyIntervals, inputs)
-    return natural, mean_value, slopes, valid, at_mid, taylor, valid & _definite(on_box[:n_parts])
+    taylor = outputs[n_parts + 3 + d]
+    return natural, mean_value, slopes, valid, at_mid, taylor, valid & _definite(outputs[:n_parts])
 
 
 def _enclose_small(
@@ -348,67 +379,40 @@ def _enclose_small(
     scenario: Sequence[float],
     gains: Sequence[float],
 ) -> tuple[Interval, Interval, list[Interval], Any, Interval, Interval, Any]:
-    """:func:`_enclose_stacked` box by box on Python floats (the one-box functions of
-    :func:`viscert.arithmetic.interval_kernel.one_box`: NumpyIntervals' values without numpy's
-    per-call overhead, which on a few boxes is most of the certificate's time). The parts at
-    the midpoints come from the parts program: the combined program computes them with the
-    same instructions, so the values are those of the stacked pass."""
-    combined = cast(Program, programs.combined)
-    taylor = None if programs.second is None else programs.taylor
-    on_box = one_box(combined if taylor is None else cast(Program, programs.second))
-    # the centre: the parts (and, for the second-order form, the gradients)
-    parts_at = one_box(programs.parts if taylor is None else combined)
-    margin = one_box(programs.natural)
-    form = one_box(programs.mean_value)
-    second_form = None if taylor is None else one_box(taylor)
-    n_parts, n_first = len(programs.parts.outputs), len(combined.outputs)
-    n_out = n_first if taylor is None else len(cast(Program, programs.second).outputs)
+    """:func:`_enclose_stacked` box by box on Python floats (the one-box function of the fused
+    program, :func:`viscert.arithmetic.interval_kernel.one_box`: NumpyIntervals' values
+    without numpy's per-call overhead, which on a few boxes is most of the certificate's
+    time)."""
+    fused = cast(Program, programs.fused)
+    enclose = one_box(fused)
+    n_parts, d = _layout(programs)
+    n_out = len(fused.outputs)
+    taylor = programs.taylor is not None
     consts = [v for c in scenario for v in (float(c), float(c))]
     weights = [v for g in gains for v in (float(g), float(g))]
     rows = []
     for b_lo, b_hi, m in zip(lo.tolist(), hi.tolist(), mid.tolist(), strict=True):
         box = [v for pair in zip(b_lo, b_hi, strict=True) for v in pair]
         centre = [v for c in m for v in (c, c)]
-        values = on_box(*box, *consts)
-        natural = margin(*values[: 2 * n_parts], *weights)
-        at_centre = parts_at(*centre, *consts)
-        at_mid = margin(*at_centre[: 2 * n_parts], *weights)
-        mean_value = form(*values[: 2 * n_first], at_mid[0], at_mid[1], *box, *centre, *weights)
+        values = enclose(*box, *centre, *consts, *weights)
         smooth = all(values[2 * n_out : 2 * n_out + n_parts])
-        if second_form is None:
-            second_order: tuple[Any, ...] = (natural[0], natural[1], False)
-        else:
-            b_u, b_w = (
-                values[2 * n_parts - 4 : 2 * n_parts - 2],
-                values[2 * n_parts - 2 : 2 * n_parts],
-            )
-            ends = second_form(
-                *values[: 2 * n_parts],
-                *at_centre[2 * n_parts : 2 * n_first],
-                *values[2 * n_first : 2 * n_out],
-                at_mid[0],
-                at_mid[1],
-                *box,
-                *centre,
-                *weights,
-            )
-            second_order = (ends[0], ends[1], _definite_ends(*b_u) and _definite_ends(*b_w))
-        rows.append(
-            (natural[0], natural[1], at_mid[0], at_mid[1], smooth, *second_order, *mean_value)
-        )
+        b_u, b_w = values[2 * n_parts - 4 : 2 * n_parts - 2], values[2 * n_parts - 2 : 2 * n_parts]
+        definite = taylor and smooth and _definite_ends(*b_u) and _definite_ends(*b_w)
+        rows.append((*values[2 * n_parts : 2 * n_out], smooth, definite))
     columns = [np.array(c) for c in zip(*rows, strict=True)]
-    n_slopes = lo.shape[1]
-    slopes = [Interval(columns[8 + 2 * j], columns[9 + 2 * j]) for j in range(n_slopes)]
-    last = 8 + 2 * n_slopes
-    valid = columns[4].astype(bool)
+
+    def column(k: int) -> Interval:  # output k after the parts
+        return Interval(columns[2 * k], columns[2 * k + 1])
+
+    natural = column(0)
     return (
-        Interval(columns[0], columns[1]),
-        Interval(columns[last], columns[last + 1]),
-        slopes,
-        valid,
-        Interval(columns[2], columns[3]),
-        Interval(columns[5], columns[6]),
-        valid & columns[7].astype(bool),
+        natural,
+        column(2 + d),
+        [column(2 + j) for j in range(d)],
+        columns[-2].astype(bool),
+        column(1),
+        column(3 + d) if taylor else natural,
+        columns[-1].astype(bool),
     )
 
 
@@ -427,11 +431,13 @@ def _float_pass(
     scenario: Sequence[float],
     gains: Sequence[float],
 ) -> tuple[Interval, Interval, list[Interval], np.ndarray, np.ndarray]:
-    """(enclosure, at the midpoints, slopes, mean-value form valid, natural form's upper bound)."""
+    """(enclosure, at the midpoints, slopes, where the monotonicity test applies: the
+    mean-value form is valid and the second-order form is not, natural form's upper bound)."""
     n, _ = lo.shape
     mid = 0.5 * (lo + hi)
     if (
         programs.combined is not None
+        and programs.fused is not None
         and 0 < n <= SCALAR_ROWS
         and np.isfinite(lo).all()
         and (np.isfinite(hi).all())
@@ -453,7 +459,9 @@ def _float_pass(
         np.where(t_valid, np.fmin(out_hi, _full(taylor.hi, n)), out_hi),
     )
     at_mid = Interval(_full(at_mid.lo, n), _full(at_mid.hi, n))
-    return out, at_mid, slopes, valid, _full(natural.hi, n)
+    # the monotonicity test (enclose_float_forms) where the second-order form is not valid:
+    # where it is, the test's second pass costs more than the boxes it saves
+    return out, at_mid, slopes, valid & ~t_valid, _full(natural.hi, n)
 
 
 def enclose_float(
@@ -482,12 +490,12 @@ def enclose_float_forms(
 ) -> tuple[Interval, Interval, np.ndarray]:
     """:func:`enclose_float`, plus the upper bound of the natural form alone on each box (the
     branch and bound tells the arb re-check which form to try first)."""
-    out, at_mid, slopes, valid, natural_hi = _float_pass(programs, lo, hi, scenario, gains)
+    out, at_mid, slopes, monotone, natural_hi = _float_pass(programs, lo, hi, scenario, gains)
     if not slopes:
         return out, at_mid, natural_hi
-    n = valid.shape[0]
-    up = np.stack([valid & (_full(sl.lo, n) > 0.0) for sl in slopes], axis=1)
-    down = np.stack([valid & (_full(sl.hi, n) < 0.0) for sl in slopes], axis=1)
+    n = monotone.shape[0]
+    up = np.stack([monotone & (_full(sl.lo, n) > 0.0) for sl in slopes], axis=1)
+    down = np.stack([monotone & (_full(sl.hi, n) < 0.0) for sl in slopes], axis=1)
     rows = np.flatnonzero(np.any(up | down, axis=1))
     if rows.size:
         r_lo = np.where(up[rows], hi[rows], lo[rows])
@@ -506,31 +514,28 @@ def _enclose_arb_combined(
     consts: Sequence[ArbInterval],
     gains: Sequence[ArbInterval],
 ) -> tuple[ArbInterval, ArbInterval, list[ArbInterval], bool, ArbInterval, ArbInterval, bool]:
-    """:func:`_enclose` in arb with the parts and gradients (and second derivatives) over the
-    box from one run of the combined program (shared subtrees computed once; the same values
-    as separate runs)."""
-    combined = programs.combined
-    if combined is None:
+    """:func:`_enclose` in arb by one run of the fused program (shared subtrees computed
+    once; the same values as separate runs)."""
+    fused = programs.fused
+    if fused is None or programs.combined is None:  # combined=None: the reference path
         return _enclose(ArbIntervals, programs, box, mid, consts, gains)
-    taylor = None if programs.second is None else programs.taylor
-    outputs, smooth = run(
-        combined if taylor is None else cast(Program, programs.second),
-        ArbIntervals,
-        [*box, *consts],
-    )
-    n_parts, n_first = len(programs.parts.outputs), len(combined.outputs)
-    parts_box, grads = outputs[:n_parts], outputs[n_parts:n_first]
-    centre, _ = run(programs.parts if taylor is None else combined, ArbIntervals, [*mid, *consts])
-    (natural,), _ = run(programs.natural, ArbIntervals, [*parts_box, *gains])
-    (at_mid,), _ = run(programs.natural, ArbIntervals, [*centre[:n_parts], *gains])
-    inputs = [*parts_box, *grads, at_mid, *box, *mid, *gains]
-    *slopes, mean_value = run(programs.mean_value, ArbIntervals, inputs)[0]
+    outputs, smooth = run(fused, ArbIntervals, [*box, *mid, *consts, *gains])
+    n_parts, d = _layout(programs)
+    natural, at_mid = outputs[n_parts], outputs[n_parts + 1]
+    slopes, mean_value = outputs[n_parts + 2 : n_parts + 2 + d], outputs[n_parts + 2 + d]
     valid = all(smooth[:n_parts])
-    if taylor is None:
+    if programs.taylor is None:
         return natural, mean_value, slopes, valid, at_mid, natural, False
-    inputs = [*parts_box, *centre[n_parts:], *outputs[n_first:], at_mid, *box, *mid, *gains]
-    (second_order,), _ = run(taylor, ArbIntervals, inputs)
-    return natural, mean_value, slopes, valid, at_mid, second_order, valid and _definite(parts_box)
+    taylor = outputs[n_parts + 3 + d]
+    return (
+        natural,
+        mean_value,
+        slopes,
+        valid,
+        at_mid,
+        taylor,
+        valid and _definite(outputs[:n_parts]),
+    )
 
 
 @lru_cache(maxsize=1024)
@@ -561,7 +566,7 @@ def _arb_pass(
         lo = out.lo.max(taylor.lo) if taylor.lo.is_finite() else out.lo
         hi = out.hi.min(taylor.hi) if taylor.hi.is_finite() else out.hi
         out = ArbInterval(lo, hi)
-    return out, at_mid, slopes, bool(valid)
+    return out, at_mid, slopes, bool(valid) and not t_valid  # as in _float_pass
 
 
 def enclose_arb(
