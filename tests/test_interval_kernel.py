@@ -11,6 +11,7 @@ interpreter, separate programs) and contain the robust margin at dense points.
 from __future__ import annotations
 
 import dataclasses
+from fractions import Fraction
 from typing import Any
 
 import mpmath
@@ -230,3 +231,28 @@ def test_arb_kernel_multiplies_every_sign_case_as_the_backend() -> None:
             for f, s in zip(fast, slow, strict=True):
                 for x, y in ((f.lo, s.lo), (f.hi, s.hi)):
                     assert (x.is_nan() and y.is_nan()) or x == y or str(x) == str(y), (a, b)
+
+
+def _exact(end: Any) -> Fraction:
+    """An exact arb endpoint (radius 0) as a rational."""
+    assert end.rad() == 0
+    mantissa, exponent = end.man_exp()
+    return Fraction(int(mantissa)) * Fraction(2) ** int(exponent)
+
+
+def test_arb_mul_is_the_exact_corner_hull_in_every_sign_case() -> None:
+    """ArbIntervals.mul (its one-sided and across-0 shortcuts included) against the exact hull of
+    the four corner products (rationals): it contains it and is within arb's rounding of it."""
+    cases = [(1.0, 2.0), (-2.0, -1.0), (-1.0, 3.0), (-3.0, 1.0), (0.0, 2.0), (-2.0, 0.0)]
+    cases += [(0.0, 0.0), (1.5, 1.5), (-0.1, 0.3), (1e-3, 7.0), (-5.0, -1e-3)]
+    for a_lo, a_hi in cases:
+        for b_lo, b_hi in cases:
+            a = arb_box(a_lo, a_hi) if a_lo != a_hi else arb_point(a_lo)
+            b = arb_box(b_lo, b_hi) if b_lo != b_hi else arb_point(b_lo)
+            out = ArbIntervals.mul(a, b)
+            corners = [Fraction(x) * Fraction(y) for x in (a_lo, a_hi) for y in (b_lo, b_hi)]
+            low, high = min(corners), max(corners)
+            got_lo, got_hi = (_exact(end) for end in (out.lo, out.hi))
+            assert got_lo <= low and got_hi >= high, (a, b)
+            tight = Fraction(1, 2**50) * (1 + abs(low) + abs(high))
+            assert low - got_lo <= tight and got_hi - high <= tight, (a, b)

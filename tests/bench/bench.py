@@ -29,6 +29,7 @@ from collections.abc import Callable
 from typing import TypeVar
 
 import numpy as np
+from bench_interval import DEFAULT_ROW
 from bench_interval import benchmark as interval_benchmark
 from bench_sampling import benchmark as sampling_benchmark
 from viscert.invariance.certificate import Verdict
@@ -111,11 +112,11 @@ def section_intervals() -> None:
         for part, figures in parts.items():
             for key, value in figures.items():
                 print(f"  {law:6} {part:8} {key:18} {value:14.4g}")
-    los = intervals["los default"]["total_s"]
+    los = intervals[DEFAULT_ROW]["total_s"]
     start = time.perf_counter()
     certify(default_scenario(), method="sampling")
     falsify_s = time.perf_counter() - start
-    print(f"  ratio interval certificate / sampling pass (los default): {los / falsify_s:.2f}")
+    print(f"  ratio interval certificate / sampling pass ({DEFAULT_ROW}): {los / falsify_s:.2f}")
     fixed = dataclasses.replace(default_scenario(), law=FollowerLaw(LawKind.FIXED, 0.2))
     certify(fixed, method="interval")
     start = time.perf_counter()

@@ -140,11 +140,20 @@ class ArbIntervals:
                 return ArbInterval((al * bl).lower(), (ah * bh).upper())
             if bh <= _ZERO:
                 return ArbInterval((ah * bl).lower(), (al * bh).upper())
+            if bl < _ZERO and bh > _ZERO:  # b across 0: the corners with a's far end
+                return ArbInterval((ah * bl).lower(), (ah * bh).upper())
         elif ah <= _ZERO:
             if bl >= _ZERO:
                 return ArbInterval((al * bh).lower(), (ah * bl).upper())
             if bh <= _ZERO:
                 return ArbInterval((ah * bh).lower(), (al * bl).upper())
+            if bl < _ZERO and bh > _ZERO:
+                return ArbInterval((al * bh).lower(), (al * bl).upper())
+        elif al < _ZERO and ah > _ZERO:  # a across 0, b of one sign: b's far end
+            if bl >= _ZERO:
+                return ArbInterval((al * bh).lower(), (ah * bh).upper())
+            if bh <= _ZERO:
+                return ArbInterval((ah * bl).lower(), (al * bl).upper())
         return hull(al * bl, al * bh, ah * bl, ah * bh)
 
     @staticmethod

@@ -37,11 +37,20 @@ def mul_ends(al: arb, ah: arb, bl: arb, bh: arb) -> tuple[arb, arb]:
             return (al * bl).lower(), (ah * bh).upper()
         if bh <= _ZERO:
             return (ah * bl).lower(), (al * bh).upper()
+        if bl < _ZERO and bh > _ZERO:
+            return (ah * bl).lower(), (ah * bh).upper()
     elif ah <= _ZERO:
         if bl >= _ZERO:
             return (al * bh).lower(), (ah * bl).upper()
         if bh <= _ZERO:
             return (ah * bh).lower(), (al * bl).upper()
+        if bl < _ZERO and bh > _ZERO:
+            return (al * bh).lower(), (al * bl).upper()
+    elif al < _ZERO and ah > _ZERO:
+        if bl >= _ZERO:
+            return (al * bh).lower(), (ah * bh).upper()
+        if bh <= _ZERO:
+            return (ah * bl).lower(), (al * bl).upper()
     out = hull(al * bl, al * bh, ah * bl, ah * bh)
     return out.lo, out.hi
 
@@ -59,10 +68,16 @@ def _inline_mul(lo: str, hi: str, al: str, ah: str, bl: str, bh: str) -> list[st
         f"elif {al} >= _ZERO:",
         f"    if {bl} >= _ZERO: {ends(f'{al} * {bl}', f'{ah} * {bh}')}",
         f"    elif {bh} <= _ZERO: {ends(f'{ah} * {bl}', f'{al} * {bh}')}",
+        f"    elif {bl} < _ZERO and {bh} > _ZERO: {ends(f'{ah} * {bl}', f'{ah} * {bh}')}",
         f"    else: {whole}",
         f"elif {ah} <= _ZERO:",
         f"    if {bl} >= _ZERO: {ends(f'{al} * {bh}', f'{ah} * {bl}')}",
         f"    elif {bh} <= _ZERO: {ends(f'{ah} * {bh}', f'{al} * {bl}')}",
+        f"    elif {bl} < _ZERO and {bh} > _ZERO: {ends(f'{al} * {bh}', f'{al} * {bl}')}",
+        f"    else: {whole}",
+        f"elif {al} < _ZERO and {ah} > _ZERO:",
+        f"    if {bl} >= _ZERO: {ends(f'{al} * {bh}', f'{ah} * {bh}')}",
+        f"    elif {bh} <= _ZERO: {ends(f'{ah} * {bl}', f'{al} * {bl}')}",
         f"    else: {whole}",
         f"else: {whole}",
     ]
