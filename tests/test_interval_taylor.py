@@ -173,6 +173,12 @@ def test_box_with_positive_margin_is_never_proved(name: str) -> None:
     for i in positive[:8]:
         for first in (True, False):
             bound = me.arb_upper(
-                programs, lo[i], hi[i], vector, gains, accept=0.0, natural_first=first
+                programs,
+                lo[i].tolist(),
+                hi[i].tolist(),
+                vector,
+                gains,
+                accept=0.0,
+                natural_first=first,
             )
             assert not bound < 0, (name, lo[i], hi[i])

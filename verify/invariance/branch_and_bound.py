@@ -9,7 +9,10 @@ the face is then UNKNOWN with that reason, and the search goes on for at most
 The search runs on float64 intervals with outward rounding, all open boxes in one
 vectorised batch; every box it proves is then re-proved with python-flint arb
 (:mod:`viscert.arithmetic.arb`) before the face is called certified. Boxes the arb pass
-cannot prove are split and searched again; a face is never certified on floats alone.
+cannot prove are split and searched again; a face is never certified on floats alone. The
+re-check accepts a box's cheaper arb form (the natural one, or the first pass of the full
+one) once it is < 0 and <= the largest float bound of the round: the face's margin, the
+largest arb bound, then stays where the float search put it.
 
 Singular points are left to the arithmetic: division by an interval containing 0 is
 infinite, so boxes at rho = 0 or at the fixed law's field centre never prove. Boxes whose

@@ -1,8 +1,8 @@
-"""Enclosures of the robust margin over boxes of a face: natural and mean-value forms.
+"""Enclosures of the robust margin over boxes of a face: natural, mean-value, second-order.
 
 The robust margin m = c0 + k1 c1 + k2 c2 + u_LM |b_u| (u_LM max(b_u, 0) for a forward-only
 leader) + w_LM |b_w| is the exact maximum of hdot over the leader box (viscert.invariance.robust).
-Over a box X with midpoint x_m it is enclosed twice and the two are intersected:
+Over a box X with midpoint x_m it is enclosed three times and the three are intersected:
 
 * natural: the interval extension of the parts, then of the formula above;
 * mean value (Lebourg's theorem for Lipschitz functions): m(X) ⊆ m(x_m) + Σ_j S_j (X_j - x_mj),
@@ -12,9 +12,18 @@ Over a box X with midpoint x_m it is enclosed twice and the two are intersected:
   switching, wrap jump or atan2 cut inside; the derivative of sign is then 0); elsewhere the
   natural form alone is used. Gradient singularities give infinite slopes, i.e. no gain
   but no loss of soundness.
+* second order (Taylor's theorem with the Lagrange remainder, :func:`_taylor_program`):
+  m(X) ⊆ m(x_m) + ∇m(x_m)·(X - x_m) + ½ (X - x_m)ᵀ ∇²m(X) (X - x_m), on boxes where m is C^2:
+  every part smooth AND b_u, b_w of one strict sign on X or identically 0 there (their
+  enclosure [0, 0]; then σ is constant and |b| is as smooth as b). Near the maximum of the
+  margin, where the first-order forms overestimate by about |∇m(X)| |X - x_m| and the margin
+  tolerance makes the search split, its error is of second order: on issue 13's
+  ``los-measured`` scenario the front face needs 287 boxes instead of 511.
 
-The same code runs on both interval backends, so the float search and the arb re-check
-compute the same enclosure.
+The same programs run on both interval backends, linked into one
+(:func:`fused_program`), so the float search and the arb re-check compute the same
+enclosure. tests/test_interval_taylor.py tries to break the second-order form (dense
+points, sign changes of b, boxes where the margin is > 0).
 """
 
 from __future__ import annotations
@@ -305,7 +314,7 @@ def _enclose(
     mid: Sequence[Any],
     scenario: Sequence[Any],
     gains: Sequence[Any],
-) -> tuple[Any, Any, list[Any], Any, Any]:
+) -> tuple[Any, Any, list[Any], Any, Any, Any, Any]:
     """(natural form over box, mean-value form, slopes, validity of both, margin at mid,
     second-order form, its validity).
 
@@ -563,9 +572,10 @@ def _arb_pass(
     )
     out = arb_intersect(natural, mean_value) if valid else natural
     if t_valid:  # a NaN endpoint of the second-order form is no bound (as fmin in floats)
-        lo = out.lo.max(taylor.lo) if taylor.lo.is_finite() else out.lo
-        hi = out.hi.min(taylor.hi) if taylor.hi.is_finite() else out.hi
-        out = ArbInterval(lo, hi)
+        out = ArbInterval(
+            out.lo.max(taylor.lo) if taylor.lo.is_finite() else out.lo,
+            out.hi.min(taylor.hi) if taylor.hi.is_finite() else out.hi,
+        )
     return out, at_mid, slopes, bool(valid) and not t_valid  # as in _float_pass
 
 
