@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 from viscert.arithmetic.arb import float_upper
+from viscert.arithmetic.interval import Interval
 from viscert.invariance.certificate import FaceResult, Verdict
 from viscert.invariance.margin_enclosure import (
     FacePrograms,
@@ -100,6 +101,8 @@ class _Search:
 
     model: FaceModel
     programs: FacePrograms
+    #: ``programs`` without the second-order form (for boxes not yet proved in floats).
+    first: FacePrograms
     scenario: tuple[float, ...]
     gains: tuple[float, float, float, float]
     leader: LeaderBounds
@@ -115,7 +118,8 @@ class _Search:
     touch: PointProof | None = None
     #: Float-proved boxes (lo, hi, float upper bound, float upper bound of the natural form
     #: alone), awaiting the arb re-check.
-    proved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
+    #: ... and whether the second-order form took part (the re-check then runs it too).
+    proved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
         default_factory=list
     )
     unresolved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]] = field(
@@ -123,7 +127,13 @@ class _Search:
     )
 
     def search(self, lo: np.ndarray, hi: np.ndarray) -> PointProof | None:
-        """Branch and bound from the boxes [lo, hi]; return a strict refutation or None."""
+        """Branch and bound from the boxes [lo, hi]; return a strict refutation or None.
+
+        A box whose parent was proved in floats (split only for the margin tolerance) is
+        enclosed with the second-order form too; any other with the first-order forms, which
+        cost less per box where the second order rarely decides.
+        """
+        tighten = np.zeros(lo.shape[0], dtype=bool)
         while lo.shape[0]:
             room = self.budget - self.boxes
             if room <= 0:
@@ -143,10 +153,8 @@ class _Search:
                     np.full(lo.shape[0] - room, -math.inf),
                     BUDGET,
                 )
-                lo, hi = lo[:room], hi[:room]
-            enclosure, at_mid, natural_hi = enclose_float_forms(
-                self.programs, lo, hi, self.scenario, self.gains
-            )
+                lo, hi, tighten = lo[:room], hi[:room], tighten[:room]
+            enclosure, at_mid, natural_hi = self._enclose(lo, hi, tighten)
             self.boxes += lo.shape[0]
             if self.progress is not None:
                 self.progress(self.boxes)
@@ -159,14 +167,41 @@ class _Search:
             proved = (enclosure.hi < 0.0) & (
                 (enclosure.hi <= self.best + self.margin_tol) | (width < self.min_width)
             )
-            self.proved.append((lo[proved], hi[proved], enclosure.hi[proved], natural_hi[proved]))
+            self.proved.append(
+                (lo[proved], hi[proved], enclosure.hi[proved], natural_hi[proved], tighten[proved])
+            )
             finite = np.isfinite(enclosure.lo) & np.isfinite(enclosure.hi)
             stop = ~proved & ((width < self.min_width) | (~finite & (width < SINGULAR_MIN_WIDTH)))
             for mask, reason in ((stop & finite, MIN_WIDTH), (stop & ~finite, SINGULAR)):
                 if np.any(mask):
                     self._leave(lo[mask], hi[mask], enclosure.hi[mask], enclosure.lo[mask], reason)
-            lo, hi = _split(lo[~proved & ~stop], hi[~proved & ~stop], self.scale)
+            go = ~proved & ~stop
+            tighten = np.concatenate([enclosure.hi[go] < 0.0] * 2)  # both halves of each box
+            lo, hi = _split(lo[go], hi[go], self.scale)
         return None
+
+    def _enclose(
+        self, lo: np.ndarray, hi: np.ndarray, tighten: np.ndarray
+    ) -> tuple[Interval, Interval, np.ndarray]:
+        """:func:`enclose_float_forms`: the full programs on the ``tighten`` rows, the
+        first-order ones on the others (one pass each)."""
+        if np.all(tighten) or self.first is self.programs:
+            return enclose_float_forms(self.programs, lo, hi, self.scenario, self.gains)
+        if not np.any(tighten):
+            return enclose_float_forms(self.first, lo, hi, self.scenario, self.gains)
+        out_lo, out_hi = np.empty(lo.shape[0]), np.empty(lo.shape[0])
+        mid_lo, mid_hi, natural = (
+            np.empty_like(out_lo),
+            np.empty_like(out_lo),
+            np.empty_like(out_lo),
+        )
+        for rows, programs in ((tighten, self.programs), (~tighten, self.first)):
+            enclosure, at_mid, nat = enclose_float_forms(
+                programs, lo[rows], hi[rows], self.scenario, self.gains
+            )
+            out_lo[rows], out_hi[rows] = enclosure.lo, enclosure.hi
+            mid_lo[rows], mid_hi[rows], natural[rows] = at_mid.lo, at_mid.hi, nat
+        return Interval(out_lo, out_hi), Interval(mid_lo, mid_hi), natural
 
     def _corner_best(self, lo: np.ndarray, hi: np.ndarray) -> float:
         """The largest float margin at a box corner: a fast estimate of max hdot."""
@@ -206,10 +241,10 @@ class _Search:
         # where the float search put it: the cheaper forms are accepted up to there.
         uppers = [float(np.max(p[2])) for p in self.proved if p[2].size]
         accept = min(max(uppers, default=0.0), 0.0)
-        for lo, hi, _, natural in self.proved:
-            for b_lo, b_hi, b_nat in zip(lo, hi, natural, strict=True):
+        for lo, hi, _, natural, second in self.proved:
+            for b_lo, b_hi, b_nat, b_second in zip(lo, hi, natural, second, strict=True):
                 bound = arb_upper(
-                    self.programs,
+                    self.programs if b_second else self.first,
                     b_lo,
                     b_hi,
                     self.scenario,
@@ -280,6 +315,7 @@ def bound_face(
     search = _Search(
         model=model,
         programs=programs,
+        first=programs.first_order(),
         scenario=scenario_vector(scenario),
         gains=gains,
         leader=leader,

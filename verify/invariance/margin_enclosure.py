@@ -85,6 +85,16 @@ class FacePrograms:
     #: Every program of the enclosure linked into one (:func:`fused_program`): the fast paths
     #: run it once per batch or box (None: no gradients).
     fused: Program | None = None
+    #: The fused program without the second-order form (:meth:`first_order`).
+    fused_first: Program | None = None
+
+    def first_order(self) -> FacePrograms:
+        """These programs without the second-order form: cheaper per box, for boxes not yet
+        proved (the second-order form pays where the margin tolerance makes the search split
+        boxes already proved)."""
+        if self.taylor is None:
+            return self
+        return dataclasses.replace(self, taylor=None, fused=self.fused_first)
 
 
 @cache
@@ -157,8 +167,10 @@ def _generate(split: AffineSplit, free: tuple[sp.Symbol, ...], forward_only: boo
     )
     if combined is None:
         return programs
-    fused = fused_program(programs, second or combined, tuple(str(a) for a in s.SCENARIO))
-    return dataclasses.replace(programs, fused=fused)
+    scenario = tuple(str(a) for a in s.SCENARIO)
+    fused = fused_program(programs, second or combined, scenario)
+    first = fused_program(dataclasses.replace(programs, taylor=None), combined, scenario)
+    return dataclasses.replace(programs, fused=fused, fused_first=first)
 
 
 def fused_program(programs: FacePrograms, on_box: Program, scenario: tuple[str, ...]) -> Program:
@@ -179,7 +191,8 @@ def fused_program(programs: FacePrograms, on_box: Program, scenario: tuple[str, 
     grads_box = [(0, n_parts + i) for i in range(n_grads)]
     steps: list[tuple[Program, list[tuple[int, int]]]] = [
         (on_box, box + consts),
-        (combined, mid + consts),
+        # at the centre: the parts, and the gradients only for the second-order form
+        (combined if programs.taylor is not None else programs.parts, mid + consts),
         (programs.natural, parts_box + gains),
         (programs.natural, [(1, i) for i in range(n_parts)] + gains),
         (programs.mean_value, parts_box + grads_box + [(3, 0)] + box + mid + gains),
