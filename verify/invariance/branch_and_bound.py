@@ -73,6 +73,10 @@ MAX_REPORTED_BOXES = 32
 TOUCH_EXTRA_BOXES = 20_000
 #: Candidate points (largest float margin first) re-checked in arb per batch.
 ARB_CANDIDATES = 4
+#: Boxes a face's search uses before the second-order form joins (on boxes whose parent was
+#: proved): a face decided in a few boxes (the line-of-sight law's) does not pay for it;
+#: measured on issue 13's scenarios with tests/bench/bench_interval.py.
+SECOND_ORDER_AFTER = 32
 
 
 class UnresolvedReason(enum.StrEnum):
@@ -130,8 +134,9 @@ class _Search:
         """Branch and bound from the boxes [lo, hi]; return a strict refutation or None.
 
         A box whose parent was proved in floats (split only for the margin tolerance) is
-        enclosed with the second-order form too; any other with the first-order forms, which
-        cost less per box where the second order rarely decides.
+        enclosed with the second-order form too, once the face has used
+        :data:`SECOND_ORDER_AFTER` boxes; any other with the first-order forms, which cost
+        less per box where the second order rarely decides.
         """
         tighten = np.zeros(lo.shape[0], dtype=bool)
         while lo.shape[0]:
@@ -176,7 +181,9 @@ class _Search:
                 if np.any(mask):
                     self._leave(lo[mask], hi[mask], enclosure.hi[mask], enclosure.lo[mask], reason)
             go = ~proved & ~stop
-            tighten = np.concatenate([enclosure.hi[go] < 0.0] * 2)  # both halves of each box
+            # both halves of each box proved in floats, once the face has used a few boxes
+            proved_parent = (enclosure.hi[go] < 0.0) & (self.boxes >= SECOND_ORDER_AFTER)
+            tighten = np.concatenate([proved_parent] * 2)
             lo, hi = _split(lo[go], hi[go], self.scale)
         return None
 
