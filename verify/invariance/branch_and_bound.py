@@ -9,7 +9,10 @@ the face is then UNKNOWN with that reason, and the search goes on for at most
 The search runs on float64 intervals with outward rounding, all open boxes in one
 vectorised batch; every box it proves is then re-proved with python-flint arb
 (:mod:`viscert.arithmetic.arb`) before the face is called certified. Boxes the arb pass
-cannot prove are split and searched again; a face is never certified on floats alone.
+cannot prove are split and searched again; a face is never certified on floats alone. The
+re-check accepts a box's cheaper arb form (the natural one, or the first pass of the full
+one) once it is < 0 and <= the largest float bound of the round: the face's margin, the
+largest arb bound, then stays where the float search put it.
 
 Singular points are left to the arithmetic: division by an interval containing 0 is
 infinite, so boxes at rho = 0 or at the fixed law's field centre never prove. Boxes whose
@@ -28,6 +31,7 @@ from typing import Any
 
 import numpy as np
 from viscert.arithmetic.arb import float_upper
+from viscert.arithmetic.interval import Interval
 from viscert.invariance.certificate import FaceResult, Verdict
 from viscert.invariance.margin_enclosure import (
     FacePrograms,
@@ -69,6 +73,10 @@ MAX_REPORTED_BOXES = 32
 TOUCH_EXTRA_BOXES = 20_000
 #: Candidate points (largest float margin first) re-checked in arb per batch.
 ARB_CANDIDATES = 4
+#: Boxes a face's search uses before the second-order form joins (on boxes whose parent was
+#: proved): a face decided in a few boxes (the line-of-sight law's) does not pay for it;
+#: measured on issue 13's scenarios with tests/bench/bench_interval.py.
+SECOND_ORDER_AFTER = 32
 
 
 class UnresolvedReason(enum.StrEnum):
@@ -97,6 +105,8 @@ class _Search:
 
     model: FaceModel
     programs: FacePrograms
+    #: ``programs`` without the second-order form (for boxes not yet proved in floats).
+    first: FacePrograms
     scenario: tuple[float, ...]
     gains: tuple[float, float, float, float]
     leader: LeaderBounds
@@ -112,7 +122,8 @@ class _Search:
     touch: PointProof | None = None
     #: Float-proved boxes (lo, hi, float upper bound, float upper bound of the natural form
     #: alone), awaiting the arb re-check.
-    proved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
+    #: ... and whether the second-order form took part (the re-check then runs it too).
+    proved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
         default_factory=list
     )
     unresolved: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]] = field(
@@ -120,7 +131,14 @@ class _Search:
     )
 
     def search(self, lo: np.ndarray, hi: np.ndarray) -> PointProof | None:
-        """Branch and bound from the boxes [lo, hi]; return a strict refutation or None."""
+        """Branch and bound from the boxes [lo, hi]; return a strict refutation or None.
+
+        A box whose parent was proved in floats (split only for the margin tolerance) is
+        enclosed with the second-order form too, once the face has used
+        :data:`SECOND_ORDER_AFTER` boxes; any other with the first-order forms, which cost
+        less per box where the second order rarely decides.
+        """
+        tighten = np.zeros(lo.shape[0], dtype=bool)
         while lo.shape[0]:
             room = self.budget - self.boxes
             if room <= 0:
@@ -140,10 +158,8 @@ class _Search:
                     np.full(lo.shape[0] - room, -math.inf),
                     BUDGET,
                 )
-                lo, hi = lo[:room], hi[:room]
-            enclosure, at_mid, natural_hi = enclose_float_forms(
-                self.programs, lo, hi, self.scenario, self.gains
-            )
+                lo, hi, tighten = lo[:room], hi[:room], tighten[:room]
+            enclosure, at_mid, natural_hi = self._enclose(lo, hi, tighten)
             self.boxes += lo.shape[0]
             if self.progress is not None:
                 self.progress(self.boxes)
@@ -156,14 +172,43 @@ class _Search:
             proved = (enclosure.hi < 0.0) & (
                 (enclosure.hi <= self.best + self.margin_tol) | (width < self.min_width)
             )
-            self.proved.append((lo[proved], hi[proved], enclosure.hi[proved], natural_hi[proved]))
+            self.proved.append(
+                (lo[proved], hi[proved], enclosure.hi[proved], natural_hi[proved], tighten[proved])
+            )
             finite = np.isfinite(enclosure.lo) & np.isfinite(enclosure.hi)
             stop = ~proved & ((width < self.min_width) | (~finite & (width < SINGULAR_MIN_WIDTH)))
             for mask, reason in ((stop & finite, MIN_WIDTH), (stop & ~finite, SINGULAR)):
                 if np.any(mask):
                     self._leave(lo[mask], hi[mask], enclosure.hi[mask], enclosure.lo[mask], reason)
-            lo, hi = _split(lo[~proved & ~stop], hi[~proved & ~stop], self.scale)
+            go = ~proved & ~stop
+            # both halves of each box proved in floats, once the face has used a few boxes
+            proved_parent = (enclosure.hi[go] < 0.0) & (self.boxes >= SECOND_ORDER_AFTER)
+            tighten = np.concatenate([proved_parent] * 2)
+            lo, hi = _split(lo[go], hi[go], self.scale)
         return None
+
+    def _enclose(
+        self, lo: np.ndarray, hi: np.ndarray, tighten: np.ndarray
+    ) -> tuple[Interval, Interval, np.ndarray]:
+        """:func:`enclose_float_forms`: the full programs on the ``tighten`` rows, the
+        first-order ones on the others (one pass each)."""
+        if np.all(tighten) or self.first is self.programs:
+            return enclose_float_forms(self.programs, lo, hi, self.scenario, self.gains)
+        if not np.any(tighten):
+            return enclose_float_forms(self.first, lo, hi, self.scenario, self.gains)
+        out_lo, out_hi = np.empty(lo.shape[0]), np.empty(lo.shape[0])
+        mid_lo, mid_hi, natural = (
+            np.empty_like(out_lo),
+            np.empty_like(out_lo),
+            np.empty_like(out_lo),
+        )
+        for rows, programs in ((tighten, self.programs), (~tighten, self.first)):
+            enclosure, at_mid, nat = enclose_float_forms(
+                programs, lo[rows], hi[rows], self.scenario, self.gains
+            )
+            out_lo[rows], out_hi[rows] = enclosure.lo, enclosure.hi
+            mid_lo[rows], mid_hi[rows], natural[rows] = at_mid.lo, at_mid.hi, nat
+        return Interval(out_lo, out_hi), Interval(mid_lo, mid_hi), natural
 
     def _corner_best(self, lo: np.ndarray, hi: np.ndarray) -> float:
         """The largest float margin at a box corner: a fast estimate of max hdot."""
@@ -199,11 +244,14 @@ class _Search:
     def recheck(self) -> tuple[float, int, list[tuple[np.ndarray, np.ndarray]]]:
         """Re-prove every float-proved box with arb: (max proved upper bound, count, failures)."""
         margin, count, failed = -math.inf, 0, []
-        for lo, hi, upper, natural in self.proved:
-            for b_lo, b_hi, b_up, b_nat in zip(lo, hi, upper, natural, strict=True):
-                accept = min(float(b_up) + self.margin_tol, 0.0)
+        # Any arb bound up to the largest float bound of the round leaves the face's margin
+        # where the float search put it: the cheaper forms are accepted up to there.
+        uppers = [float(np.max(p[2])) for p in self.proved if p[2].size]
+        accept = min(max(uppers, default=0.0), 0.0)
+        for lo, hi, _, natural, second in self.proved:
+            for b_lo, b_hi, b_nat, b_second in zip(lo, hi, natural, second, strict=True):
                 bound = arb_upper(
-                    self.programs,
+                    self.programs if b_second else self.first,
                     b_lo,
                     b_hi,
                     self.scenario,
@@ -274,6 +322,7 @@ def bound_face(
     search = _Search(
         model=model,
         programs=programs,
+        first=programs.first_order(),
         scenario=scenario_vector(scenario),
         gains=gains,
         leader=leader,
