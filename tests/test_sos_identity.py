@@ -7,14 +7,17 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import pickle
 from fractions import Fraction
 
 import numpy as np
 import pytest
+from flint import fmpq_mat
 from viscert.invariance.sos import sos_conditions, sos_search
 from viscert.invariance.sos.exact import (
     ExactCertificate,
     Matrix,
+    _definite_by_charpoly,
     check,
     gram_poly,
     is_positive_definite,
@@ -124,6 +127,10 @@ def test_sylvester_agrees_with_an_exact_ldl() -> None:
     cases.append(asymmetric)
     answers = [is_positive_definite(q) for q in cases]
     assert answers == [_reference_ldl(q) for q in cases]
+    for q, answer in zip(cases, answers, strict=True):  # the fallback agrees on its own
+        matrix = fmpq_mat(len(q), len(q), [fq(v) for row in q for v in row])
+        if matrix == matrix.transpose():
+            assert _definite_by_charpoly(matrix.numer_denom()[0]) is answer
     assert any(answers) and not all(answers)
     assert not is_positive_definite(asymmetric)
 
@@ -149,3 +156,70 @@ def test_round_and_check_agrees_with_the_fraction_check(scenario: Scenario) -> N
         assert check(bad)[0] is _reference_check(bad)
     wrong = dataclasses.replace(certs[0], gram=((Fraction(1), Fraction(0)),))
     assert not check(wrong)[0]  # a Gram of the wrong size fails, it does not raise
+
+
+def _plain(cert: ExactCertificate) -> ExactCertificate:
+    """The same certificate built from its Fractions (no flint column)."""
+    return ExactCertificate(
+        cert.condition,
+        cert.k1,
+        cert.k2,
+        cert.delta,
+        cert.gram,
+        cert.multiplier_grams,
+        cert.lambdas,
+    )
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS[:1], ids=["los"])
+def test_the_flint_column_is_the_fractions_and_is_checked_itself(scenario: Scenario) -> None:
+    """A rounded certificate's flint column (what check reads) holds the numbers of its
+    Fraction fields; a tampered column fails the check on its own; pickling keeps the
+    Fractions only; random columns get the Fraction check's answer."""
+    run = sos_search(scenario, degree=4, mode="least_k1", k2=2.0)
+    conds = sos_conditions(scenario, degree=4)
+    deltas = [c.delta for c in run.certificates]
+    assert run.k1 is not None and run.k2 is not None
+    certs, checks = round_and_check(conds, run.sdp.solutions, deltas, k1=run.k1, k2=run.k2)
+    assert all(ok for ok, _ in checks)
+    for cert in certs:
+        x = cert.unknowns_fmpq
+        assert x is not None
+        plain = _plain(cert)
+        assert plain.unknowns_fmpq is None and plain == cert and check(plain)[0]
+        want = unknowns(
+            [[fq(v) for v in row] for row in cert.gram],
+            [[[fq(v) for v in row] for row in q] for q in cert.multiplier_grams],
+            [[fq(v) for v in lam] for lam in cert.lambdas],
+        )
+        assert x == want
+        copy = pickle.loads(pickle.dumps(cert))
+        assert copy == cert and copy.unknowns_fmpq is None
+    front = next(c for c in certs if len(c.gram) == 10)
+    x = front.unknowns_fmpq
+    assert x is not None
+    of = ExactCertificate.of_unknowns
+    for k in range(0, x.nrows(), 7):  # every 7th unknown, sigma_0, multipliers and lambdas
+        bad = fmpq_mat(x)
+        bad[k, 0] += fq(TINY)
+        assert not check(of(front.condition, front.k1, front.k2, front.delta, bad))[0], k
+    # Mass moved from sigma_0 to delta: identity kept, sigma_0 no longer positive definite.
+    big = x[0, 0] + 1
+    bad = fmpq_mat(x)
+    bad[0, 0] -= big
+    big_q = Fraction(int(big.p), int(big.q))
+    ok, msg = check(of(front.condition, front.k1, front.k2, front.delta + big_q, bad))
+    assert not ok and "positive definite" in msg
+    short = fmpq_mat(x.nrows() - 1, 1, x.entries()[:-1])
+    assert not check(of(front.condition, front.k1, front.k2, front.delta, short))[0]
+    rng = np.random.default_rng(11)
+    for cond in conds[::5]:
+        cert = _random_certificate(rng, cond)
+        column = unknowns(
+            [[fq(v) for v in row] for row in cert.gram],
+            [[[fq(v) for v in row] for row in q] for q in cert.multiplier_grams],
+            [[fq(v) for v in lam] for lam in cert.lambdas],
+        )
+        flint_cert = of(cond, cert.k1, cert.k2, cert.delta, column)
+        assert flint_cert == cert
+        assert check(flint_cert)[0] is check(cert)[0] is _reference_check(cert)

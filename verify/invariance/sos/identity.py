@@ -78,16 +78,30 @@ class Identity:
     one: fmpq_mat
     #: (N, D) with M = N / D: M's numerators over one common denominator D > 0.
     integer: tuple[fmpz_mat, fmpz]
+    #: The shape of each block of x: (n, n) per Gram matrix (sigma_0 first), (m,) per lambda.
+    shapes: tuple[tuple[int, ...], ...]
+    #: [base | p1 | p2 | 1]: -T - delta is one product with (1, k1, k2, delta) (:meth:`target`).
+    parts: fmpq_mat
 
     def times_dyadic(self, numerators: list[int], scale: int) -> fmpq_mat:
         """M x for x = numerators / scale, as one integer product (M = N / D, D > 0)."""
+        return self.times_integer(fmpz_mat(len(numerators), 1, numerators), scale)
+
+    def times_integer(self, numerators: fmpz_mat, scale: int | fmpz) -> fmpq_mat:
+        """M x for the column x = numerators / scale (M = N / D, D > 0; scale > 0)."""
         integer, denominator = self.integer
-        x = fmpz_mat(len(numerators), 1, numerators)
-        return fmpq_mat(integer * x) / (denominator * scale)
+        return fmpq_mat(integer * numerators) / (denominator * scale)
+
+    def times(self, x: fmpq_mat) -> fmpq_mat:
+        """M x, exactly, as one integer product: x = X / d over its common denominator d > 0
+        (2.5x faster than the rational product ``matrix * x`` on the front face's)."""
+        numerators, denominator = x.numer_denom()
+        return self.times_integer(numerators, denominator)
 
     def target(self, k1: Fraction, k2: Fraction, delta: Fraction) -> fmpq_mat:
         """-T - delta as a column over :attr:`rows` (T = base + k1 p1 + k2 p2)."""
-        return -(self.base + self.p1 * fq(k1) + self.p2 * fq(k2) + self.one * fq(delta))
+        weights = fmpq_mat(4, 1, [fmpq(1), fq(k1), fq(k2), fq(delta)])
+        return -(self.parts * weights)
 
 
 def _build(cond: Condition) -> Identity:
@@ -132,6 +146,8 @@ def _build(cond: Condition) -> Identity:
     counts = [0] * len(rows)
     for r in gram_rows:
         counts[r] += 1
+    shapes = [(n, n)] + [(len(b), len(b)) for _, _, b in cond.multipliers]
+    shapes += [(len(mons),) for _, _, mons in cond.equalities]
 
     def as_column(p: Poly) -> fmpq_mat:
         out = fmpq_mat(len(rows), 1)
@@ -139,17 +155,21 @@ def _build(cond: Condition) -> Identity:
             out[rows[m], 0] += fq(v)
         return out
 
+    base, p1, p2, one = (as_column(p) for p in (cond.base, cond.p1, cond.p2, {ZERO: Fraction(1)}))
+    part_values = [v for col in (base, p1, p2, one) for v in col.entries()]
     return Identity(
         rows,
         matrix,
         tuple(gram_rows),
         tuple(counts),
         tuple(starts),
-        as_column(cond.base),
-        as_column(cond.p1),
-        as_column(cond.p2),
-        as_column({ZERO: Fraction(1)}),
+        base,
+        p1,
+        p2,
+        one,
         matrix.numer_denom(),
+        tuple(shapes),
+        fmpq_mat(4, len(rows), part_values).transpose(),
     )
 
 

@@ -125,7 +125,7 @@ def round_and_check(
         key = (id(sol), delta, id(math))
         if key in passed:
             cert, outcome, _ = passed[key]
-            certs.append(dataclasses.replace(cert, condition=cond))
+            certs.append(cert.relabelled(cond))
             checks.append(outcome)
             continue
         cert = round_solution(cond, sol, k1=k1, k2=k2, delta=delta)
