@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from viscert.sweep.runner import run_sweep
+from viscert.sweep.runner import MAX_CHUNK, answer_chunk, chunks, run_sweep
 from viscert.sweep.spec import parse_spec
 from viscert.sweep.table import csv_text
 
@@ -139,3 +139,29 @@ def test_a_point_that_keeps_killing_its_worker_is_unknown_with_the_error(
             ("unknown", "Lost"),
         }
     assert result.failed == sum(r["verdict"] == "unknown" for r in result.rows)
+
+
+def test_chunks_cut_the_points_in_order_large_first_single_last() -> None:
+    for workers in (1, 2, 3, 8):
+        for count in range(0, 80, 3):
+            points = list(range(count))
+            cut = chunks(points, workers)  # type: ignore[arg-type]
+            assert [p for chunk in cut for p in chunk] == points
+            sizes = [len(chunk) for chunk in cut]
+            assert all(1 <= n <= MAX_CHUNK for n in sizes)
+            assert sizes == sorted(sizes, reverse=True)
+            assert not sizes or sizes[-1] == 1
+            assert len(cut) <= max(count, 0) and (count < 8 * workers or len(cut) < count)
+
+
+def test_a_chunk_answers_each_point_alone_and_retries_only_the_failing_one(
+    tmp_path: Path,
+) -> None:
+    log = tmp_path / "calls.txt"
+    compute = fake(log, fail_k1=2.0)
+    chunk = tuple(((("k1", k1), ("k2", 1.0))) for k1 in (1.0, 2.0, 3.0))
+    outcomes = answer_chunk(compute, None, chunk, 2)
+    assert [ok for ok, _ in outcomes] == [True, False, True]
+    assert outcomes[1][1] == "ValueError: boom at k1 = 2.0"
+    assert outcomes[0][1] == compute(None, chunk[0])
+    assert calls(log).count("2.0,1.0") == 3 and calls(log).count("1.0,1.0") == 2

@@ -62,6 +62,9 @@ def sweep_client(scheduler: str | None, workers: int) -> Iterator[Any]:
             # that dies takes only the point it was running with it
             "distributed.scheduler.worker-saturation": 1.0,
             "distributed.worker.daemon": False,
+            # no statistical profiler sampling the task thread every 10 ms (the dashboard's
+            # data; there is no dashboard): CPU and GIL time taken from the certificates
+            "distributed.worker.profile.enabled": False,
         }
     ):
         cluster = LocalCluster(
