@@ -138,8 +138,9 @@ def sos_search(
         else Fraction(round(sdp.k2 * 2**GAIN_BITS), 2**GAIN_BITS)
     )
     start = time.perf_counter()
+    least = Fraction(DELTA_MIN)
     deltas = [
-        Fraction(DELTA_MIN)
+        least
         if mode == SosMode.LEAST_K1
         else Fraction(math.floor(sol.delta * 2**GAIN_BITS), 2**GAIN_BITS)
         for sol in sdp.solutions

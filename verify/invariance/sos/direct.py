@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from viscert.invariance.sos.conic import Layout, coefficients, dense, layout, shape_of, unsvec
+from viscert.invariance.sos.identity import ByObject
 from viscert.invariance.sos.putinar import (
     DELTA_CAP,
     DELTA_MIN,
@@ -41,6 +42,32 @@ from viscert.invariance.sos.symmetry import Flip, distinct, mapped
 
 #: Clarabel's status (its ``str``) -> ours. "AlmostSolved" and anything else are UNKNOWN.
 STATUS = {"Solved": SDPStatus.OPTIMAL, "PrimalInfeasible": SDPStatus.INFEASIBLE}
+
+
+@dataclass(frozen=True)
+class _Numbers:
+    """A condition's layout and float data, once per condition object (a bisection or a
+    sweep over gains solves the same cached conditions again; nothing here mutates them)."""
+
+    layout: Layout
+    coefficients: NDArray[np.float64]
+    base: NDArray[np.float64]
+    p1: NDArray[np.float64]
+    p2: NDArray[np.float64]
+
+
+def _numbers_of(cond: Condition) -> _Numbers:
+    shape = shape_of(cond)
+    lay = layout(shape)
+    arrays = [coefficients(cond, shape)] + [
+        dense(p, lay.index) for p in (cond.base, cond.p1, cond.p2)
+    ]
+    for array in arrays:
+        array.flags.writeable = False  # shared by every programme of the condition
+    return _Numbers(lay, *arrays)
+
+
+_numbers: ByObject[_Numbers] = ByObject(_numbers_of)
 
 
 class _Triplets:
@@ -127,11 +154,14 @@ class _Programme:
         delta_col = None if self.mode == SosMode.LEAST_K1 else self.column()
         base = self.n
         self.n += lay.columns
-        coef = coefficients(cond, shape_of(cond))
+        numbers = _numbers(cond)
+        coef = numbers.coefficients
         rows, cols, data = [lay.row], [lay.col + base], [lay.scale * coef[lay.term]]
-        rhs = -dense(cond.base, lay.index)
-        for gain, col, p in ((self.k1, self.k1_col, cond.p1), (self.k2, self.k2_col, cond.p2)):
-            vec = dense(p, lay.index)
+        rhs = -numbers.base
+        for gain, col, vec in (
+            (self.k1, self.k1_col, numbers.p1),
+            (self.k2, self.k2_col, numbers.p2),
+        ):
             if col is None:
                 rhs -= float(gain) * vec  # type: ignore[arg-type]
             else:
@@ -205,7 +235,7 @@ def solve_clarabel(
     for number, cond in enumerate(unique):
         constant = _constant(cond, k1=k1, k2=k2, mode=mode)
         if constant is None:
-            lay = layout(shape_of(cond))
+            lay = _numbers(cond).layout
             placed.append((number, lay, prog.add(cond, lay)))
         elif constant.gram[0, 0] < GRAM_FLOOR:  # nothing free can lift it: no certificate
             seconds = time.perf_counter() - start_time
@@ -263,7 +293,7 @@ def _run(prog: _Programme) -> tuple[SDPStatus, NDArray[np.float64], float]:
 
 def _sizes(conditions: list[Condition]) -> tuple[int, ...]:
     """Every Gram size, condition by condition (copies included, as the cvxpy path reports)."""
-    return tuple(size for cond in conditions for size in layout(shape_of(cond)).gram_sizes)
+    return tuple(size for cond in conditions for size in _numbers(cond).layout.gram_sizes)
 
 
 def _constant(cond: Condition, *, k1: float | None, k2: float | None, mode: str) -> Solution | None:

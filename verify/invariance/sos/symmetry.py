@@ -13,6 +13,7 @@ only fail that check, never pass it.
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -104,8 +105,12 @@ def _match(cond: Condition, first: dict[tuple, list[tuple[tuple, int]]]) -> tupl
     return None
 
 
+@functools.lru_cache(maxsize=1024)
 def _signs(monomials: tuple[Monomial, ...], flip: Flip) -> NDArray[np.float64]:
-    return np.array([_sign(m, flip) for m in monomials], dtype=np.float64)
+    """(-1)^(sum_{v in flip} m_v) per monomial (cached: read only, never written)."""
+    signs = np.array([_sign(m, flip) for m in monomials], dtype=np.float64)
+    signs.flags.writeable = False
+    return signs
 
 
 def mapped(solution: Solution, cond: Condition, flip: Flip) -> Solution:
