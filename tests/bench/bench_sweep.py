@@ -6,9 +6,10 @@ Each embedded cluster is started and every worker warmed up (its first certifica
 the model) before the clock starts: points/s is the steady state; start-up is printed apart.
 Goal: >= 1.8x with 2 workers (on a machine with 2 idle cores: the figure is only as good as
 the machine is quiet; the load average is printed with it). The baseline in the same run is
-the previous scheme, one task per point (``MAX_CHUNK = 1``); beside the workers' CPU seconds
-per point, the scheduler's and this client's show the overhead that shares the cores with
-the workers.
+the previous scheme: one task per point (``MAX_CHUNK = 1``) on a cluster with Dask's default
+background settings (no :data:`viscert.sweep.cluster.QUIET`); beside the workers' CPU seconds
+per point, this process's (the embedded cluster's scheduler, its nannies and the client
+live in it) shows the overhead that shares the cores with the workers.
 
     python tests/bench/bench_sweep.py [POINTS_PER_AXIS]
 """
@@ -24,6 +25,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+import viscert.sweep.cluster as cluster
 import viscert.sweep.runner as runner
 from viscert.sweep import parse_spec, run_sweep
 from viscert.sweep.cluster import sweep_client
@@ -58,35 +60,34 @@ def cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def sweep_rate(spec: Any, workers: int, *, max_chunk: int = runner.MAX_CHUNK) -> dict[str, float]:
+def sweep_rate(spec: Any, workers: int, *, previous: bool = False) -> dict[str, float]:
     """Start-up seconds, sweep seconds, points/s on ``workers`` embedded workers, and the CPU
-    seconds per point of the workers, the scheduler and this client (on a loaded machine wall
-    time mostly measures the other jobs; CPU per point shows whether the workers themselves
-    scale, and what the rest costs). ``max_chunk`` = 1: one task per point (the baseline)."""
-    saved = runner.MAX_CHUNK
-    runner.MAX_CHUNK = max_chunk
+    seconds per point of the workers and of this process (scheduler, nannies and client: on
+    a loaded machine wall time mostly measures the other jobs; CPU per point shows whether
+    the workers themselves scale, and what the rest costs). ``previous``: the baseline (one
+    task per point, Dask's default background settings)."""
+    saved = runner.MAX_CHUNK, cluster.QUIET
+    if previous:
+        runner.MAX_CHUNK, cluster.QUIET = 1, ()
     try:
         start = time.perf_counter()
         with sweep_client(None, workers) as client:
             client.run(warm_up)
             before = sum(client.run(cpu_seconds).values())
-            scheduler_before = client.run_on_scheduler(cpu_seconds)
             client_before = time.process_time()
             ready = time.perf_counter()
             result = run_sweep(spec, client)
             done = time.perf_counter()
             client_cpu = time.process_time() - client_before
             cpu = sum(client.run(cpu_seconds).values()) - before
-            scheduler_cpu = client.run_on_scheduler(cpu_seconds) - scheduler_before
     finally:
-        runner.MAX_CHUNK = saved
+        runner.MAX_CHUNK, cluster.QUIET = saved
     assert result.failed == 0 and len(result.rows) == spec.size
     return {
         "startup_s": ready - start,
         "sweep_s": done - ready,
         "points_per_s": spec.size / (done - ready),
         "cpu_s_per_point": cpu / spec.size,
-        "scheduler_cpu_s_per_point": scheduler_cpu / spec.size,
         "client_cpu_s_per_point": client_cpu / spec.size,
     }
 
@@ -111,8 +112,8 @@ def benchmark(per_axis: int = DEFAULT_PER_AXIS) -> dict[str, float]:
     load = os.getloadavg()[0]
     one = sweep_rate(spec, 1)
     two = sweep_rate(spec, 2)
-    one_base = sweep_rate(spec, 1, max_chunk=1)
-    two_base = sweep_rate(spec, 2, max_chunk=1)
+    one_base = sweep_rate(spec, 1, previous=True)
+    two_base = sweep_rate(spec, 2, previous=True)
     process = certify_process_s(spec)
     return {
         "points": spec.size,
@@ -125,13 +126,11 @@ def benchmark(per_axis: int = DEFAULT_PER_AXIS) -> dict[str, float]:
         "speedup_2_over_1": two["points_per_s"] / one["points_per_s"],
         "worker_cpu_s_per_point_1": one["cpu_s_per_point"],
         "worker_cpu_s_per_point_2": two["cpu_s_per_point"],
-        "scheduler_cpu_s_per_point_2": two["scheduler_cpu_s_per_point"],
         "client_cpu_s_per_point_2": two["client_cpu_s_per_point"],
         "baseline_points_per_s_1_worker": one_base["points_per_s"],
         "baseline_points_per_s_2_workers": two_base["points_per_s"],
         "baseline_speedup_2_over_1": two_base["points_per_s"] / one_base["points_per_s"],
         "baseline_worker_cpu_s_per_pt_2": two_base["cpu_s_per_point"],
-        "baseline_sched_cpu_s_per_point_2": two_base["scheduler_cpu_s_per_point"],
         "baseline_client_cpu_s_per_pt_2": two_base["client_cpu_s_per_point"],
         "ratio_2_workers_over_baseline": two["points_per_s"] / two_base["points_per_s"],
         "certify_process_s_per_point": process,

@@ -22,6 +22,23 @@ ALLOWED_FAILURES = 3
 CONNECT_TIMEOUT_S = 10
 #: Seconds to wait for the embedded workers to start.
 START_TIMEOUT_S = 120
+#: Dask settings of the embedded cluster that cut the background work sharing the cores with
+#: the certificates. Measured with 2 idle workers: the client process (scheduler, client,
+#: nannies) used 6.6 % of a core and the workers 5.5 %; with these settings 1.4 % and 1.0 %.
+QUIET: tuple[tuple[str, object], ...] = (
+    # no statistical profiler sampling the task thread every 10 ms (the dashboard's data;
+    # there is no dashboard)
+    ("distributed.worker.profile.enabled", False),
+    # the event-loop watchdog (a warning when a loop blocks) every 1 s, not 20 ms
+    ("distributed.admin.tick.interval", "1s"),
+    # the dashboard's CPU / memory samples every 5 s, not 0.5 s
+    ("distributed.admin.system-monitor.interval", "5s"),
+    # the nanny's memory check of its worker every 0.5 s, not 0.1 s
+    ("distributed.worker.memory.monitor-interval", "500ms"),
+    # no work stealing: tasks wait at the scheduler (worker-saturation), no worker holds a
+    # queue to steal from
+    ("distributed.scheduler.work-stealing", False),
+)
 #: A scheduler address: tcp:// or tls://, a host, a port.
 ADDRESS = re.compile(r"(tcp|tls)://[^\s/]+:[0-9]{1,5}")
 
@@ -62,9 +79,7 @@ def sweep_client(scheduler: str | None, workers: int) -> Iterator[Any]:
             # that dies takes only the point it was running with it
             "distributed.scheduler.worker-saturation": 1.0,
             "distributed.worker.daemon": False,
-            # no statistical profiler sampling the task thread every 10 ms (the dashboard's
-            # data; there is no dashboard): CPU and GIL time taken from the certificates
-            "distributed.worker.profile.enabled": False,
+            **dict(QUIET),
         }
     ):
         cluster = LocalCluster(
