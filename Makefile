@@ -17,12 +17,14 @@ run: $(STAMP)
 	$(BIN)/viscert tune --map
 
 # The whole check: lint, types (pyright, basic), then the test suite on every core
-# (pytest-xdist; --dist loadfile keeps a file's module-scoped fixtures, such as the tuned
-# mission plan, computed once, on one worker). On a machine whose cores are busy with other
-# work one process is faster: make test PYTEST_WORKERS=0
+# (pytest-xdist; --dist loadgroup: tests/conftest.py puts the tests that share a
+# module-scoped fixture, such as a mission tube, in one group, computed once on one worker,
+# hands out every other test on its own, slowest files first, and the order is kept:
+# --no-loadscope-reorder). On a machine whose cores are busy with other work one process is
+# faster: make test PYTEST_WORKERS=0
 PYTEST_WORKERS ?= auto
 test: lint typecheck
-	$(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadfile
+	$(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --no-loadscope-reorder
 
 # The HTML docs (API reference + the notebooks with their stored outputs), warnings as errors,
 # into build/docs: open build/docs/index.html. (`make test` builds them too: tests/test_docs.py.)

@@ -78,7 +78,11 @@ def broadcasting(fn: Callable[..., Any]) -> Callable[..., tuple[FloatArray, ...]
 
     def evaluate(*values: FloatArray | float) -> tuple[FloatArray, ...]:
         arrays = [np.asarray(v, dtype=np.float64) for v in values]
-        shape = np.broadcast_shapes(*(a.shape for a in arrays)) if arrays else ()
+        if all(a.ndim == 0 for a in arrays):  # one point (an integrator's step): shape ()
+            # the same 0-d results without broadcast_shapes/broadcast_to, which were half of
+            # this call's time in the replays' right-hand sides (~60,000 calls per witness)
+            return tuple(np.asarray(r, dtype=np.float64) for r in fn(*arrays))
+        shape = np.broadcast_shapes(*(a.shape for a in arrays))
         return tuple(np.broadcast_to(np.asarray(r, dtype=np.float64), shape) for r in fn(*arrays))
 
     return evaluate

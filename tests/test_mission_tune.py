@@ -52,9 +52,15 @@ CELL_KEYS = ("k1", "k2", "w_LM", "verdict")
 DIGEST = "sha256:" + hashlib.sha256(default_map_text().encode("utf-8")).hexdigest()
 
 
-@pytest.fixture(scope="module")
-def plan() -> MissionPlan:
-    return tune_mission(paper_map(), map_digest=DIGEST)
+@pytest.fixture(scope="session")
+def plan(shared_result) -> MissionPlan:
+    """The tuned plan of the paper-law map, computed once per run for every worker (a
+    session fixture, not a module one, so that this file's tests, ~10 s each, spread over
+    the workers: tests/conftest.py)."""
+    return shared_result(
+        f"tune_mission(paper_map(), map_digest={DIGEST!r})",
+        lambda: tune_mission(paper_map(), map_digest=DIGEST),
+    )
 
 
 def test_default_plan_is_certified(plan: MissionPlan) -> None:
