@@ -78,12 +78,17 @@ def broadcasting(fn: Callable[..., Any]) -> Callable[..., tuple[FloatArray, ...]
 
     def evaluate(*values: FloatArray | float) -> tuple[FloatArray, ...]:
         arrays = [np.asarray(v, dtype=np.float64) for v in values]
-        if all(a.ndim == 0 for a in arrays):  # one point (an integrator's step): shape ()
-            # the same 0-d results without broadcast_shapes/broadcast_to, which were half of
-            # this call's time in the replays' right-hand sides (~60,000 calls per witness)
-            return tuple(np.asarray(r, dtype=np.float64) for r in fn(*arrays))
-        shape = np.broadcast_shapes(*(a.shape for a in arrays))
-        return tuple(np.broadcast_to(np.asarray(r, dtype=np.float64), shape) for r in fn(*arrays))
+        # Called ~10^5 times per tube, replay or screen with few points each, where numpy's
+        # broadcast_shapes and broadcast_to were half the time: one shape (or none) among the
+        # inputs needs no broadcast_shapes, and a fresh result of the full shape no view.
+        shapes = {a.shape for a in arrays if a.ndim}
+        shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
+        out = []
+        for r in fn(*arrays):
+            r = np.asarray(r, dtype=np.float64)
+            fresh = r.shape == shape and not any(r is a for a in arrays)
+            out.append(r if fresh else np.broadcast_to(r, shape))
+        return tuple(out)
 
     return evaluate
 

@@ -35,10 +35,14 @@ RANDOM_SIGNALS = 12
 SWITCHES = 6
 
 
-@pytest.fixture(scope="module")
-def k15_inner():
+@pytest.fixture(scope="session")
+def k15_inner(shared_result):
+    """The k1 = 1.5 formation and its inner estimate, computed once per run for every worker
+    (a session fixture, so that this file's slow tests spread over the workers)."""
     scenario = formation_k15()
-    return scenario, inner_estimate(scenario)
+    return scenario, shared_result(
+        f"inner_estimate({scenario!r})", lambda: inner_estimate(scenario)
+    )
 
 
 def test_certified_formation_kernel_is_all_of_k() -> None:
