@@ -190,20 +190,26 @@ def interval_figures() -> dict[str, dict[str, float]]:
     return out
 
 
-def _process(argv: list[str], cache: str) -> float:
-    """Seconds of the process: wall time, or its CPU time (user + system) with CPU_TIME set
-    (on a machine shared by many jobs, wall time mostly measures the others)."""
+def timed_process(argv: list[str], cache: str) -> tuple[float, float, str]:
+    """(wall seconds, CPU seconds (user + system), stdout) of one process run with the
+    derivation cache ``cache``; raises on a crash (an exit other than a verdict's)."""
     env = {**_installed_environment(), "VISCERT_CACHE_DIR": cache}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
-    seconds = time.perf_counter() - start
+    wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode not in (0, 1, 3):
         raise RuntimeError(f"{argv}: exit {done.returncode}: {done.stderr[-400:]}")
-    if CPU_TIME:
-        return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return seconds
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, done.stdout
+
+
+def _process(argv: list[str], cache: str) -> float:
+    """Seconds of the process: wall time, or its CPU time (user + system) with CPU_TIME set
+    (on a machine shared by many jobs, wall time mostly measures the others)."""
+    wall, cpu, _ = timed_process(argv, cache)
+    return cpu if CPU_TIME else wall
 
 
 def _installed_environment() -> dict[str, str]:

@@ -22,13 +22,10 @@ from __future__ import annotations
 
 import os
 import pstats
-import resource
-import subprocess
 import sys
 import tempfile
-import time
 
-from bench_kernel import _installed_environment
+from bench_kernel import timed_process
 
 #: Warm baseline processes timed (the best is kept).
 BASELINE_REPEATS = 3
@@ -45,18 +42,7 @@ STAGES: dict[str, tuple[str, str]] = {
 }
 
 
-def _run(argv: list[str], cache: str) -> tuple[float, float, str]:
-    """(wall seconds, CPU seconds of the process, its stdout); raises on a crash."""
-    env = {**_installed_environment(), "VISCERT_CACHE_DIR": cache}
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if done.returncode not in (0, 1, 3):
-        raise RuntimeError(f"{argv}: exit {done.returncode}: {done.stderr[-400:]}")
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return wall, cpu, done.stdout
+_run = timed_process
 
 
 def benchmark(python: str = sys.executable, plans: list[str] | None = None) -> dict[str, float]:
