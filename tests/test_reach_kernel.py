@@ -150,7 +150,9 @@ def test_fixed_law_outer_estimate_covers_k() -> None:
     scenario = dataclasses.replace(default_scenario(), law=FollowerLaw(LawKind.FIXED))
     inner = inner_estimate(scenario)
     assert reach_verdict(inner) == "empty"
-    outer = outer_estimate(scenario, inner, samples=40, seed=3)
+    # No wall-clock budget: the search runs through every candidate signal, so the answer
+    # does not depend on how loaded the machine is.
+    outer = outer_estimate(scenario, inner, samples=40, seed=3, budget=math.inf)
     assert outer.fraction >= 0.95
     for witness in outer.witnesses[:5]:
         assert witness.replay.leaves_K and witness.signal.admissible(scenario)
@@ -178,7 +180,7 @@ def _corner_state(scenario, depth: float, theta: float = WORST_THETA) -> np.ndar
 def test_k15_front_corner_sliver_is_outside_and_deep_states_inside(k15_inner) -> None:
     scenario, inner = k15_inner
     corner = _corner_state(scenario, WITNESS_DEPTH)
-    witness = find_witness(scenario, np.array([corner]))[0]
+    witness = find_witness(scenario, np.array([corner]), budget=math.inf)[0]  # no clock
     assert witness is not None and witness.replay.leaves_K
     assert _independent_max_h(scenario, witness.q0, witness.signal) > EXIT_MARGIN
     D, alpha = scenario.sensor.front_distance, scenario.sensor.alpha
