@@ -20,24 +20,27 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pytest
 from viscert.arithmetic.interval import Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import run
 from viscert.invariance.certificate import Verdict
+from viscert.mission import convoy_tubes
 from viscert.mission.convoy import _actuator_check, convoy_mission
 from viscert.mission.convoy_tubes import (
     ConvoyTubes,
     box_gap,
     compose,
+    sliding_from,
     sliding_programs,
     step_hulls,
 )
-from viscert.mission.follower_tube import SCHEDULE_WINDOW
+from viscert.mission.follower_tube import SCHEDULE_WINDOW, Reach
 from viscert.mission.plan import MissionPlan
 from viscert.mission.tune import check_mission
-from viscert.models.cellmap import CellMap
+from viscert.models.cellmap import CellMap, Pose
 from viscert.models.errors import ParameterError
 from viscert.models.map_format import load_map, parse_map
 from viscert.models.numeric import (
@@ -148,7 +151,9 @@ def test_equivalent_control_keeps_the_range(kind: LawKind, cellmap: CellMap) -> 
     assert float(np.max(u_eq.hi - u_eq.lo)) < 1e-9
 
 
-def _simulate(plan: MissionPlan, cellmap: CellMap, kind: str, seed: int) -> dict[str, np.ndarray]:
+def _simulate(
+    plan: MissionPlan, cellmap: CellMap, kind: str, seed: int, gains: tuple[Gains, ...] = GAINS
+) -> dict[str, np.ndarray]:
     """L, F1, F2 as unicycles (Euler, SIM_DT); L's inputs inside the proved leader schedule,
     random or bang-bang (a corner of the window's box, switched every window)."""
     assert plan.leader_tube is not None and plan.convoy is not None
@@ -158,7 +163,7 @@ def _simulate(plan: MissionPlan, cellmap: CellMap, kind: str, seed: int) -> dict
     rng = np.random.default_rng(seed)
     laws = [follower_inputs(cellmap.scenario.law.kind)] * 2
     scenarios = [
-        dataclasses.replace(cellmap.scenario, gains=GAINS[0]),
+        dataclasses.replace(cellmap.scenario, gains=gains[0]),
         plan.convoy.links[1].cells[0].certificate.scenario,  # type: ignore[union-attr]
     ]
     vectors = [scenario_vector(sc) for sc in scenarios]
@@ -196,6 +201,25 @@ def _polar(ahead: np.ndarray, behind: np.ndarray) -> np.ndarray:
     return np.column_stack(cartesian_to_polar()(*leader_frame()(*ahead.T, *behind.T)))
 
 
+def _link_polar(sim: dict[str, np.ndarray], link: int, tube: Reach) -> np.ndarray:
+    """The simulated polar state of ``link``, theta on the tube's branch."""
+    polar = _polar(sim["poses"][:, link - 1], sim["poses"][:, link])
+    # the tube's theta is continuous from its start: the sample's branch nearest to it
+    mid = np.interp(sim["t"], tube.t, 0.5 * (tube.lo[:, 1] + tube.hi[:, 1]))
+    polar[:, 1] += 2 * math.pi * np.round((mid - polar[:, 1]) / (2 * math.pi))
+    return polar
+
+
+def _assert_inside(sim: dict[str, np.ndarray], link: int, tube: Reach) -> np.ndarray:
+    """The simulated polar state of ``link`` inside the tube's hull of each step."""
+    polar = _link_polar(sim, link, tube)
+    step = np.clip(np.searchsorted(tube.t, sim["t"], side="right") - 1, 0, len(tube.t) - 2)
+    lo, hi = step_hulls(tube)
+    inside = (polar >= lo[step]) & (polar <= hi[step])
+    assert inside.all(), f"link {link} leaves its tube at t = {sim['t'][~inside.all(1)][0]}"
+    return polar
+
+
 @pytest.mark.parametrize(("kind", "seed"), [("random", 1), ("bang-bang", 2), ("bang-bang", 3)])
 def test_the_chain_stays_inside_every_links_tube(
     plan: MissionPlan, cellmap: CellMap, kind: str, seed: int
@@ -205,10 +229,7 @@ def test_the_chain_stays_inside_every_links_tube(
     h = constraint_values()
     for link, tube in enumerate(tubes.tubes[:2], start=1):
         poses = sim["poses"]
-        polar = _polar(poses[:, link - 1], poses[:, link])
-        # the tube's theta is continuous from its start: the sample's branch nearest to it
-        mid = np.interp(sim["t"], tube.t, 0.5 * (tube.lo[:, 1] + tube.hi[:, 1]))
-        polar[:, 1] += 2 * math.pi * np.round((mid - polar[:, 1]) / (2 * math.pi))
+        polar = _link_polar(sim, link, tube)
         step = np.clip(np.searchsorted(tube.t, sim["t"], side="right") - 1, 0, len(tube.t) - 2)
         lo, hi = step_hulls(tube)
         inside = (polar >= lo[step]) & (polar <= hi[step])
@@ -219,6 +240,47 @@ def test_the_chain_stays_inside_every_links_tube(
         assert float(values.max()) <= 0.0  # certified: the link never loses its view
     d = np.hypot(*(sim["poses"][:, 0, :2] - sim["poses"][:, 2, :2]).T)
     assert float(d.min()) > 2 * cellmap.r_0
+
+
+#: Another start of F1 and F2 (F2 0.33 m nearer F1 than r_d, both turned) and other gains, found
+#: by a seeded random audit of the sliding step: both links slide well inside the mission.
+MOVED_STARTS = (Pose(3.0, 0.77, math.radians(20.0)), Pose(1.17, 0.5, math.radians(2.0)))
+MOVED_GAINS = (Gains(0.8, 1.5), Gains(7.5, 14.5))
+
+
+def test_after_the_proved_sliding_time_the_chain_is_on_rho_r_d_and_in_its_tubes(
+    cellmap: CellMap, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The equivalent-control step on a perturbed hall convoy: each link's proved sliding time
+    t_s (convoy_tubes.sliding_from) is finite and inside the mission; in the bang-bang chain
+    simulation every link is within the Euler chatter of one step, (u_FM + u_L) SIM_DT, of
+    rho = r_d from t_s on (t_s is no earlier than the real reaching time), and link 2, whose
+    leader inputs are F1's equivalent control after F1's t_s, stays inside its tube."""
+    found: list[float] = []
+
+    def record(*args: object) -> float:
+        found.append(sliding_from(*args))  # type: ignore[arg-type]
+        return found[-1]
+
+    monkeypatch.setattr(convoy_tubes, "sliding_from", record)
+    moved = dataclasses.replace(
+        cellmap, start_follower=MOVED_STARTS[0], convoy_starts=MOVED_STARTS[1:]
+    )
+    plan = _plan(moved, MOVED_GAINS)
+    tubes = _tubes(plan)
+    assert tubes.verdict is Verdict.CERTIFIED, tubes.reason
+    t_end = float(tubes.tubes[0].t[-1])
+    assert len(found) == 2 and all(0.0 < t_s < 0.5 * t_end for t_s in found), found
+    sim = _simulate(plan, moved, "bang-bang", 4, MOVED_GAINS)
+    r_d = moved.scenario.formation.r_d
+    # speed limits of L, F1, F2 (proved: the plan is certified)
+    speeds = [moved.scenario.leader.u_LM, *(moved.follower_limits(i)[0] for i in (1, 2))]
+    assert plan.verdict is Verdict.CERTIFIED, plan.reason
+    for link, tube in enumerate(tubes.tubes[:2], start=1):
+        polar = _assert_inside(sim, link, tube)
+        after = sim["t"] >= found[link - 1]
+        chatter = (speeds[link - 1] + cast(float, speeds[link])) * SIM_DT  # |rho'| dt
+        assert float(np.max(np.abs(polar[after, 0] - r_d))) <= chatter, link
 
 
 def test_the_convoy_replay_stays_inside_every_robots_world_boxes(plan: MissionPlan) -> None:
