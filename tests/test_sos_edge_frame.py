@@ -1,8 +1,9 @@
 """SOS on slanted and distance footprint edges (issue 14): each such edge polynomialised in
 its own frame (:mod:`viscert.invariance.sos.edge_frame`), checked against a dense
 evaluation of the symbolic parts (the enclosures), the dense independent hdot of
-tests/test_footprint.py (the proved margins), the interval method (refuted scenarios stay
-unknown) and the exact re-check of certificate files (tampered footprints fail)."""
+tests/test_footprint.py (the proved margins, face by face and piece by piece), the interval
+method (refuted scenarios stay unknown) and the exact re-check of certificate files
+(tampered footprints fail)."""
 
 from __future__ import annotations
 
@@ -15,8 +16,8 @@ import numpy as np
 import pytest
 import sympy as sp
 from numpy.typing import NDArray
-from test_footprint import example
-from test_sos_footprint import dense_maximum, example_path, scenario
+from test_footprint import DENSE_ATOL, _edge_points, dense_hdot, example
+from test_sos_footprint import OFF_F_M, dense_maximum, example_path, scenario
 from viscert.cli import check_sos
 from viscert.cli.main import main
 from viscert.invariance.certificate import Verdict
@@ -27,6 +28,7 @@ from viscert.invariance.sos.faces import symbolic_faces
 from viscert.invariance.sos.polynomial import FacePolynomials, Poly, face_polynomials
 from viscert.models import symbols as s
 from viscert.models.footprint import Footprint
+from viscert.models.footprint_faces import edge_forms
 
 #: The edges polynomialised in their own frame: the sector's four arc chords (slanted range
 #: edges), the hood's two near edges and the rectangle's long sides (distance edges, the
@@ -167,6 +169,70 @@ def test_a_scenario_the_interval_method_refutes_is_never_certified(
     for face in refuted:  # no piece of a refuted face may be missing or all certified
         mine = [f for f in cert.faces if f.name == face or f.name.startswith(f"{face}[")]
         assert mine and not all(f.verdict is Verdict.CERTIFIED for f in mine), face
+
+
+#: A hexagon around r_d (not shipped, from a seeded random audit) whose near edge 3 gives way
+#: under los (interval: refuted, hdot 0.67 m/s near its vertex 3) while SOS certifies the
+#: other edges' pieces and edge 3's piece beyond rho = r_d: certified pieces beside a refuted
+#: one, which the face-wise dense check (the worst piece's margin) does not see.
+HEXAGON = Footprint(
+    (
+        (2.608325, 0.067629),
+        (2.164619, 0.791065),
+        (1.006553, 0.821999),
+        (0.265155, -0.548652),
+        (1.595233, -0.809513),
+        (2.670631, -0.598746),
+    )
+)
+
+
+def _on_piece(face: FacePolynomials, points: NDArray[np.float64], r_d: float) -> NDArray:
+    """Which of L's positions (k x 2) the piece ``face`` proves: within its bearings, on the
+    side of rho = r_d where its forced sign of r_d - rho holds (the overlap past the root is
+    its neighbour's)."""
+    phi = np.arctan2(points[:, 1], points[:, 0])
+    rho = np.hypot(points[:, 0], points[:, 1])
+    keep = np.ones(len(points), dtype=bool)
+    if face.phi_interval is not None:
+        lo, hi = (float(v) for v in face.phi_interval)
+        keep &= (phi >= lo) & (phi <= hi)
+    for _, sign in face.forced:
+        keep &= rho <= r_d if sign > 0 else rho >= r_d
+    return keep
+
+
+def test_each_certified_piece_bounds_the_dense_hdot_on_its_own_bearings() -> None:
+    """Piece by piece on the hexagon (los, k = (2.7, 2.4)): the dense independent hdot at the
+    edge's points that the piece proves (:func:`_on_piece`) stays below that piece's margin,
+    and the interval method's counterexample lies on no certified piece."""
+    sc = scenario("los", 2.7, 2.4, footprint=HEXAGON)
+    interval = certify(sc, method="interval")
+    assert interval.verdict is Verdict.REFUTED
+    cert = certify(sc, method="sos")
+    assert cert.verdict is Verdict.UNKNOWN
+    pieces = {fp.face: fp for fp in face_polynomials(sc)}
+    refuted = {f.name: f.counterexample for f in interval.faces if f.verdict is Verdict.REFUTED}
+    vertices, forms, r_d = np.array(HEXAGON.vertices), edge_forms(HEXAGON), sc.formation.r_d
+    checked = 0
+    for face in cert.faces:
+        if face.verdict is not Verdict.CERTIFIED or not face.name.startswith("edge"):
+            continue
+        name = face.name.split("[")[0]
+        i = int(name.removeprefix("edge"))
+        a, b = vertices[i], vertices[(i + 1) % len(vertices)]
+        points = _edge_points(a, b, OFF_F_M)
+        points = points[_on_piece(pieces[face.name], points, r_d)]
+        n = np.array([b[1] - a[1], a[0] - b[0]])
+        assert float(np.max(dense_hdot(sc, points, n, forms[i]))) <= face.margin + DENSE_ATOL
+        checked += 1
+        cex = refuted.get(name)
+        if cex is not None:  # L's position in F's camera frame at the counterexample
+            x, y, beta = cex.q
+            p = (-x * math.cos(beta) - y * math.sin(beta), x * math.sin(beta) - y * math.cos(beta))
+            assert not _on_piece(pieces[face.name], np.array([p]), r_d)[0], face.name
+    assert checked >= 6 and "edge3" in refuted
+    assert any(f.name.startswith("edge3[") and f.verdict is Verdict.CERTIFIED for f in cert.faces)
 
 
 def test_a_framed_edge_is_split_where_the_law_s_sign_changes() -> None:
