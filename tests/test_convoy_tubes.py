@@ -24,6 +24,7 @@ from typing import cast
 
 import numpy as np
 import pytest
+import sympy as sp
 from viscert.arithmetic.interval import Interval, NumpyIntervals
 from viscert.arithmetic.interval_codegen import run
 from viscert.invariance.certificate import Verdict
@@ -40,6 +41,7 @@ from viscert.mission.convoy_tubes import (
 from viscert.mission.follower_tube import SCHEDULE_WINDOW, Reach
 from viscert.mission.plan import MissionPlan
 from viscert.mission.tune import check_mission
+from viscert.models import symbols as s
 from viscert.models.cellmap import CellMap, Pose
 from viscert.models.errors import ParameterError
 from viscert.models.map_format import load_map, parse_map
@@ -373,3 +375,17 @@ def test_cli_refuses_bad_limits_and_writes_nothing(tmp_path: Path, capsys) -> No
     out, err = capsys.readouterr()
     assert out == "" and err.startswith("viscert: error: convoy.u_FM_mps")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("part", ["u_F", "w_F"])
+def test_no_sliding_step_when_an_input_is_not_affine_in_the_sign(monkeypatch, part) -> None:
+    """The equivalent control stands for the Filippov velocity only when rho', u_F and w_F are
+    affine in sign(r_d - rho): a law whose u_F (or w_F) has sign^2 * rho gets no sliding step
+    (the Filippov hull throughout), while the los laws keep theirs."""
+    kind = LawKind.LOS
+    assert convoy_tubes.sliding_programs.__wrapped__(kind) is not None
+    loop = convoy_tubes.polar_closed_loop(kind)
+    switch = sp.sign(s.r_d - s.rho)
+    bent = dataclasses.replace(loop, **{part: getattr(loop, part) + switch**2 * s.rho})
+    monkeypatch.setattr(convoy_tubes, "polar_closed_loop", lambda _kind: bent)
+    assert convoy_tubes.sliding_programs.__wrapped__(kind) is None

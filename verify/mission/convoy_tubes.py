@@ -140,7 +140,8 @@ def _constants(params: Params, n: int) -> list[Interval]:
 @cache
 def sliding_programs(kind: LawKind) -> dict[str, Program] | None:
     """The sliding-mode forms of the law over (rho, theta, phi, u_L, w_L, *scenario), or None
-    when its only switch is not sign(r_d - rho) (then the Filippov hull is used throughout).
+    when its only switch is not sign(r_d - rho), or when rho', u_F or w_F is not affine in
+    that sign (then the Filippov hull is used throughout).
 
     With sigma for that sign, the range rate is rho' = a + b sigma (:func:`polar_closed_loop`):
     ``reach`` gives (b - a, a + b), the rates of approach to rho = r_d from above and below;
@@ -155,7 +156,12 @@ def sliding_programs(kind: LawKind) -> dict[str, Program] | None:
         return None
     sigma = sp.Symbol("sigma", real=True)
     rho_dot = sp.expand(rate.subs(switch, sigma))
-    if sp.diff(rho_dot, sigma, 2) != 0:
+    # The Filippov velocity is a convex combination of the two sides' fields; it equals the
+    # field at sigma_eq (and the inputs handed down are (u_F, w_F) at sigma_eq) only when all
+    # three are affine in sigma. True of the los laws; a law where it fails gets no sliding step.
+    if any(
+        sp.diff(sp.expand(e.subs(switch, sigma)), sigma, 2) != 0 for e in (rate, loop.u_F, loop.w_F)
+    ):
         return None
     a, b = cast(sp.Expr, rho_dot.subs(sigma, 0)), sp.diff(rho_dot, sigma)
     equivalent = -a / b
