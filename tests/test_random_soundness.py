@@ -67,9 +67,10 @@ def _random_scenario(rng: np.random.Generator) -> Scenario | None:
 
 
 def _shrunk(scenario: Scenario, factor: float) -> Scenario:
-    fields = scenario.to_dict()
-    fields |= {"u_LM": fields["u_LM"] * factor, "w_LM": fields["w_LM"] * factor}
-    return Scenario.from_dict(fields)
+    leader = scenario.leader
+    return Scenario.from_dict(
+        scenario.to_dict() | {"u_LM": leader.u_LM * factor, "w_LM": leader.w_LM * factor}
+    )
 
 
 def _hdot(model: FaceModel, scenario: Scenario, pts: np.ndarray) -> np.ndarray:
