@@ -1,15 +1,16 @@
 """Random scenarios against the interval certificate and its enclosures, tried to break.
 
-The fixed-scenario tests (test_interval_taylor, test_interval_kernel, test_footprint) check the
-enclosures and certificates where they were written for. Here the scenarios are drawn at random
-(alpha 10-60 deg, L_s 2-10, r_0, r_d in range, k1, k2 0.1-10, both line-of-sight laws, forward
-only or not), and hdot is evaluated independently of the enclosure's code: the face's parts at
-dense points and at every corner of the leader box, in an explicit loop (not
-:func:`viscert.invariance.robust.robust_margin`).
+The fixed-scenario tests (test_interval_taylor, test_interval_kernel, test_footprint) check
+the enclosures and certificates on the scenarios they were written for. Here the scenarios
+are drawn at random (alpha 10-60 deg, L_s 2-10, r_0, r_d in range, k1, k2 0.1-10, both
+line-of-sight laws, forward only or not), and hdot is evaluated independently of the
+enclosure's code: the face's parts at dense points and at every corner of the leader box, in
+an explicit loop (not :func:`viscert.invariance.robust.robust_margin`).
 
-* A certified scenario's face margins bound the dense maximum of hdot. The leader bounds are
-  shrunk from refuted towards certified, so the margins are near 0 and the search splits long
-  enough for the second-order form to join (after SECOND_ORDER_AFTER boxes).
+* A certified scenario's face margins bound the dense maximum of hdot; a refuted one's
+  counterexample is an admissible leader input at a face point where hdot > 0. The leader
+  bounds are shrunk from refuted towards certified, so the margins are near 0 and the search
+  splits long enough for the second-order form to join (after SECOND_ORDER_AFTER boxes).
 * The float and arb enclosures (second-order form, arb's two-product multiplication and the
   linked programs included) contain hdot at dense points of boxes from the whole face down to
   slivers, half of them around each face's dense argmax (where the first-order forms
@@ -24,9 +25,10 @@ import math
 
 import numpy as np
 from test_interval import EVAL_ATOL, EVAL_RTOL
+from viscert.arithmetic.interval_scalar import SCALAR_ROWS
 from viscert.invariance import margin_enclosure as me
 from viscert.invariance.branch_and_bound import SECOND_ORDER_AFTER
-from viscert.invariance.certificate import Verdict
+from viscert.invariance.certificate import Certificate, Verdict
 from viscert.invariance.certify import certify
 from viscert.models.errors import ParameterError
 from viscert.models.numeric import face_models, scenario_vector
@@ -39,7 +41,8 @@ SCENARIOS, ENCLOSED = 4, 12
 SHRINK = 0.6
 #: Dense points per free coordinate of a face (2-D faces: a grid, plus random points).
 GRID_1D, GRID_2D, RANDOM_2D = 129, 41, 1000
-#: Boxes per face and points per box of the enclosure test; box sides as fractions of the face.
+#: Boxes per face (> SCALAR_ROWS: the stacked path, then by SCALAR_ROWS: the one-box path) and
+#: points per box of the enclosure test; box sides as fractions of the face.
 BOXES, SAMPLES = 16, 64
 FRACTIONS = (1.0, 0.3, 0.05, 1e-2, 1e-3, 1e-5)
 
@@ -105,6 +108,22 @@ def _slack(values: np.ndarray | float) -> np.ndarray | float:
     return EVAL_ATOL + EVAL_RTOL * np.abs(values)
 
 
+def _check_counterexample(cert: Certificate) -> None:
+    """A refutation's face point and leader input: admissible, and hdot > 0 there (floats)."""
+    scenario, cex = cert.scenario, cert.counterexample
+    assert cex is not None and cex.hdot_lower is not None and cex.hdot_lower > 0.0
+    model = next(m for m in face_models(scenario.law.kind, True) if m.name == cex.face)
+    assert tuple(name for name, _ in cex.face_point) == model.free_names
+    point = np.array([[value] for _, value in cex.face_point])
+    (u_L, w_L), leader, gains = cex.v_L, scenario.leader, scenario.gains
+    assert leader.u_L_interval[0] <= u_L <= leader.u_L_interval[1] and abs(w_L) <= leader.w_LM
+    c0, c1, c2, b_u, b_w = (
+        float(np.asarray(p).item()) for p in model.parts(*point, *scenario_vector(scenario))
+    )
+    hdot = c0 + gains.k1 * c1 + gains.k2 * c2 + u_L * b_u + w_L * b_w
+    assert hdot > -_slack(hdot), (scenario.to_dict(), cex.face)
+
+
 def test_certified_random_scenarios_bound_the_dense_hdot() -> None:
     rng = np.random.default_rng(2026)
     certified = long_faces = 0
@@ -115,6 +134,7 @@ def test_certified_random_scenarios_bound_the_dense_hdot() -> None:
         cert = certify(scenario, method="interval")
         factor = 1.0
         while cert.verdict is Verdict.REFUTED and factor > 0.05:  # to the edge of certification
+            _check_counterexample(cert)
             factor *= SHRINK
             cert = certify(_shrunk(scenario, factor), method="interval")
         if cert.verdict is not Verdict.CERTIFIED:
@@ -160,7 +180,12 @@ def test_enclosures_contain_dense_hdot_around_the_argmax_of_random_scenarios() -
             hi = lo + width
             programs = me.model_programs(model, leader.forward_only)
             with np.errstate(all="ignore"):
-                enclosure, _ = me.enclose_float(programs, lo, hi, vector, gains)
+                enclosure, _ = me.enclose_float(programs, lo, hi, vector, gains)  # stacked
+                # batches of at most SCALAR_ROWS boxes take the one-box path
+                rows = [slice(k, k + SCALAR_ROWS) for k in range(0, BOXES, SCALAR_ROWS)]
+                small = [me.enclose_float(programs, lo[r], hi[r], vector, gains)[0] for r in rows]
+                small_lo = np.concatenate([np.broadcast_to(e.lo, (e.lo.size,)) for e in small])
+                small_hi = np.concatenate([np.broadcast_to(e.hi, (e.hi.size,)) for e in small])
                 valid = me._enclose_stacked(
                     programs,
                     lo,
@@ -178,8 +203,12 @@ def test_enclosures_contain_dense_hdot_around_the_argmax_of_random_scenarios() -
                 if not box.size:
                     continue
                 top, bottom = float(box.max()), float(box.min())
-                assert top <= enclosure.hi[i] + _slack(top), (model.name, lo[i], hi[i])
-                assert bottom >= enclosure.lo[i] - _slack(bottom), (model.name, lo[i], hi[i])
+                for upper, lower in (
+                    (enclosure.hi[i], enclosure.lo[i]),
+                    (small_hi[i], small_lo[i]),
+                ):
+                    assert top <= upper + _slack(top), (model.name, lo[i], hi[i])
+                    assert bottom >= lower - _slack(bottom), (model.name, lo[i], hi[i])
                 if i % 4:
                     continue
                 arb_box, _ = me.enclose_arb(programs, lo[i].tolist(), hi[i].tolist(), vector, gains)
