@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
+import types
 
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from viscert.models.numeric import (
     scenario_vector,
 )
 from viscert.models.parameters import FollowerLaw, LawKind, default_scenario
+from viscert.reachability import kernel as kernel_module
 from viscert.reachability.falsify import falsify
 from viscert.reachability.kernel import (
     find_witness,
@@ -208,3 +211,30 @@ def test_k15_proved_corner_states_are_never_driven_out(k15_inner) -> None:
     states = np.array(rows, dtype=float)
     for signal in candidate_signals(scenario, 1.0):
         assert np.all(np.isinf(screen(scenario, states, signal))), signal
+
+
+def test_the_witness_search_does_not_read_the_clock_and_stops_at_its_replay_count(
+    monkeypatch, k15_inner
+) -> None:
+    """The same answer on a machine whose clock races (a busy CI box), and a search capped at
+    its replay count leaves the states it did not reach undecided (None), never wrong."""
+    scenario, _ = k15_inner
+    corner = _corner_state(scenario, WITNESS_DEPTH)
+    states = np.array([corner, corner])
+    calm = find_witness(scenario, states)
+    clock = [0.0]
+
+    def racing() -> float:
+        clock[0] += 1000.0
+        return clock[0]
+
+    # The kernel's own clock only (the replay keeps its wall-time safety budget).
+    fake_time = types.SimpleNamespace(monotonic=racing, perf_counter=time.perf_counter)
+    monkeypatch.setattr(kernel_module, "time", fake_time)
+    raced = find_witness(scenario, states)
+    assert [w is not None for w in raced] == [w is not None for w in calm] == [True, True]
+    assert [w.signal for w in raced if w] == [w.signal for w in calm if w]
+    capped = find_witness(scenario, states, max_replays=1)  # one replay: one witness at most
+    assert sum(w is not None for w in capped) <= 1
+    assert all(w.replay.leaves_K for w in capped if w is not None)
+    assert find_witness(scenario, states, max_replays=0) == [None, None]

@@ -50,8 +50,13 @@ OUTER_SAMPLES = 200
 OUTER_SEED = 0
 #: Horizon [s] of the screened and replayed leader signals.
 WITNESS_HORIZON = 10.0
-#: Wall time [s] for confirming witnesses; samples left over count as unknown.
-WITNESS_BUDGET = 15.0
+#: Replays spent confirming witnesses in one search; states left over count as unknown. A
+#: count, not wall time, so that the answer is the same on a busy machine (a replay of the
+#: WITNESS_HORIZON takes milliseconds, so this bounds a search to about a minute).
+WITNESS_REPLAYS = 5_000
+#: Optional wall time [s] for confirming witnesses (default: none; then the answer depends on
+#: the machine's load).
+WITNESS_BUDGET = math.inf
 #: A queried state must be inside a member by this much (polar rounding) to be ``inside``.
 QUERY_TOL = 1e-9
 #: Confidence of the Monte Carlo interval.
@@ -198,18 +203,29 @@ def find_witness(
     *,
     horizon: float = WITNESS_HORIZON,
     budget: float = WITNESS_BUDGET,
+    max_replays: int = WITNESS_REPLAYS,
 ) -> list[Witness | None]:
-    """For each state, a replay-confirmed witness of a candidate signal, or None."""
+    """For each state, a replay-confirmed witness of a candidate signal, or None.
+
+    The signals are tried in a fixed order and at most ``max_replays`` replays are spent, so
+    the result does not depend on the machine (``budget``, wall seconds, only if given).
+    """
     start = time.monotonic()
     found: list[Witness | None] = [None] * len(states)
     open_rows = np.arange(len(states))
+    replays = 0
+
+    def spent() -> bool:
+        return replays >= max_replays or time.monotonic() - start > budget
+
     for signal in candidate_signals(scenario, horizon):
-        if not open_rows.size or time.monotonic() - start > budget:
+        if not open_rows.size or spent():
             break
         times = screen(scenario, states[open_rows], signal)
         for row, t_exit in zip(open_rows, times, strict=True):
-            if not math.isfinite(t_exit) or time.monotonic() - start > budget:
+            if not math.isfinite(t_exit) or spent():
                 continue
+            replays += 1
             q0 = tuple(float(v) for v in states[row])
             # Replay a little past the screened exit only: that bounds the work.
             cut = min(signal.horizon, t_exit * 1.5 + 0.1)
